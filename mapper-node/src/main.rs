@@ -1,0 +1,4 @@
+fn main() {
+    eprintln!("mapper-node: the model is not implemented yet; this binary refuses to start");
+    std::process::exit(2);
+}
