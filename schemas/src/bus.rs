@@ -1,0 +1,438 @@
+//! The contract over zenoh: serve a [`Component`] as a queryable with a liveliness token,
+//! and call a remote one with timeouts.
+
+use crate::component::{Component, State};
+use crate::keys;
+use crate::model::{Model, ModelError};
+use crate::wire::{self, Call, Reply, ReplyData, Request, PROTOCOL_VERSION};
+use std::io::Read;
+use std::process::ExitCode;
+use std::sync::mpsc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use zenoh::sample::SampleKind;
+use zenoh::{Session, Wait};
+
+/// Errors of the bus layer.
+#[derive(Debug, thiserror::Error)]
+pub enum BusError {
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    #[error("no reply from `{role}` to `{op}` within {timeout:?}")]
+    Timeout { role: String, op: String, timeout: Duration },
+    #[error("`{role}` answered `{op}` with an error: {error}")]
+    Remote { role: String, op: String, error: ModelError },
+    #[error("`{role}` sent an unreadable reply to `{op}`: {message}")]
+    BadReply { role: String, op: String, message: String },
+    #[error("`{role}` died during `{op}`: {cause}")]
+    Died { role: String, op: String, cause: String },
+    #[error("invalid {what} `{value}`: only letters, digits, '-' and '_'")]
+    BadName { what: &'static str, value: String },
+}
+
+fn z<E: std::fmt::Display>(e: E) -> BusError {
+    BusError::Zenoh(e.to_string())
+}
+
+/// Where a session listens and what it connects to. The default is loopback only.
+#[derive(Debug, Clone, Default)]
+pub struct Endpoints {
+    /// e.g. `tcp/127.0.0.1:0` (any free port). Empty: listen nowhere.
+    pub listen: Vec<String>,
+    /// e.g. `tcp/127.0.0.1:7447`.
+    pub connect: Vec<String>,
+}
+
+/// A zenoh configuration that keeps the session on the given endpoints: peer mode, no
+/// multicast scouting, no gossip, so nothing is announced or heard beyond them.
+pub fn config(endpoints: &Endpoints) -> Result<zenoh::Config, BusError> {
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", r#""peer""#).map_err(z)?;
+    c.insert_json5("scouting/multicast/enabled", "false").map_err(z)?;
+    c.insert_json5("scouting/gossip/enabled", "false").map_err(z)?;
+    let list = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
+    c.insert_json5("listen/endpoints", &list(&endpoints.listen)).map_err(z)?;
+    c.insert_json5("connect/endpoints", &list(&endpoints.connect)).map_err(z)?;
+    // Large fields go through shared memory between processes on this machine.
+    c.insert_json5("transport/shared_memory/enabled", "true").map_err(z)?;
+    Ok(c)
+}
+
+pub fn open(endpoints: &Endpoints) -> Result<Session, BusError> {
+    zenoh::open(config(endpoints)?).wait().map_err(z)
+}
+
+/// A loopback TCP endpoint on a port that is free now. (zenoh's own query of the listening
+/// locators is unstable API; binding port 0 and reading it back is the stable way.)
+pub fn free_loopback_endpoint() -> Result<String, BusError> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(z)?;
+    let port = l.local_addr().map_err(z)?.port();
+    Ok(format!("tcp/127.0.0.1:{port}"))
+}
+
+/// A fresh run id: the key space `dam/<run>/...` of one run.
+pub fn new_run_id() -> String {
+    let u = uuid::Uuid::new_v4().simple().to_string();
+    format!("r{}", &u[..12])
+}
+
+fn payload_bytes(z: &zenoh::bytes::ZBytes) -> Vec<u8> {
+    // A large payload arrives in many slices; one read into a sized buffer is the cheap path.
+    let mut out = Vec::with_capacity(z.len());
+    let _ = z.reader().read_to_end(&mut out);
+    out
+}
+
+/// Serve `component` on `dam/<run>/<role>/rpc` until it is terminated.
+pub fn serve<M: Model>(
+    session: &Session,
+    run: &str,
+    role: &str,
+    mut component: Component<M>,
+) -> Result<(), BusError> {
+    for (what, value) in [("run id", run), ("role", role)] {
+        if !keys::is_valid_chunk(value) {
+            return Err(BusError::BadName { what, value: value.into() });
+        }
+    }
+    let queryable = session.declare_queryable(keys::rpc(run, role)).wait().map_err(z)?;
+    let _token = session.liveliness().declare_token(keys::alive(run, role)).wait().map_err(z)?;
+    tracing::info!(run, role, "serving");
+    while let Ok(query) = queryable.recv() {
+        let request = query.payload().map(payload_bytes).unwrap_or_default();
+        let reply = component.handle_bytes(&request);
+        query.reply(query.key_expr().clone(), reply).wait().map_err(z)?;
+        if component.state() == State::Terminated {
+            break;
+        }
+    }
+    tracing::info!(run, role, "terminated");
+    Ok(())
+}
+
+/// The whole `main` of a component binary:
+/// `NAME --run RUN [--role ROLE] [--connect ENDPOINT]... [--listen ENDPOINT]...`.
+/// With no `--connect` and no `--listen` it listens on `tcp/127.0.0.1:7447`.
+/// The process exits when terminated, or when the orchestrator of its run disappears.
+pub fn component_main<M: Model + 'static>(default_role: &str, make: impl FnOnce() -> M) -> ExitCode {
+    component_main_with_args(default_role, make, std::env::args().skip(1).collect())
+}
+
+/// [`component_main`] with the arguments given (for a binary that serves several models).
+pub fn component_main_with_args<M: Model + 'static>(
+    default_role: &str,
+    make: impl FnOnce() -> M,
+    args: Vec<String>,
+) -> ExitCode {
+    let _ = tracing_subscriber_init();
+    let parsed = match parse_component_args(&args, default_role) {
+        Ok(p) => p,
+        Err(msg) => {
+            eprintln!("{msg}");
+            return ExitCode::from(2);
+        }
+    };
+    let Some(parsed) = parsed else {
+        return ExitCode::SUCCESS;
+    };
+    let model = make();
+    if parsed.describe {
+        match serde_json::to_string_pretty(&model.describe()) {
+            Ok(s) => println!("{s}"),
+            Err(e) => eprintln!("cannot describe: {e}"),
+        }
+        return ExitCode::SUCCESS;
+    }
+    let session = match open(&parsed.endpoints) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("{}: cannot open the zenoh session: {e}", parsed.role);
+            return ExitCode::from(3);
+        }
+    };
+    // Without its orchestrator a component is an orphan: exit when the orchestrator's
+    // liveliness token goes away.
+    let watch_key = keys::alive(&parsed.run, "orchestrator");
+    let role = parsed.role.clone();
+    let _watch = session
+        .liveliness()
+        .declare_subscriber(&watch_key)
+        .callback(move |sample| {
+            if sample.kind() == SampleKind::Delete {
+                eprintln!("{role}: the orchestrator is gone; exiting");
+                std::process::exit(4);
+            }
+        })
+        .wait();
+    match serve(&session, &parsed.run, &parsed.role, Component::new(model)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{}: {e}", parsed.role);
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// Components log to stderr (the orchestrator keeps it in the run's folder); RUST_LOG
+/// selects the level, `warn` by default.
+fn tracing_subscriber_init() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init()
+}
+
+struct ComponentArgs {
+    run: String,
+    role: String,
+    endpoints: Endpoints,
+    describe: bool,
+}
+
+const COMPONENT_USAGE: &str = "usage: COMPONENT --run RUN [--role ROLE] [--connect ENDPOINT]... \
+[--listen ENDPOINT]... | --describe\n\
+  --run RUN          run id: the component serves dam/RUN/ROLE/rpc\n\
+  --role ROLE        role on the bus (default: the component's own)\n\
+  --connect EP       zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447\n\
+  --listen EP        zenoh endpoint to listen on (default tcp/127.0.0.1:7447 when nothing is given)\n\
+  --describe         print the component's description as JSON and exit";
+
+fn parse_component_args(args: &[String], default_role: &str) -> Result<Option<ComponentArgs>, String> {
+    let mut run = None;
+    let mut role = default_role.to_string();
+    let mut endpoints = Endpoints::default();
+    let mut describe = false;
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        let mut value = |name: &str| {
+            it.next().cloned().ok_or_else(|| format!("{name} needs a value\n{COMPONENT_USAGE}"))
+        };
+        match a.as_str() {
+            "--run" => run = Some(value("--run")?),
+            "--role" => role = value("--role")?,
+            "--connect" => endpoints.connect.push(value("--connect")?),
+            "--listen" => endpoints.listen.push(value("--listen")?),
+            "--describe" => describe = true,
+            "-h" | "--help" => {
+                println!("{COMPONENT_USAGE}");
+                return Ok(None);
+            }
+            other => return Err(format!("unknown argument `{other}`\n{COMPONENT_USAGE}")),
+        }
+    }
+    if describe {
+        return Ok(Some(ComponentArgs { run: String::new(), role, endpoints, describe }));
+    }
+    let run = run.ok_or_else(|| format!("--run is required\n{COMPONENT_USAGE}"))?;
+    if endpoints.connect.is_empty() && endpoints.listen.is_empty() {
+        endpoints.listen.push("tcp/127.0.0.1:7447".into());
+    }
+    Ok(Some(ComponentArgs { run, role, endpoints, describe }))
+}
+
+/// One message crossing the bus, as the recorder sees it.
+pub struct Traffic<'a> {
+    pub role: &'a str,
+    /// "call" (master to component) or "reply".
+    pub direction: &'static str,
+    pub op: &'static str,
+    /// Wall-clock send time, nanoseconds since the Unix epoch.
+    pub send_time_ns: u64,
+    pub sim_time: f64,
+    pub bytes: &'a [u8],
+}
+
+pub fn now_ns() -> u64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
+}
+
+/// A proxy for a component on the bus.
+pub struct RemoteComponent {
+    session: Session,
+    role: String,
+    key: String,
+    seq: u64,
+    /// Longest wait for a reply; a `do_step` may take long, so it has its own.
+    pub timeout: Duration,
+    pub step_timeout: Duration,
+    /// Polled while waiting for a reply: Some(cause) when the component is known dead, so
+    /// that a crash is reported at once instead of after the timeout.
+    death_probe: Option<DeathProbe>,
+}
+
+/// Tells why a component is dead, or None while it lives.
+pub type DeathProbe = Box<dyn Fn() -> Option<String> + Send + Sync>;
+
+impl RemoteComponent {
+    pub fn new(session: &Session, run: &str, role: &str) -> Self {
+        RemoteComponent {
+            session: session.clone(),
+            role: role.to_string(),
+            key: keys::rpc(run, role),
+            seq: 0,
+            timeout: Duration::from_secs(30),
+            step_timeout: Duration::from_secs(600),
+            death_probe: None,
+        }
+    }
+
+    pub fn set_death_probe(&mut self, probe: DeathProbe) {
+        self.death_probe = Some(probe);
+    }
+
+    fn dead(&self) -> Option<String> {
+        self.death_probe.as_ref().and_then(|p| p())
+    }
+
+    pub fn role(&self) -> &str {
+        &self.role
+    }
+
+    /// Wait until the component's queryable answers (it may still be starting).
+    pub fn wait_ready(&mut self, within: Duration) -> Result<crate::ComponentInfo, BusError> {
+        let start = Instant::now();
+        loop {
+            let saved = self.timeout;
+            self.timeout = Duration::from_millis(500);
+            let r = self.call(Call::Describe, 0.0, &mut |_| {});
+            self.timeout = saved;
+            match r {
+                Ok(ReplyData::Info(info)) => return Ok(info),
+                Ok(_) => {
+                    return Err(BusError::BadReply {
+                        role: self.role.clone(),
+                        op: "describe".into(),
+                        message: "describe did not return a description".into(),
+                    })
+                }
+                Err(BusError::Timeout { .. }) if start.elapsed() < within => {
+                    std::thread::sleep(Duration::from_millis(50))
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    /// Send one call and wait for its reply. `record` sees the call and the reply bytes.
+    pub fn call(
+        &mut self,
+        call: Call,
+        sim_time: f64,
+        record: &mut dyn FnMut(Traffic<'_>),
+    ) -> Result<ReplyData, BusError> {
+        self.seq += 1;
+        let op = call.op();
+        let request = Request { v: PROTOCOL_VERSION, seq: self.seq, sim_time, call };
+        let bytes = wire::encode(&request).map_err(|e| BusError::BadReply {
+            role: self.role.clone(),
+            op: op.into(),
+            message: e.to_string(),
+        })?;
+        let reply_bytes = self.call_bytes(op, bytes, sim_time, record)?;
+        let reply: Reply = wire::decode(&reply_bytes).map_err(|e| BusError::BadReply {
+            role: self.role.clone(),
+            op: op.into(),
+            message: e.to_string(),
+        })?;
+        reply
+            .into_result()
+            .map_err(|error| BusError::Remote { role: self.role.clone(), op: op.into(), error })
+    }
+
+    /// Send encoded request bytes; return the reply bytes (used by replay, which resends
+    /// recorded bytes verbatim).
+    pub fn call_bytes(
+        &mut self,
+        op: &'static str,
+        bytes: Vec<u8>,
+        sim_time: f64,
+        record: &mut dyn FnMut(Traffic<'_>),
+    ) -> Result<Vec<u8>, BusError> {
+        let timeout = if op == "do_step" { self.step_timeout } else { self.timeout };
+        record(Traffic {
+            role: &self.role,
+            direction: "call",
+            op,
+            send_time_ns: now_ns(),
+            sim_time,
+            bytes: &bytes,
+        });
+        let replies = self
+            .session
+            .get(&self.key)
+            .payload(bytes)
+            .timeout(timeout)
+            .wait()
+            .map_err(z)?;
+        let start = Instant::now();
+        let reply = loop {
+            match replies.recv_timeout(Duration::from_millis(50)) {
+                Ok(Some(r)) => break r,
+                Ok(None) => {}
+                // The reply channel closed without a reply: the query timed out or the
+                // component's session went away.
+                Err(_) => {
+                    if let Some(cause) = self.dead() {
+                        return Err(BusError::Died { role: self.role.clone(), op: op.into(), cause });
+                    }
+                    if start.elapsed() >= timeout {
+                        return Err(BusError::Timeout { role: self.role.clone(), op: op.into(), timeout });
+                    }
+                    // Closed early (nobody answers the key): a component still starting.
+                    return Err(BusError::Timeout { role: self.role.clone(), op: op.into(), timeout: start.elapsed() });
+                }
+            }
+            if let Some(cause) = self.dead() {
+                return Err(BusError::Died { role: self.role.clone(), op: op.into(), cause });
+            }
+            if start.elapsed() > timeout + Duration::from_millis(200) {
+                return Err(BusError::Timeout { role: self.role.clone(), op: op.into(), timeout });
+            }
+        };
+        let out = match reply.result() {
+            Ok(sample) => payload_bytes(sample.payload()),
+            Err(e) => {
+                return Err(BusError::BadReply {
+                    role: self.role.clone(),
+                    op: op.into(),
+                    message: String::from_utf8_lossy(&payload_bytes(e.payload())).into_owned(),
+                })
+            }
+        };
+        record(Traffic {
+            role: &self.role,
+            direction: "reply",
+            op,
+            send_time_ns: now_ns(),
+            sim_time,
+            bytes: &out,
+        });
+        Ok(out)
+    }
+}
+
+/// Watches the liveliness tokens of a run: reports each role whose token disappears.
+pub struct LivelinessWatch {
+    _subscriber: zenoh::pubsub::Subscriber<()>,
+    rx: mpsc::Receiver<(String, bool)>,
+}
+
+impl LivelinessWatch {
+    pub fn new(session: &Session, run: &str) -> Result<Self, BusError> {
+        let (tx, rx) = mpsc::channel();
+        let subscriber = session
+            .liveliness()
+            .declare_subscriber(keys::alive_all(run))
+            .callback(move |sample| {
+                if let Some(role) = keys::role_of_alive(sample.key_expr().as_str()) {
+                    let _ = tx.send((role.to_string(), sample.kind() == SampleKind::Put));
+                }
+            })
+            .wait()
+            .map_err(z)?;
+        Ok(LivelinessWatch { _subscriber: subscriber, rx })
+    }
+
+    /// Roles whose token appeared (true) or disappeared (false) since the last call.
+    pub fn events(&self) -> Vec<(String, bool)> {
+        self.rx.try_iter().collect()
+    }
+}

@@ -263,3 +263,174 @@ fn check_finite(name: &str, value: &Value) -> Result<(), String> {
         _ => Ok(()),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::value::{Field, VariableInfo};
+    use crate::wire::{decode, encode, PROTOCOL_VERSION};
+
+    /// x' = u on n cells, explicit.
+    struct Integrator {
+        x: Vec<f64>,
+        u: Vec<f64>,
+    }
+
+    impl Model for Integrator {
+        fn describe(&self) -> ComponentInfo {
+            ComponentInfo {
+                name: "integrator".into(),
+                version: "0".into(),
+                role: "test".into(),
+                variables: vec![
+                    VariableInfo::field("rate", Causality::Input, Location::GridCells, "1/s", 1, ""),
+                    VariableInfo::field("level", Causality::Output, Location::GridCells, "1", 1, ""),
+                ],
+                can_get_and_set_state: true,
+                needs_fixed_step: false,
+            }
+        }
+        fn instantiate(&mut self, params: &crate::Params) -> Result<(), ModelError> {
+            let n = params["n"].as_u64().ok_or_else(|| ModelError::BadParameter("n".into()))? as usize;
+            self.x = vec![0.0; n];
+            self.u = vec![0.0; n];
+            Ok(())
+        }
+        fn entries(&self, location: Location) -> Option<usize> {
+            (location == Location::GridCells).then_some(self.x.len())
+        }
+        fn enter_initialization(&mut self, _: f64, _: f64) -> Result<(), ModelError> {
+            Ok(())
+        }
+        fn exit_initialization(&mut self) -> Result<(), ModelError> {
+            Ok(())
+        }
+        fn set(&mut self, _: &str, value: Value) -> Result<(), ModelError> {
+            self.u = value.into_field().map(|f| f.data).unwrap_or_default();
+            Ok(())
+        }
+        fn get(&mut self, _: &str) -> Result<Value, ModelError> {
+            Ok(Value::Field(Field::scalar(Location::GridCells, 0, self.x.clone())))
+        }
+        fn do_step(&mut self, t: f64, dt: f64) -> Result<StepOutcome, ModelError> {
+            for (x, u) in self.x.iter_mut().zip(&self.u) {
+                *x += dt * u;
+            }
+            if self.x.iter().any(|v| *v > 1e6) {
+                return Err(ModelError::StepFailed("level beyond 1e6".into()));
+            }
+            Ok(StepOutcome::completed(t + dt, 1))
+        }
+        fn get_state(&self) -> Result<Vec<u8>, ModelError> {
+            Ok(self.x.iter().flat_map(|v| v.to_le_bytes()).collect())
+        }
+        fn set_state(&mut self, s: &[u8]) -> Result<(), ModelError> {
+            self.x = s.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8]))).collect();
+            Ok(())
+        }
+    }
+
+    fn ready(n: u64) -> Component<Integrator> {
+        let mut c = Component::new(Integrator { x: vec![], u: vec![] });
+        c.call(Call::Instantiate { params: serde_json::json!({ "n": n }) }).unwrap();
+        c.call(Call::EnterInitialization { start_time: 0.0, stop_time: 1.0 }).unwrap();
+        c.call(Call::ExitInitialization).unwrap();
+        c
+    }
+
+    fn set_rate(data: Vec<f64>) -> Call {
+        let mut values = BTreeMap::new();
+        values.insert("rate".to_string(), Value::Field(Field::scalar(Location::GridCells, 0, data)));
+        Call::Set { values }
+    }
+
+    fn level(c: &mut Component<Integrator>) -> Vec<f64> {
+        match c.call(Call::Get { names: vec!["level".into()] }).unwrap() {
+            ReplyData::Values { mut values } => values.remove("level").unwrap().into_field().unwrap().data,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn calls_out_of_order_are_refused_and_change_nothing() {
+        let mut c = Component::new(Integrator { x: vec![], u: vec![] });
+        let e = c.call(Call::DoStep { t: 0.0, dt: 0.1 }).unwrap_err();
+        assert!(matches!(e, ModelError::OutOfOrder(_)), "{e}");
+        assert_eq!(c.state(), State::Created);
+        let e = c.call(Call::ExitInitialization).unwrap_err();
+        assert!(matches!(e, ModelError::OutOfOrder(_)));
+        // Still usable: the regular sequence works afterwards.
+        c.call(Call::Instantiate { params: serde_json::json!({ "n": 2 }) }).unwrap();
+        assert_eq!(c.state(), State::Instantiated);
+    }
+
+    #[test]
+    fn unknown_variable_suggests_the_nearest_and_component_stays_usable() {
+        let mut c = ready(3);
+        let e = c.call(Call::Get { names: vec!["levl".into()] }).unwrap_err();
+        assert!(e.to_string().contains("did you mean `level`"), "{e}");
+        c.call(set_rate(vec![1.0, 2.0, 3.0])).unwrap();
+        c.call(Call::DoStep { t: 0.0, dt: 0.5 }).unwrap();
+        assert_eq!(level(&mut c), vec![0.5, 1.0, 1.5]);
+    }
+
+    #[test]
+    fn wrong_length_wrong_kind_output_and_nan_are_bad_values() {
+        let mut c = ready(3);
+        let e = c.call(set_rate(vec![1.0, 2.0])).unwrap_err();
+        assert!(e.to_string().contains("needs 3 values") && e.to_string().contains("got 2"), "{e}");
+        let e = c.call(set_rate(vec![1.0, f64::NAN, 3.0])).unwrap_err();
+        assert!(e.to_string().contains("index 1"), "{e}");
+        let mut values = BTreeMap::new();
+        values.insert("level".to_string(), Value::Field(Field::scalar(Location::GridCells, 0, vec![0.0; 3])));
+        let e = c.call(Call::Set { values }).unwrap_err();
+        assert!(e.to_string().contains("output"), "{e}");
+        let mut values = BTreeMap::new();
+        values.insert("rate".to_string(), Value::f64(1.0));
+        let e = c.call(Call::Set { values }).unwrap_err();
+        assert!(matches!(e, ModelError::BadValue(_)), "{e}");
+        // None of the bad calls reached the model: the rate is still zero.
+        c.call(Call::DoStep { t: 0.0, dt: 1.0 }).unwrap();
+        assert_eq!(level(&mut c), vec![0.0; 3]);
+    }
+
+    #[test]
+    fn do_step_must_start_where_the_component_is() {
+        let mut c = ready(1);
+        c.call(Call::DoStep { t: 0.0, dt: 0.25 }).unwrap();
+        let e = c.call(Call::DoStep { t: 0.0, dt: 0.25 }).unwrap_err();
+        assert!(e.to_string().contains("0.25"), "{e}");
+        c.call(Call::DoStep { t: 0.25, dt: 0.25 }).unwrap();
+    }
+
+    #[test]
+    fn failed_step_blocks_stepping_until_a_state_is_restored() {
+        let mut c = ready(1);
+        c.call(set_rate(vec![1.0])).unwrap();
+        c.call(Call::DoStep { t: 0.0, dt: 1.0 }).unwrap();
+        let saved = match c.call(Call::GetState).unwrap() {
+            ReplyData::State { state } => state,
+            other => panic!("{other:?}"),
+        };
+        c.call(set_rate(vec![1e7])).unwrap();
+        assert!(matches!(c.call(Call::DoStep { t: 1.0, dt: 1.0 }), Err(ModelError::StepFailed(_))));
+        assert_eq!(c.state(), State::Failed);
+        assert!(matches!(c.call(Call::DoStep { t: 1.0, dt: 1.0 }), Err(ModelError::OutOfOrder(_))));
+        c.call(Call::SetState { state: saved }).unwrap();
+        c.call(set_rate(vec![1.0])).unwrap();
+        c.call(Call::DoStep { t: 1.0, dt: 1.0 }).unwrap();
+        assert_eq!(level(&mut c), vec![2.0]);
+    }
+
+    #[test]
+    fn bytes_of_another_version_get_a_protocol_error_reply() {
+        let mut c = ready(1);
+        let req = Request { v: PROTOCOL_VERSION + 1, seq: 42, sim_time: 0.0, call: Call::Describe };
+        let reply: Reply = decode(&c.handle_bytes(&encode(&req).unwrap())).unwrap();
+        assert_eq!(reply.seq, 42);
+        assert!(matches!(reply.error, Some(ModelError::Protocol(ref m)) if m.contains("version")), "{reply:?}");
+        let reply: Reply = decode(&c.handle_bytes(b"\x00garbage")).unwrap();
+        assert!(matches!(reply.error, Some(ModelError::Protocol(_))));
+        assert_eq!(c.state(), State::StepMode);
+    }
+}
