@@ -1,0 +1,183 @@
+//! Consistent interpolation of cell-centred fluid fields at the solid's nodes.
+//!
+//! Bilinear between the four cell centres around the node, so that linear fields are
+//! reproduced exactly. Within half a cell of the grid's boundary the same formula is used with
+//! the outermost pair of cells (linear extrapolation), which keeps linear fields exact up to
+//! the boundary: the hydrostatic pressure at a bottom node at z = z_min is exact, not the
+//! value half a cell higher. Nodes outside the grid (beyond `OUTSIDE_TOLERANCE` cells) get 0.
+//! Cells whose centre is inside an obstacle are left out and the remaining weights
+//! renormalised (within the cell box, no extrapolation), since the fluid's values in an
+//! obstacle are not water pressure; there the interpolation is first order.
+//!
+//! The grid is uniform, so the cell of a node is found by one division: no search structure.
+
+use crate::error::MapError;
+use crate::grid::Grid;
+use crate::mesh::SolidMesh;
+
+/// A node closer than this fraction of a cell to the grid's boundary counts as on it (nodes
+/// fixed on the flume bottom may carry round-off).
+pub const OUTSIDE_TOLERANCE: f64 = 1e-9;
+
+/// The four cells and weights of every node.
+#[derive(Debug, Clone, Default)]
+pub struct NodeWeights {
+    /// Cells of the grid the stencils were built on.
+    grid_cells: usize,
+    cells: Vec<[u32; 4]>,
+    weights: Vec<[f64; 4]>,
+    /// Nodes outside the grid (they receive 0).
+    pub outside_nodes: usize,
+    /// Nodes whose four cells are all in obstacles (they receive 0).
+    pub blocked_nodes: usize,
+}
+
+impl NodeWeights {
+    /// Weights of each node of the mesh; `blocked[c]` marks cells left out (obstacles).
+    pub fn build(grid: &Grid, mesh: &SolidMesh, blocked: &[bool]) -> Self {
+        let mut w = NodeWeights::default();
+        w.rebuild(grid, mesh, blocked);
+        w
+    }
+
+    /// [`NodeWeights::build`] into the buffers of a previous build.
+    pub fn rebuild(&mut self, grid: &Grid, mesh: &SolidMesh, blocked: &[bool]) {
+        self.grid_cells = grid.cells();
+        self.cells.clear();
+        self.weights.clear();
+        self.outside_nodes = 0;
+        self.blocked_nodes = 0;
+        for k in 0..mesh.node_count() {
+            let (cells, weights) = match node_weights(grid, mesh.node(k), blocked) {
+                Placement::Inside(c, wt) => (c, wt),
+                Placement::Outside => {
+                    self.outside_nodes += 1;
+                    ([0; 4], [0.0; 4])
+                }
+                Placement::Blocked => {
+                    self.blocked_nodes += 1;
+                    ([0; 4], [0.0; 4])
+                }
+            };
+            self.cells.push(cells);
+            self.weights.push(weights);
+        }
+    }
+
+    pub fn nodes(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// Interpolate a cell field with `components` values per cell at every node.
+    pub fn interpolate(&self, field: &[f64], components: usize) -> Result<Vec<f64>, MapError> {
+        if components == 0 || field.len() != self.grid_cells * components {
+            return Err(MapError::BadField(format!(
+                "a cell field of {} values on a grid of {} cells x {components} components",
+                field.len(),
+                self.grid_cells
+            )));
+        }
+        let mut out = vec![0.0; self.cells.len() * components];
+        for (k, (cells, weights)) in self.cells.iter().zip(&self.weights).enumerate() {
+            for m in 0..components {
+                out[k * components + m] = cells
+                    .iter()
+                    .zip(weights)
+                    .map(|(&c, &w)| w * field[c as usize * components + m])
+                    .sum();
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Where a node falls.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Placement {
+    /// The four cells (i0 j0, i1 j0, i0 j1, i1 j1) and their weights (which sum to 1).
+    Inside([u32; 4], [f64; 4]),
+    Outside,
+    Blocked,
+}
+
+/// Lower cell-centre index and the local coordinate along one axis: `s` is the position in
+/// cell-centre units (cell i's centre at s = i).
+fn axis(s: f64, n: usize) -> (usize, usize, f64) {
+    if n == 1 {
+        return (0, 0, 0.0);
+    }
+    let i0 = s.floor().clamp(0.0, (n - 2) as f64);
+    (i0 as usize, i0 as usize + 1, s - i0)
+}
+
+/// The bilinear stencil of point `p` [m].
+pub fn node_weights(grid: &Grid, p: [f64; 2], blocked: &[bool]) -> Placement {
+    let (dx, dz) = (grid.dx(), grid.dz());
+    let sx = (p[0] - grid.x_min) / dx;
+    let sz = (p[1] - grid.z_min) / dz;
+    let tol = OUTSIDE_TOLERANCE;
+    if sx < -tol || sx > grid.nx as f64 + tol || sz < -tol || sz > grid.nz as f64 + tol {
+        return Placement::Outside;
+    }
+    let (i0, i1, t) = axis(sx - 0.5, grid.nx);
+    let (j0, j1, u) = axis(sz - 0.5, grid.nz);
+    let cells = [
+        grid.index(i0, j0),
+        grid.index(i1, j0),
+        grid.index(i0, j1),
+        grid.index(i1, j1),
+    ];
+    let bilinear = |t: f64, u: f64| [(1.0 - t) * (1.0 - u), t * (1.0 - u), (1.0 - t) * u, t * u];
+    let mut w = bilinear(t, u);
+    let any_blocked = cells
+        .iter()
+        .zip(&w)
+        .any(|(&c, &wc)| wc != 0.0 && blocked.get(c) == Some(&true));
+    if any_blocked {
+        // No extrapolation next to an obstacle: the weights stay positive, so that
+        // renormalising them over the open cells cannot blow up.
+        w = bilinear(t.clamp(0.0, 1.0), u.clamp(0.0, 1.0));
+        for (wc, &c) in w.iter_mut().zip(&cells) {
+            if blocked.get(c) == Some(&true) {
+                *wc = 0.0;
+            }
+        }
+        let sum: f64 = w.iter().sum();
+        if sum <= 0.0 {
+            return Placement::Blocked;
+        }
+        for wc in &mut w {
+            *wc /= sum;
+        }
+    }
+    Placement::Inside(cells.map(|c| c as u32), w)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn corners_and_outside() {
+        let grid = Grid::new(0.0, 1.0, 0.0, 2.0, 4, 4).unwrap();
+        let open = vec![false; 16];
+        // At a cell centre the cell itself has weight 1.
+        match node_weights(&grid, [0.375, 0.75], &open) {
+            Placement::Inside(c, w) => {
+                let k = c
+                    .iter()
+                    .position(|&ci| ci as usize == grid.index(1, 1))
+                    .unwrap();
+                assert!((w[k] - 1.0).abs() < 1e-15);
+            }
+            p => panic!("{p:?}"),
+        }
+        assert_eq!(node_weights(&grid, [-0.01, 0.5], &open), Placement::Outside);
+        assert_eq!(node_weights(&grid, [0.5, 2.001], &open), Placement::Outside);
+        // On the boundary: inside.
+        assert!(matches!(
+            node_weights(&grid, [1.0, 0.0], &open),
+            Placement::Inside(..)
+        ));
+    }
+}

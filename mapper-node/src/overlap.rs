@@ -1,0 +1,467 @@
+//! Cell-triangle overlaps: every piece of every triangle inside every grid cell, by exact
+//! clipping. They give the porosity (solid to fluid) and the conservative nodal forces
+//! (fluid to solid); both depend only on the mesh, so they are built once per mesh.
+
+use crate::clip::Polygon;
+use crate::error::MapError;
+use crate::grid::Grid;
+use crate::mesh::SolidMesh;
+use crate::sum::Sum;
+use rayon::prelude::*;
+
+/// The pieces of the solid mesh on the grid, grouped by triangle in mesh order.
+#[derive(Debug, Clone, Default)]
+pub struct Overlaps {
+    /// The pieces of consecutive chunks of triangles, in mesh order. Kept as built by the
+    /// parallel tasks: joining them into one array would copy megabytes per rebuild.
+    chunks: Vec<Chunk>,
+    /// Nodes of the mesh and cells of the grid the pieces were built on.
+    nodes: usize,
+    cells: usize,
+    /// Total area of the triangles [m2].
+    pub solid_area: f64,
+    /// Area of the triangles that lie entirely inside the grid [m2], and the sum of their
+    /// pieces: equal to round-off when the clipping is right.
+    pub inside_area: f64,
+    pub inside_piece_area: f64,
+}
+
+/// The pieces of a run of consecutive triangles.
+#[derive(Debug, Clone, Default)]
+struct Chunk {
+    /// Pieces of the chunk's triangle t are `start[t]..start[t + 1]`.
+    start: Vec<usize>,
+    /// Cell-field index of each piece.
+    cell: Vec<u32>,
+    /// Area of each piece [m2].
+    area: Vec<f64>,
+    /// Each piece's area times the linear shape function of the triangle's three nodes at the
+    /// piece's centroid [m2]: the exact integral of the shape functions over the piece, since
+    /// they are linear. The three add up to the piece's area.
+    share: Vec<[f64; 3]>,
+    /// Node indices of each triangle.
+    triangle_nodes: Vec<[u32; 3]>,
+    /// Compensated sums of: the triangle areas, the areas of the triangles inside the grid,
+    /// and their pieces.
+    sums: [Sum; 3],
+}
+
+/// Triangles per parallel task. Fixed, not derived from the thread count, so that the
+/// compensated sums are combined in the same order whatever the machine: same bytes.
+const CHUNK: usize = 1024;
+
+impl Overlaps {
+    /// Clip every triangle of the mesh against the cells of its bounding box. Chunks of
+    /// triangles are clipped in parallel, kept in mesh order (deterministic).
+    pub fn build(grid: &Grid, mesh: &SolidMesh) -> Result<Self, MapError> {
+        let mut o = Overlaps::default();
+        o.rebuild(grid, mesh)?;
+        Ok(o)
+    }
+
+    /// [`Overlaps::build`] into the buffers of a previous build: a moving mesh is clipped
+    /// every step, and fresh megabyte-sized buffers would cost page faults each time.
+    pub fn rebuild(&mut self, grid: &Grid, mesh: &SolidMesh) -> Result<(), MapError> {
+        let t_count = mesh.triangle_count();
+        self.nodes = mesh.node_count();
+        self.cells = grid.cells();
+        self.chunks
+            .resize_with(t_count.div_ceil(CHUNK), Chunk::default);
+        let results: Vec<Result<(), MapError>> = self
+            .chunks
+            .par_iter_mut()
+            .enumerate()
+            .map(|(c, chunk)| chunk.fill(grid, mesh, c * CHUNK, ((c + 1) * CHUNK).min(t_count)))
+            .collect();
+        // The first failing chunk in mesh order, whichever thread finished first.
+        results.into_iter().collect::<Result<(), _>>()?;
+        let mut sums = [Sum::default(); 3];
+        for chunk in &self.chunks {
+            for (s, cs) in sums.iter_mut().zip(&chunk.sums) {
+                s.merge(cs);
+            }
+        }
+        self.solid_area = sums[0].value();
+        self.inside_area = sums[1].value();
+        self.inside_piece_area = sums[2].value();
+        Ok(())
+    }
+
+    pub fn pieces(&self) -> usize {
+        self.chunks.iter().map(|c| c.cell.len()).sum()
+    }
+
+    /// Solid area in each cell [m2] (the raw sum of pieces: above the cell area only where
+    /// triangles overlap each other).
+    pub fn covered_area_per_cell(&self, cells: usize) -> Vec<f64> {
+        let mut covered = Vec::new();
+        self.covered_area_into(cells, &mut covered);
+        covered
+    }
+
+    /// [`Overlaps::covered_area_per_cell`] into a caller's buffer.
+    pub fn covered_area_into(&self, cells: usize, covered: &mut Vec<f64>) {
+        covered.clear();
+        covered.resize(cells, 0.0);
+        // Sequential in mesh order: the sums are the same bytes on every run.
+        for chunk in &self.chunks {
+            for (&c, &a) in chunk.cell.iter().zip(&chunk.area) {
+                covered[c as usize] += a;
+            }
+        }
+    }
+
+    /// Conservative nodal forces [N/m] from a piecewise-constant cell force density
+    /// `density` [N/m3] with `components` values per cell: F_k = sum over the pieces of
+    /// density(cell) times the integral of node k's shape function over the piece. Their sum
+    /// is the integral of the density over the covered cells.
+    pub fn nodal_totals(&self, density: &[f64], components: usize) -> Result<Vec<f64>, MapError> {
+        self.check_cell_field("force density", density, components)?;
+        let mut total = vec![0.0; self.nodes * components];
+        for chunk in &self.chunks {
+            for (t, tri) in chunk.triangle_nodes.iter().enumerate() {
+                for p in chunk.start[t]..chunk.start[t + 1] {
+                    let cell = chunk.cell[p] as usize;
+                    let d = &density[cell * components..(cell + 1) * components];
+                    for (&node, &w) in tri.iter().zip(&chunk.share[p]) {
+                        let n = node as usize * components;
+                        for (fi, di) in total[n..n + components].iter_mut().zip(d) {
+                            *fi += w * di;
+                        }
+                    }
+                }
+            }
+        }
+        Ok(total)
+    }
+
+    /// A cell field must have `components` values for each cell of the grid built on.
+    fn check_cell_field(
+        &self,
+        what: &str,
+        field: &[f64],
+        components: usize,
+    ) -> Result<(), MapError> {
+        if components == 0 || field.len() != self.cells * components {
+            return Err(MapError::BadField(format!(
+                "{what} has {} values, the grid {} cells x {components} components",
+                field.len(),
+                self.cells
+            )));
+        }
+        Ok(())
+    }
+
+    /// The integral of a cell density over the covered cells, sum over cells of
+    /// density(cell) times the solid area in the cell [N/m for N/m3].
+    pub fn covered_integral(
+        &self,
+        covered: &[f64],
+        density: &[f64],
+        components: usize,
+    ) -> Result<Vec<f64>, MapError> {
+        self.check_cell_field("force density", density, components)?;
+        if covered.len() != self.cells {
+            return Err(MapError::BadField(format!(
+                "covered areas have {} values, the grid {} cells",
+                covered.len(),
+                self.cells
+            )));
+        }
+        let mut total = vec![Sum::default(); components];
+        for (c, &a) in covered.iter().enumerate() {
+            if a != 0.0 {
+                for (k, t) in total.iter_mut().enumerate() {
+                    t.add(a * density[c * components + k]);
+                }
+            }
+        }
+        Ok(total.iter().map(Sum::value).collect())
+    }
+}
+
+impl Chunk {
+    /// The pieces of triangles `first..end`, sequentially, into this chunk's buffers.
+    fn fill(
+        &mut self,
+        grid: &Grid,
+        mesh: &SolidMesh,
+        first: usize,
+        end: usize,
+    ) -> Result<(), MapError> {
+        let n = end - first;
+        self.start.clear();
+        self.cell.clear();
+        self.area.clear();
+        self.share.clear();
+        self.triangle_nodes.clear();
+        self.sums = Default::default();
+        // A triangle of about a cell in size cuts four to six cells.
+        self.start.reserve(n + 1);
+        self.triangle_nodes.reserve(n);
+        self.cell.reserve(6 * n);
+        self.area.reserve(6 * n);
+        self.share.reserve(6 * n);
+        self.start.push(0);
+        let mut scratch = Scratch::default();
+        for t in first..end {
+            let [a, b, c] = mesh.triangle_nodes(t);
+            self.triangle_nodes.push([a as u32, b as u32, c as u32]);
+            clip_triangle(grid, mesh.triangle(t), self, &mut scratch)?;
+            self.start.push(self.cell.len());
+        }
+        Ok(())
+    }
+}
+
+/// floor(x) by an integer conversion: `f64::floor` is a libm call on the x86-64 baseline,
+/// and it runs five times per triangle. Exact for |x| < 2^63; larger values saturate, which
+/// the callers clamp to the grid anyway.
+fn floor(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
+/// Polygons the sweep splits into, reused from triangle to triangle. The sweep swaps
+/// references to them instead of copying vertices.
+#[derive(Default)]
+struct Scratch {
+    poly: Polygon,
+    rest: Polygon,
+    column: Polygon,
+    column_rest: Polygon,
+    piece: Polygon,
+}
+
+/// Split `from` by the line `coordinate[axis] = c` into `below` and `rest`, then make `rest`
+/// the polygon to continue with (`from`). Where the polygon lies on one side only, no vertex
+/// is copied: the references are swapped.
+fn cut<'a>(
+    axis: usize,
+    c: f64,
+    from: &mut &'a mut Polygon,
+    below: &mut &'a mut Polygon,
+    rest: &mut &'a mut Polygon,
+) -> Result<(), MapError> {
+    let (lo, hi) = from.bounds(axis);
+    if hi <= c {
+        std::mem::swap(below, from);
+        from.clear();
+    } else if lo >= c {
+        below.clear();
+    } else {
+        from.split_crossing(axis, c, below, rest)?;
+        std::mem::swap(from, rest);
+    }
+    Ok(())
+}
+
+/// Cut one triangle into cell pieces: split off one column at a time by the vertical cell
+/// edges, then each column into cells by the horizontal edges. Coordinates are relative to
+/// the corner of the first cell the triangle touches, so that the arithmetic is on numbers
+/// of the cell's size, not of the domain's.
+fn clip_triangle(
+    grid: &Grid,
+    tri: [[f64; 2]; 3],
+    o: &mut Chunk,
+    scratch: &mut Scratch,
+) -> Result<(), MapError> {
+    let Scratch {
+        poly,
+        rest,
+        column,
+        column_rest,
+        piece,
+    } = scratch;
+    let (mut poly, mut rest, mut column, mut column_rest, mut piece) =
+        (poly, rest, column, column_rest, piece);
+    let (dx, dz) = (grid.dx(), grid.dz());
+    let x_lo = tri[0][0].min(tri[1][0]).min(tri[2][0]);
+    let x_hi = tri[0][0].max(tri[1][0]).max(tri[2][0]);
+    let z_lo = tri[0][1].min(tri[1][1]).min(tri[2][1]);
+    let z_hi = tri[0][1].max(tri[1][1]).max(tri[2][1]);
+    let (nx, nz) = (grid.nx as f64, grid.nz as f64);
+    // Cell coordinates of the bounding box (may be outside 0..n).
+    let (ci_lo, ci_hi) = (
+        floor((x_lo - grid.x_min) / dx),
+        floor((x_hi - grid.x_min) / dx),
+    );
+    let (cj_lo, cj_hi) = (
+        floor((z_lo - grid.z_min) / dz),
+        floor((z_hi - grid.z_min) / dz),
+    );
+
+    let i0 = ci_lo.clamp(0.0, nx - 1.0) as usize;
+    let i1 = ci_hi.clamp(0.0, nx - 1.0) as usize;
+    let j0 = cj_lo.clamp(0.0, nz - 1.0) as usize;
+    let j1 = cj_hi.clamp(0.0, nz - 1.0) as usize;
+    let origin = grid.corner(i0, j0);
+    let local = |p: [f64; 2]| [p[0] - origin[0], p[1] - origin[1]];
+    let (la, lb, lc) = (local(tri[0]), local(tri[1]), local(tri[2]));
+    poly.set_triangle(la, lb, lc);
+    let (tri_area, _) = poly.area_and_centroid();
+    o.sums[0].add(tri_area);
+
+    let inside_x = ci_lo >= 0.0 && x_hi <= grid.x_max;
+    let inside_z = cj_lo >= 0.0 && z_hi <= grid.z_max;
+    let inside = inside_x && inside_z;
+    if inside {
+        o.sums[1].add(tri_area);
+    }
+    if x_hi < grid.x_min || x_lo > grid.x_max || z_hi < grid.z_min || z_lo > grid.z_max {
+        return Ok(());
+    }
+
+    // Barycentric coordinates of a point of the triangle, for the nodal shares.
+    let twice_area = 2.0 * tri_area;
+    let shape = |p: [f64; 2]| -> [f64; 3] {
+        if twice_area <= 0.0 {
+            return [1.0 / 3.0; 3];
+        }
+        let cross = |u: [f64; 2], v: [f64; 2], w: [f64; 2]| {
+            (v[0] - u[0]) * (w[1] - u[1]) - (v[1] - u[1]) * (w[0] - u[0])
+        };
+        let na = cross(p, lb, lc) / twice_area;
+        let nb = cross(p, lc, la) / twice_area;
+        [na, nb, 1.0 - na - nb]
+    };
+
+    // Parts of the triangle left of or below the grid are not on the grid.
+    if ci_lo < 0.0 {
+        cut(0, 0.0, &mut poly, &mut piece, &mut rest)?;
+    }
+    if cj_lo < 0.0 {
+        cut(1, 0.0, &mut poly, &mut piece, &mut rest)?;
+    }
+    for i in i0..=i1 {
+        if poly.is_empty() {
+            break;
+        }
+        // The last column inside the grid takes all that is left, so that a vertex on a cell
+        // edge that round-off puts a hair beyond it is not lost.
+        if i == i1 && i1 + 1 < grid.nx {
+            std::mem::swap(&mut column, &mut poly);
+            poly.clear();
+        } else {
+            cut(
+                0,
+                (i + 1 - i0) as f64 * dx,
+                &mut poly,
+                &mut column,
+                &mut rest,
+            )?;
+        }
+        if column.is_empty() {
+            continue;
+        }
+        // Start at the column piece's lowest row: rows below it hold nothing.
+        let first_row = (floor(column.bounds(1).0 / dz).max(0.0) as usize + j0).min(j1);
+        for j in first_row..=j1 {
+            if column.is_empty() {
+                break;
+            }
+            if j == j1 && j1 + 1 < grid.nz {
+                std::mem::swap(&mut piece, &mut column);
+                column.clear();
+            } else {
+                cut(
+                    1,
+                    (j + 1 - j0) as f64 * dz,
+                    &mut column,
+                    &mut piece,
+                    &mut column_rest,
+                )?;
+            }
+            if piece.is_empty() {
+                continue;
+            }
+            let (a, centroid) = piece.area_and_centroid();
+            if a == 0.0 {
+                continue;
+            }
+            let n = shape(centroid);
+            o.cell.push(grid.index(i, j) as u32);
+            o.area.push(a);
+            o.share.push([a * n[0], a * n[1], a * n[2]]);
+            if inside {
+                o.sums[2].add(a);
+            }
+        }
+        // What is left of the column is above the grid.
+    }
+    // What is left of the triangle is right of the grid.
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn mesh(nodes: &[[f64; 2]], tris: &[[u32; 3]]) -> SolidMesh {
+        SolidMesh::new(
+            1,
+            nodes.iter().flatten().copied().collect(),
+            tris.iter().flatten().copied().collect(),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn square_of_two_triangles_covers_its_cells_exactly() {
+        // Unit grid of 4 x 4 cells of 0.25 m; the square [0.25, 0.75]^2 in two triangles
+        // covers the four central cells fully.
+        let grid = Grid::new(0.0, 1.0, 0.0, 1.0, 4, 4).unwrap();
+        let m = mesh(
+            &[[0.25, 0.25], [0.75, 0.25], [0.75, 0.75], [0.25, 0.75]],
+            &[[0, 1, 2], [0, 2, 3]],
+        );
+        let o = Overlaps::build(&grid, &m).unwrap();
+        let covered = o.covered_area_per_cell(grid.cells());
+        for j in 0..4 {
+            for i in 0..4 {
+                let expect = if (1..3).contains(&i) && (1..3).contains(&j) {
+                    0.0625
+                } else {
+                    0.0
+                };
+                // Dyadic numbers: round-off only from the diagonal cut points.
+                assert!(
+                    (covered[grid.index(i, j)] - expect).abs() < 1e-17,
+                    "cell ({i}, {j})"
+                );
+            }
+        }
+        assert!((o.solid_area - 0.25).abs() < 1e-16);
+    }
+
+    #[test]
+    fn triangle_hanging_out_of_the_grid_keeps_only_its_inside_part() {
+        // Right triangle with legs 2 m at the corner (-1, -1): the part inside the unit-square
+        // grid [0, 1]^2 is the triangle (0,0), (1,0), (0,1) of area 0.5.
+        let grid = Grid::new(0.0, 1.0, 0.0, 1.0, 3, 5).unwrap();
+        let m = mesh(&[[-1.0, -1.0], [2.0, -1.0], [-1.0, 2.0]], &[[0, 1, 2]]);
+        let o = Overlaps::build(&grid, &m).unwrap();
+        let inside: f64 = o.covered_area_per_cell(grid.cells()).iter().sum();
+        assert!((inside - 0.5).abs() < 1e-15, "inside {inside}");
+        assert!((o.solid_area - 4.5).abs() < 1e-15);
+        assert_eq!(o.inside_area, 0.0);
+    }
+
+    #[test]
+    fn nodal_shares_are_the_shape_function_integrals() {
+        // A triangle of area A inside one cell: each node's share is A / 3 exactly in
+        // exact arithmetic (the integral of a P1 shape function).
+        let grid = Grid::new(0.0, 1.0, 0.0, 1.0, 1, 1).unwrap();
+        let m = mesh(&[[0.1, 0.1], [0.7, 0.2], [0.3, 0.8]], &[[0, 1, 2]]);
+        let o = Overlaps::build(&grid, &m).unwrap();
+        let f = o.nodal_totals(&[3.0], 1).unwrap();
+        let a = o.solid_area;
+        for fk in f {
+            assert!((fk - a).abs() < 1e-15, "{fk} vs {a}");
+        }
+    }
+}
