@@ -1,1 +1,24 @@
-//! placeholder, replaced by the model
+//! The rockfill of the dam: a viscoplastic PFEM body (MODEL.md section 2) and a rigid
+//! rockfill for uncoupled runs, served as the `solid` component.
+//!
+//! - [`rheology`]: the regularised Bingham law with Mohr-Coulomb yield;
+//! - [`mesh`]: constrained Delaunay meshing of the dam polygon, alpha-shape remeshing;
+//! - [`fem`]: the monolithic implicit P1-P1 step (Bossak, PSPG, Newton/Picard, sparse LDLT/LU);
+//! - [`body`]: nodes and their state, boundary conditions, the PFEM step, B;
+//! - [`component`]: the `solid` component on the contract ([`SolidModel`]);
+//! - [`state`]: byte-exact checkpoints;
+//! - [`vtk`]: `.vtu` output for ParaView.
+
+// Element loops index arrays with the indices of the formulas (node i, component a), which
+// reads closer to the equations than iterator chains; `!(x > 0.0)` is how NaN is rejected.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod body;
+pub mod component;
+pub mod fem;
+pub mod mesh;
+pub mod rheology;
+pub mod state;
+pub mod vtk;
+
+pub use component::SolidModel;

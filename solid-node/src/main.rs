@@ -1,4 +1,3 @@
-fn main() {
-    eprintln!("solid-node: the model is not implemented yet; this binary refuses to start");
-    std::process::exit(2);
+fn main() -> std::process::ExitCode {
+    schemas::bus::component_main("solid", solid_node::SolidModel::new)
 }

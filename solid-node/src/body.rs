@@ -1,0 +1,698 @@
+//! The rockfill body: Lagrangian nodes and their state, boundary conditions from the flume
+//! geometry, the PFEM step (implicit FEM solve, node motion, conditional remeshing) and the
+//! rest-state effective pressure used by the rigid rockfill and the initial state.
+
+use crate::fem::{self, FemError, Numerics, Previous, Problem};
+use crate::mesh::{self, Mesh};
+use crate::rheology::Rheology;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// An axis-aligned rectangle [m] (an obstacle, or the bounding box).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Rect {
+    pub x_min: f64,
+    pub x_max: f64,
+    pub z_min: f64,
+    pub z_max: f64,
+}
+
+impl Rect {
+    pub fn contains(&self, p: [f64; 2]) -> bool {
+        p[0] >= self.x_min && p[0] <= self.x_max && p[1] >= self.z_min && p[1] <= self.z_max
+    }
+    fn strictly_contains(&self, p: [f64; 2], tol: f64) -> bool {
+        p[0] > self.x_min + tol
+            && p[0] < self.x_max - tol
+            && p[1] > self.z_min + tol
+            && p[1] < self.z_max - tol
+    }
+}
+
+/// Which exchange of the Darcy force the solid receives (MODEL.md section 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DragExchange {
+    /// The source's form: the solid receives D per unit volume (the fluid loses n D).
+    #[default]
+    Source,
+    /// Momentum-consistent: the solid receives n D.
+    MomentumConsistent,
+}
+
+/// Physical and numerical configuration of a body.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodyConfig {
+    /// Dry bulk density rho_s [kg/m3].
+    pub density: f64,
+    /// Porosity n of the rockfill [1].
+    pub porosity: f64,
+    pub rheology: Rheology,
+    /// Water density rho_f [kg/m3] (only the buoyancy of the rest state uses it directly).
+    pub fluid_density: f64,
+    /// Gravitational acceleration g [m/s2], acting along -z.
+    pub gravity: f64,
+    pub drag_exchange: DragExchange,
+    /// Height of the flume bottom [m]: nodes on it are fixed.
+    pub bottom_z: f64,
+    /// Fixed impermeable obstacles: slip on their faces (normal velocity zero).
+    pub obstacles: Vec<Rect>,
+    /// Nodes leaving it are removed.
+    pub bounding_box: Rect,
+    /// Alpha-shape factor: a triangle belongs to the body when its circumradius is below
+    /// alpha h, h the initial mean edge length [1].
+    pub alpha: f64,
+    /// Remesh when an element's quality (1 equilateral, 0 flat) falls below this and below
+    /// its quality when it was meshed [1].
+    pub remesh_quality: f64,
+    pub numerics: Numerics,
+    /// How many times a failing step may be halved before it is an error.
+    pub max_step_halvings: u32,
+    /// Displacement beyond which a node counts as failed [m] (MODEL.md section 4).
+    pub failure_threshold: f64,
+    /// x of the initial, undeformed downstream toe [m].
+    pub x_toe: f64,
+    /// Restore the body's area after each step that moved it (see `Body::correct_area`).
+    pub area_correction: bool,
+}
+
+/// Timings and counts of the last step (for the benchmark and the step note).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepStats {
+    pub picard_iterations: u32,
+    pub substeps: u32,
+    pub remeshed: bool,
+    /// Steps (or substeps) that needed a fallback iteration (see `fem::solve_step`).
+    pub fallbacks: u32,
+    pub assembly_seconds: f64,
+    pub solve_seconds: f64,
+    pub remesh_seconds: f64,
+}
+
+/// The body's state. Nodes carry everything; triangles only connect them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Body {
+    pub config: BodyConfig,
+    /// Current positions [m].
+    pub nodes: Vec<[f64; 2]>,
+    /// Positions at the start of the run [m] (B uses them).
+    pub initial: Vec<[f64; 2]>,
+    pub velocity: Vec<[f64; 2]>,
+    pub acceleration: Vec<[f64; 2]>,
+    /// Effective pressure p'_s [Pa].
+    pub pressure: Vec<f64>,
+    pub triangles: Vec<[usize; 3]>,
+    /// Quality of each triangle when it was created: remeshing compares against it.
+    pub quality_at_mesh: Vec<f64>,
+    /// Apparent viscosity per triangle [Pa s].
+    pub viscosity: Vec<f64>,
+    /// Equivalent shear rate per triangle [1/s].
+    pub shear_rate: Vec<f64>,
+    pub fixed: Vec<[bool; 2]>,
+    pub pressure_fixed: Vec<bool>,
+    /// Water pressure at the nodes [Pa] (input).
+    pub water_pressure: Vec<f64>,
+    /// Darcy force D at the nodes [N/m3] (input).
+    pub darcy_force: Vec<[f64; 2]>,
+    /// Bumps whenever the node set or the triangles change.
+    pub mesh_version: u64,
+    /// Mesh size h: mean edge length of the initial mesh [m].
+    pub mesh_size: f64,
+    pub remesh_count: u64,
+    pub step_count: u64,
+    pub last: StepStats,
+    /// The area the body must keep [m2] (its initial area, less what left the bounding box).
+    pub target_area: f64,
+    /// Net area restored by the area correction so far [m2] (the raw numerical loss).
+    pub area_corrected: f64,
+    /// Sparsity pattern and symbolic factorisation of the current mesh (not state).
+    pub solver_cache: fem::PatternCache,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BodyError {
+    #[error(transparent)]
+    Fem(#[from] FemError),
+    #[error(transparent)]
+    Mesh(#[from] mesh::MeshError),
+    #[error("{0}")]
+    Invalid(String),
+}
+
+const GEOMETRY_TOL: f64 = 1e-9;
+
+impl Body {
+    pub fn new(mesh: Mesh, config: BodyConfig) -> Result<Self, BodyError> {
+        let n = mesh.nodes.len();
+        if mesh.triangles.is_empty() {
+            return Err(BodyError::Invalid("the body has no triangles".into()));
+        }
+        let mesh_size = mesh.mean_edge_length();
+        let quality_at_mesh = mesh.qualities();
+        let mut body = Body {
+            config,
+            initial: mesh.nodes.clone(),
+            nodes: mesh.nodes,
+            velocity: vec![[0.0; 2]; n],
+            acceleration: vec![[0.0; 2]; n],
+            pressure: vec![0.0; n],
+            viscosity: vec![0.0; mesh.triangles.len()],
+            shear_rate: vec![0.0; mesh.triangles.len()],
+            triangles: mesh.triangles,
+            quality_at_mesh,
+            fixed: vec![[false; 2]; n],
+            pressure_fixed: vec![false; n],
+            water_pressure: vec![0.0; n],
+            darcy_force: vec![[0.0; 2]; n],
+            mesh_version: 0,
+            mesh_size,
+            remesh_count: 0,
+            step_count: 0,
+            last: StepStats::default(),
+            target_area: 0.0,
+            area_corrected: 0.0,
+            solver_cache: fem::PatternCache::default(),
+        };
+        body.update_constraints();
+        body.update_free_surface();
+        body.target_area = body.area();
+        body.viscosity = vec![body.config.rheology.fluidised_viscosity; body.triangles.len()];
+        Ok(body)
+    }
+
+    pub fn mesh(&self) -> Mesh {
+        Mesh {
+            nodes: self.nodes.clone(),
+            triangles: self.triangles.clone(),
+        }
+    }
+
+    /// Velocity constraints from the positions: the flume bottom holds a node (no slip);
+    /// an obstacle face holds its normal component (slip).
+    fn update_constraints(&mut self) {
+        let tol = GEOMETRY_TOL.max(1e-9 * self.mesh_size);
+        for (i, p) in self.nodes.iter().enumerate() {
+            let mut f = [false; 2];
+            if p[1] <= self.config.bottom_z + tol {
+                f = [true, true];
+            }
+            for r in &self.config.obstacles {
+                let within_z = p[1] >= r.z_min - tol && p[1] <= r.z_max + tol;
+                let within_x = p[0] >= r.x_min - tol && p[0] <= r.x_max + tol;
+                if within_z && ((p[0] - r.x_min).abs() <= tol || (p[0] - r.x_max).abs() <= tol) {
+                    f[0] = true;
+                }
+                if within_x && ((p[1] - r.z_min).abs() <= tol || (p[1] - r.z_max).abs() <= tol) {
+                    f[1] = true;
+                }
+            }
+            self.fixed[i] = f;
+        }
+    }
+
+    fn on_wall(&self, p: [f64; 2]) -> bool {
+        let tol = GEOMETRY_TOL.max(1e-9 * self.mesh_size);
+        if p[1] <= self.config.bottom_z + tol {
+            return true;
+        }
+        self.config.obstacles.iter().any(|r| {
+            let within_z = p[1] >= r.z_min - tol && p[1] <= r.z_max + tol;
+            let within_x = p[0] >= r.x_min - tol && p[0] <= r.x_max + tol;
+            (within_z && ((p[0] - r.x_min).abs() <= tol || (p[0] - r.x_max).abs() <= tol))
+                || (within_x && ((p[1] - r.z_min).abs() <= tol || (p[1] - r.z_max).abs() <= tol))
+        })
+    }
+
+    /// The free surface: nodes on a boundary edge that does not lie on the bottom or an
+    /// obstacle. p'_s = 0 there (the grain skeleton carries no pressure at its surface).
+    fn update_free_surface(&mut self) {
+        self.pressure_fixed = vec![false; self.nodes.len()];
+        let mesh = Mesh {
+            nodes: Vec::new(),
+            triangles: self.triangles.clone(),
+        };
+        for [a, b] in mesh.boundary_edges() {
+            let (pa, pb) = (self.nodes[a], self.nodes[b]);
+            let mid = [0.5 * (pa[0] + pb[0]), 0.5 * (pa[1] + pb[1])];
+            if !self.on_wall(mid) {
+                self.pressure_fixed[a] = true;
+                self.pressure_fixed[b] = true;
+            }
+        }
+    }
+
+    /// Body forces: gravity and drag at the nodes, the pore-pressure gradient per element.
+    fn forces(&self) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+        let c = &self.config;
+        let drag_factor = match c.drag_exchange {
+            DragExchange::Source => 1.0,
+            DragExchange::MomentumConsistent => c.porosity,
+        };
+        let nodal: Vec<[f64; 2]> = self
+            .darcy_force
+            .iter()
+            .map(|d| {
+                [
+                    drag_factor * d[0],
+                    -c.density * c.gravity + drag_factor * d[1],
+                ]
+            })
+            .collect();
+        let element: Vec<[f64; 2]> = self
+            .triangles
+            .iter()
+            .map(|&tri| match fem::element(&self.nodes, tri) {
+                Some(el) => {
+                    let mut g = [0.0; 2];
+                    for k in 0..3 {
+                        for d in 0..2 {
+                            g[d] += self.water_pressure[tri[k]] * el.grad[k][d];
+                        }
+                    }
+                    [-(1.0 - c.porosity) * g[0], -(1.0 - c.porosity) * g[1]]
+                }
+                None => [0.0; 2],
+            })
+            .collect();
+        (nodal, element)
+    }
+
+    /// Effective pressure of the body held at rest under its current loads (the rigid
+    /// rockfill's pressure and the initial state of the PFEM body).
+    pub fn compute_rest_pressure(&mut self) -> Result<(), BodyError> {
+        let (nodal, element) = self.forces();
+        self.pressure = fem::rest_pressure(
+            &self.nodes,
+            &self.triangles,
+            &self.pressure_fixed,
+            &nodal,
+            &element,
+        )?;
+        let rest_mu: Vec<f64> = self
+            .triangles
+            .iter()
+            .map(|t| {
+                let p = (self.pressure[t[0]] + self.pressure[t[1]] + self.pressure[t[2]]) / 3.0;
+                self.config.rheology.apparent_viscosity(p, 0.0)
+            })
+            .collect();
+        self.viscosity = rest_mu;
+        self.shear_rate = vec![0.0; self.triangles.len()];
+        Ok(())
+    }
+
+    /// Advance the PFEM body by dt, halving the step on failure up to `max_step_halvings`.
+    pub fn advance(&mut self, dt: f64) -> Result<StepStats, BodyError> {
+        let saved = self.clone();
+        let mut pieces = 1u32;
+        loop {
+            let mut stats = StepStats {
+                substeps: pieces,
+                ..Default::default()
+            };
+            let mut result = Ok(());
+            for _ in 0..pieces {
+                match self.advance_once(dt / pieces as f64) {
+                    Ok(s) => {
+                        stats.picard_iterations += s.picard_iterations;
+                        stats.remeshed |= s.remeshed;
+                        stats.fallbacks += s.fallbacks;
+                        stats.assembly_seconds += s.assembly_seconds;
+                        stats.solve_seconds += s.solve_seconds;
+                        stats.remesh_seconds += s.remesh_seconds;
+                    }
+                    Err(e) => {
+                        result = Err(e);
+                        break;
+                    }
+                }
+            }
+            match result {
+                Ok(()) => {
+                    self.step_count += 1;
+                    self.last = stats;
+                    return Ok(stats);
+                }
+                Err(e) => {
+                    let halvings = pieces.trailing_zeros();
+                    *self = saved.clone();
+                    if halvings >= self.config.max_step_halvings {
+                        return Err(e);
+                    }
+                    pieces *= 2;
+                }
+            }
+        }
+    }
+
+    fn advance_once(&mut self, dt: f64) -> Result<StepStats, BodyError> {
+        let (nodal, element) = self.forces();
+        let problem = Problem {
+            nodes: &self.nodes,
+            triangles: &self.triangles,
+            fixed: &self.fixed,
+            pressure_fixed: &self.pressure_fixed,
+            density: self.config.density,
+            rheology: self.config.rheology,
+            nodal_force: &nodal,
+            element_force: &element,
+        };
+        let prev = Previous {
+            velocity: &self.velocity,
+            acceleration: &self.acceleration,
+            pressure: &self.pressure,
+        };
+        let sol = fem::solve_step_cached(
+            &problem,
+            &prev,
+            &self.config.numerics,
+            dt,
+            &mut self.solver_cache,
+        )?;
+        let mut stats = StepStats {
+            picard_iterations: sol.iterations,
+            substeps: 1,
+            remeshed: false,
+            fallbacks: u32::from(sol.fallback > 0),
+            assembly_seconds: sol.assembly_seconds,
+            solve_seconds: sol.solve_seconds,
+            remesh_seconds: 0.0,
+        };
+        // Newmark-Bossak position update, beta = (1 - alpha)^2 / 4.
+        let alpha = self.config.numerics.bossak_alpha;
+        let beta = 0.25 * (1.0 - alpha) * (1.0 - alpha);
+        let mut moved = false;
+        for i in 0..self.nodes.len() {
+            for c in 0..2 {
+                let dx = dt * self.velocity[i][c]
+                    + dt * dt
+                        * ((0.5 - beta) * self.acceleration[i][c] + beta * sol.acceleration[i][c]);
+                if dx != 0.0 {
+                    moved = true;
+                }
+                self.nodes[i][c] += dx;
+            }
+        }
+        self.velocity = sol.velocity;
+        self.acceleration = sol.acceleration;
+        self.pressure = sol.pressure;
+        self.viscosity = sol.viscosity;
+        self.shear_rate = sol.shear_rate;
+        if moved {
+            self.enforce_contacts();
+        }
+        let t0 = Instant::now();
+        let removed = self.remove_escaped_nodes();
+        let distorted = moved && self.is_distorted();
+        if removed || distorted {
+            self.remesh()?;
+            stats.remeshed = true;
+        }
+        if moved {
+            self.update_constraints();
+            self.update_free_surface();
+            if self.config.area_correction {
+                self.correct_area();
+            }
+        }
+        stats.remesh_seconds = t0.elapsed().as_secs_f64();
+        Ok(stats)
+    }
+
+    /// Nodes that crossed the bottom or entered an obstacle are put back on its surface and
+    /// lose the velocity component into it.
+    fn enforce_contacts(&mut self) {
+        let bottom = self.config.bottom_z;
+        let tol = GEOMETRY_TOL.max(1e-9 * self.mesh_size);
+        for i in 0..self.nodes.len() {
+            let p = &mut self.nodes[i];
+            if p[1] < bottom {
+                p[1] = bottom;
+                self.velocity[i] = [0.0; 2];
+                self.acceleration[i] = [0.0; 2];
+            }
+            for r in &self.config.obstacles {
+                if r.strictly_contains(*p, tol) {
+                    // Project onto the nearest face.
+                    let d = [
+                        p[0] - r.x_min,
+                        r.x_max - p[0],
+                        p[1] - r.z_min,
+                        r.z_max - p[1],
+                    ];
+                    let k = (0..4).min_by(|&a, &b| d[a].total_cmp(&d[b])).unwrap_or(0);
+                    match k {
+                        0 => p[0] = r.x_min,
+                        1 => p[0] = r.x_max,
+                        2 => p[1] = r.z_min,
+                        _ => p[1] = r.z_max,
+                    }
+                    let c = if k < 2 { 0 } else { 1 };
+                    self.velocity[i][c] = 0.0;
+                    self.acceleration[i][c] = 0.0;
+                }
+            }
+        }
+    }
+
+    fn is_distorted(&self) -> bool {
+        self.triangles
+            .iter()
+            .zip(&self.quality_at_mesh)
+            .any(|(&[a, b, c], &q0)| {
+                let q = mesh::quality(self.nodes[a], self.nodes[b], self.nodes[c]);
+                q <= 0.0 || (q < self.config.remesh_quality && q < q0)
+            })
+    }
+
+    /// Remove the nodes outside the bounding box; true if any was removed.
+    /// Restore the body's area (the material is incompressible) by moving the free-surface
+    /// nodes along their outward normal by the same distance. The discrete motion of a P1
+    /// field and the alpha shape lose area; a loss below 1e-9 of the area (a creeping body)
+    /// is left alone so that a resting body stays exactly where it is.
+    fn correct_area(&mut self) {
+        let deficit = self.target_area - self.area();
+        if !(deficit.abs() > 1e-9 * self.target_area) {
+            return;
+        }
+        let mesh = Mesh {
+            nodes: Vec::new(),
+            triangles: self.triangles.clone(),
+        };
+        let mut normal = vec![[0.0; 2]; self.nodes.len()];
+        for [a, b] in mesh.boundary_edges() {
+            if !(self.pressure_fixed[a] && self.pressure_fixed[b]) {
+                continue;
+            }
+            let (pa, pb) = (self.nodes[a], self.nodes[b]);
+            // Body on the left of a -> b: the outward normal (length = edge length) is (dz, -dx).
+            let n = [pb[1] - pa[1], -(pb[0] - pa[0])];
+            for i in [a, b] {
+                normal[i][0] += 0.5 * n[0];
+                normal[i][1] += 0.5 * n[1];
+            }
+        }
+        // Moving node i by delta * unit normal sweeps about delta * |normal_i| of area.
+        let movable = |i: usize, f: &[[bool; 2]]| !f[i][0] && !f[i][1];
+        let sweep: f64 = (0..self.nodes.len())
+            .filter(|&i| movable(i, &self.fixed))
+            .map(|i| normal[i][0].hypot(normal[i][1]))
+            .sum();
+        if !(sweep > 0.0) {
+            return;
+        }
+        let delta = deficit / sweep;
+        for i in 0..self.nodes.len() {
+            let len = normal[i][0].hypot(normal[i][1]);
+            if movable(i, &self.fixed) && len > 0.0 {
+                self.nodes[i][0] += delta * normal[i][0] / len;
+                self.nodes[i][1] += delta * normal[i][1] / len;
+            }
+        }
+        self.area_corrected += deficit;
+        self.enforce_contacts();
+    }
+
+    fn remove_escaped_nodes(&mut self) -> bool {
+        let keep: Vec<bool> = self
+            .nodes
+            .iter()
+            .map(|&p| self.config.bounding_box.contains(p))
+            .collect();
+        if keep.iter().all(|&k| k) {
+            return false;
+        }
+        // The material that left takes its area with it: the triangles touching a removed node.
+        let lost: f64 = self
+            .triangles
+            .iter()
+            .filter(|t| t.iter().any(|&i| !keep[i]))
+            .map(|t| mesh::signed_area(self.nodes[t[0]], self.nodes[t[1]], self.nodes[t[2]]))
+            .sum();
+        self.target_area = (self.target_area - lost).max(0.0);
+        let filter = |v: &mut Vec<[f64; 2]>| {
+            let mut k = keep.iter();
+            v.retain(|_| *k.next().unwrap_or(&true));
+        };
+        filter(&mut self.nodes);
+        filter(&mut self.initial);
+        filter(&mut self.velocity);
+        filter(&mut self.acceleration);
+        filter(&mut self.darcy_force);
+        let mut k = keep.iter();
+        self.pressure.retain(|_| *k.next().unwrap_or(&true));
+        let mut k = keep.iter();
+        self.water_pressure.retain(|_| *k.next().unwrap_or(&true));
+        let mut k = keep.iter();
+        self.fixed.retain(|_| *k.next().unwrap_or(&true));
+        let mut k = keep.iter();
+        self.pressure_fixed.retain(|_| *k.next().unwrap_or(&true));
+        true
+    }
+
+    /// PFEM remeshing: Delaunay of the node cloud trimmed by the alpha shape. The nodes keep
+    /// their state (the node set is unchanged), so no interpolation is needed; element
+    /// quantities are recomputed from the nodal fields.
+    pub fn remesh(&mut self) -> Result<(), BodyError> {
+        self.triangles = mesh::alpha_shape(&self.nodes, self.config.alpha, self.mesh_size)?;
+        if self.triangles.is_empty() {
+            return Err(BodyError::Invalid(
+                "the alpha shape left no triangle".into(),
+            ));
+        }
+        self.quality_at_mesh = self
+            .triangles
+            .iter()
+            .map(|&[a, b, c]| mesh::quality(self.nodes[a], self.nodes[b], self.nodes[c]))
+            .collect();
+        let elements: Vec<fem::Element> = self
+            .triangles
+            .iter()
+            .filter_map(|&t| fem::element(&self.nodes, t))
+            .collect();
+        let rheology = self.config.rheology;
+        self.shear_rate = elements
+            .iter()
+            .zip(&self.triangles)
+            .map(|(el, &t)| {
+                let [exx, ezz, exz] = fem::strain_rate(el, t, &self.velocity);
+                crate::rheology::shear_rate(exx, ezz, exz)
+            })
+            .collect();
+        self.viscosity = self
+            .triangles
+            .iter()
+            .zip(&self.shear_rate)
+            .map(|(t, &g)| {
+                rheology.apparent_viscosity(
+                    (self.pressure[t[0]] + self.pressure[t[1]] + self.pressure[t[2]]) / 3.0,
+                    g,
+                )
+            })
+            .collect();
+        self.mesh_version += 1;
+        self.remesh_count += 1;
+        Ok(())
+    }
+
+    pub fn displacement(&self) -> Vec<[f64; 2]> {
+        self.nodes
+            .iter()
+            .zip(&self.initial)
+            .map(|(p, q)| [p[0] - q[0], p[1] - q[1]])
+            .collect()
+    }
+
+    /// Largest nodal displacement [m].
+    pub fn max_displacement(&self) -> f64 {
+        self.displacement()
+            .iter()
+            .map(|d| d[0].hypot(d[1]))
+            .fold(0.0, f64::max)
+    }
+
+    /// Advance of failure B [m] (MODEL.md section 4): x_toe minus the initial x of the
+    /// highest (by initial z) failed node; 0 when no node has failed.
+    pub fn advance_of_failure(&self) -> f64 {
+        let thr = self.config.failure_threshold;
+        let highest = self
+            .displacement()
+            .iter()
+            .zip(&self.initial)
+            .filter(|(d, _)| d[0].hypot(d[1]) > thr)
+            .map(|(_, p)| *p)
+            .max_by(|a, b| a[1].total_cmp(&b[1]).then(b[0].total_cmp(&a[0])));
+        highest.map_or(0.0, |p| self.config.x_toe - p[0])
+    }
+
+    /// Yielded flag per triangle: the regularised stress has mobilised 99 % of the yield
+    /// stress (m gamma_dot > ln 100) and the material is in compression.
+    pub fn yielded(&self) -> Vec<bool> {
+        self.shear_rate
+            .iter()
+            .map(|&g| self.config.rheology.mobilised_fraction(g) > 0.99)
+            .collect()
+    }
+
+    /// Kinetic energy per metre of width [J/m], with the lumped mass.
+    pub fn kinetic_energy(&self) -> f64 {
+        let mut mass = vec![0.0; self.nodes.len()];
+        for t in &self.triangles {
+            let [a, b, c] = t.map(|i| self.nodes[i]);
+            let m = self.config.density * mesh::signed_area(a, b, c).abs() / 3.0;
+            for &i in t {
+                mass[i] += m;
+            }
+        }
+        mass.iter()
+            .zip(&self.velocity)
+            .map(|(m, u)| 0.5 * m * (u[0] * u[0] + u[1] * u[1]))
+            .sum()
+    }
+
+    /// Area of the body [m2].
+    pub fn area(&self) -> f64 {
+        self.triangles
+            .iter()
+            .map(|t| mesh::signed_area(self.nodes[t[0]], self.nodes[t[1]], self.nodes[t[2]]))
+            .sum()
+    }
+}
+
+impl BodyConfig {
+    /// The reference rockfill of MODEL.md section 5 (dry density 1490 kg/m3, n = 0.41,
+    /// phi' = 41 degrees) with the documented defaults mu_s = 50 Pa s and m = 1e4 s, water
+    /// 1000 kg/m3, g = 9.81 m/s2, the flume bottom at z = 0, no obstacle, a bounding box the
+    /// caller should narrow.
+    pub fn reference() -> Self {
+        BodyConfig {
+            density: 1490.0,
+            porosity: 0.41,
+            rheology: Rheology {
+                fluidised_viscosity: 50.0,
+                regularisation: 1.0e4,
+                tan_friction: 41f64.to_radians().tan(),
+                cohesion: 0.0,
+            },
+            fluid_density: 1000.0,
+            gravity: 9.81,
+            drag_exchange: DragExchange::Source,
+            bottom_z: 0.0,
+            obstacles: Vec::new(),
+            bounding_box: Rect {
+                x_min: -1.0e3,
+                x_max: 1.0e3,
+                z_min: -1.0e3,
+                z_max: 1.0e3,
+            },
+            alpha: 1.4,
+            remesh_quality: 0.2,
+            numerics: Numerics::default(),
+            max_step_halvings: 4,
+            failure_threshold: 0.03,
+            x_toe: 0.0,
+            area_correction: true,
+        }
+    }
+}

@@ -1,0 +1,767 @@
+//! The `solid` component: the rockfill body behind the contract (`schemas::Model`), with the
+//! variables of docs/VARIABLES.md. Two models share it: `pfem` (the viscoplastic body) and
+//! `rigid` (the same mesh, never moving, for uncoupled runs).
+
+use crate::body::{Body, BodyConfig, BodyError, DragExchange, Rect};
+use crate::fem::{FemError, Numerics};
+use crate::mesh::{self, polygon_area};
+use crate::rheology::Rheology;
+use crate::state;
+use schemas::{
+    Causality, ComponentInfo, Field, IndexField, Location, Model, ModelError, Params, StepOutcome,
+    Value, ValueKind, VariableInfo,
+};
+use serde::Deserialize;
+
+/// Which rockfill model the case asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelKind {
+    #[default]
+    Pfem,
+    Rigid,
+}
+
+/// Material of the rockfill (MODEL.md sections 2 and 5).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialParams {
+    /// Dry bulk density rho_s [kg/m3].
+    #[serde(default = "d_density")]
+    pub density: f64,
+    /// Porosity n [1].
+    #[serde(default = "d_porosity")]
+    pub porosity: f64,
+    /// Internal friction angle phi' [degrees].
+    #[serde(default = "d_phi")]
+    pub friction_angle_deg: f64,
+    /// Fluidised viscosity mu_s [Pa s].
+    #[serde(default = "d_mu_s")]
+    pub mu_s: f64,
+    /// Papanastasiou regularisation m [s].
+    #[serde(default = "d_m")]
+    pub m: f64,
+    /// The slope of the yield stress tau_0 = p'_s k: `tan_phi` (MODEL.md, k = tan(phi'),
+    /// default) or `sin_phi` (k = sin(phi'): the plane-strain Mohr-Coulomb match, since the
+    /// equivalent shear stress is the radius of the Mohr circle and p' its centre). With
+    /// `tan_phi` the body fails like a Mohr-Coulomb material of angle asin(tan(phi')).
+    #[serde(default)]
+    pub yield_slope: YieldSlope,
+}
+
+/// See [`MaterialParams::yield_slope`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum YieldSlope {
+    #[default]
+    TanPhi,
+    SinPhi,
+}
+
+fn d_density() -> f64 {
+    1490.0
+}
+fn d_porosity() -> f64 {
+    0.41
+}
+fn d_phi() -> f64 {
+    41.0
+}
+fn d_mu_s() -> f64 {
+    50.0
+}
+fn d_m() -> f64 {
+    1.0e4
+}
+fn d_fluid_density() -> f64 {
+    1000.0
+}
+fn d_gravity() -> f64 {
+    9.81
+}
+fn d_threshold() -> f64 {
+    0.03
+}
+fn d_alpha() -> f64 {
+    1.4
+}
+fn d_quality() -> f64 {
+    0.2
+}
+fn d_solver() -> crate::fem::LinearSolver {
+    crate::fem::LinearSolver::Ldlt
+}
+fn d_true() -> bool {
+    true
+}
+fn d_vtk_every() -> u64 {
+    10
+}
+fn d_halvings() -> u32 {
+    4
+}
+
+impl Default for MaterialParams {
+    fn default() -> Self {
+        MaterialParams {
+            density: d_density(),
+            porosity: d_porosity(),
+            friction_angle_deg: d_phi(),
+            mu_s: d_mu_s(),
+            m: d_m(),
+            yield_slope: YieldSlope::TanPhi,
+        }
+    }
+}
+
+/// Numerical settings (all optional).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NumericsParams {
+    #[serde(default = "d_bossak")]
+    pub bossak_alpha: f64,
+    #[serde(default = "d_picard_tol")]
+    pub picard_tolerance: f64,
+    #[serde(default = "d_picard_max")]
+    pub picard_max_iterations: u32,
+    #[serde(default = "d_halvings")]
+    pub max_step_halvings: u32,
+    #[serde(default = "d_alpha")]
+    pub alpha_shape: f64,
+    #[serde(default = "d_quality")]
+    pub remesh_quality: f64,
+    /// Let faer factorise with rayon threads. Off by default: on the 2-core machine shared
+    /// by four processes a sequential LU was 2.4 times faster per iteration (29 ms against
+    /// 70 ms at 3,400 triangles). The setting is process-wide, as the component is a process.
+    #[serde(default)]
+    pub parallel_lu: bool,
+    /// `"ldlt"` (default: symmetric quasi-definite, 2 to 3 times faster, falls back to LU if
+    /// it breaks down) or `"lu"` (pivoting LU); see `fem::LinearSolver`.
+    #[serde(default = "d_solver")]
+    pub linear_solver: crate::fem::LinearSolver,
+    /// Restore the body's area after every step that moved it by moving the free surface
+    /// along its normal (the raw loss is reported as `area_corrected`).
+    #[serde(default = "d_true")]
+    pub area_correction: bool,
+}
+
+fn d_bossak() -> f64 {
+    -0.3
+}
+fn d_picard_tol() -> f64 {
+    1e-4
+}
+fn d_picard_max() -> u32 {
+    60
+}
+
+impl Default for NumericsParams {
+    fn default() -> Self {
+        NumericsParams {
+            bossak_alpha: d_bossak(),
+            picard_tolerance: d_picard_tol(),
+            picard_max_iterations: d_picard_max(),
+            max_step_halvings: d_halvings(),
+            alpha_shape: d_alpha(),
+            remesh_quality: d_quality(),
+            parallel_lu: false,
+            linear_solver: crate::fem::LinearSolver::Ldlt,
+            area_correction: true,
+        }
+    }
+}
+
+/// The component's section of the case.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolidParams {
+    #[serde(default)]
+    pub model: ModelKind,
+    #[serde(default)]
+    pub material: MaterialParams,
+    /// Water density rho_f [kg/m3].
+    #[serde(default = "d_fluid_density")]
+    pub fluid_density: f64,
+    /// g [m/s2], along -z.
+    #[serde(default = "d_gravity")]
+    pub gravity: f64,
+    /// The dam section as a simple polygon of (x, z) vertices [m], either orientation.
+    pub polygon: Vec<[f64; 2]>,
+    /// Wanted number of triangles of the initial mesh (default 3,400, Case A's resolution).
+    #[serde(default)]
+    pub target_triangles: Option<usize>,
+    /// Alternatively the element size h [m] (side of an equilateral triangle).
+    #[serde(default)]
+    pub element_size: Option<f64>,
+    /// Height of the flume bottom [m].
+    #[serde(default)]
+    pub bottom_z: f64,
+    /// Nodes leaving it are removed (default: the polygon's box widened by its size on each side).
+    #[serde(default)]
+    pub bounding_box: Option<Rect>,
+    /// Displacement beyond which a node has failed [m] (MODEL.md section 4).
+    #[serde(default = "d_threshold")]
+    pub failure_threshold: f64,
+    /// x of the initial downstream toe [m] (default: the largest x of the polygon on the bottom).
+    #[serde(default)]
+    pub x_toe: Option<f64>,
+    /// Shared: fixed impermeable obstacles (slip on their faces).
+    #[serde(default)]
+    pub obstacles: Vec<Rect>,
+    #[serde(default)]
+    pub drag_exchange: DragExchange,
+    #[serde(default)]
+    pub numerics: NumericsParams,
+    /// Directory for `.vtu` snapshots of the body (none: no VTK output); created if missing.
+    #[serde(default)]
+    pub vtk_dir: Option<String>,
+    /// Write a snapshot every this many steps (and at the initial state).
+    #[serde(default = "d_vtk_every")]
+    pub vtk_every: u64,
+    /// Shared pieces the orchestrator may inject; accepted and not used by the solid.
+    #[serde(default)]
+    pub grid: Option<serde_json::Value>,
+    #[serde(default)]
+    pub sensors: Option<serde_json::Value>,
+}
+
+/// The solid component.
+#[derive(Debug, Default)]
+pub struct SolidModel {
+    kind: ModelKind,
+    vtk: Option<(std::path::PathBuf, u64)>,
+    steps: u64,
+    body: Option<Body>,
+    /// Time of the last completed step [s].
+    time: f64,
+}
+
+impl SolidModel {
+    pub fn new() -> Self {
+        SolidModel::default()
+    }
+
+    pub fn body(&self) -> Option<&Body> {
+        self.body.as_ref()
+    }
+
+    fn write_vtk(&self) -> Result<(), ModelError> {
+        if let (Some((dir, _)), Some(body)) = (&self.vtk, &self.body) {
+            let path = dir.join(format!("solid_{:06}.vtu", self.steps));
+            crate::vtk::write_vtu(body, &path)
+                .map_err(|e| ModelError::Other(format!("writing {}: {e}", path.display())))?;
+        }
+        Ok(())
+    }
+
+    fn body_ref(&self) -> Result<&Body, ModelError> {
+        self.body
+            .as_ref()
+            .ok_or_else(|| ModelError::OutOfOrder("the solid is not instantiated".into()))
+    }
+
+    fn body_mut(&mut self) -> Result<&mut Body, ModelError> {
+        self.body
+            .as_mut()
+            .ok_or_else(|| ModelError::OutOfOrder("the solid is not instantiated".into()))
+    }
+}
+
+fn positive(name: &str, v: f64) -> Result<(), ModelError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ModelError::BadParameter(format!(
+            "`{name}` must be finite and > 0, got {v}"
+        )))
+    }
+}
+
+/// Build the body from validated parameters (also used by examples and tests).
+pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
+    let m = &p.material;
+    positive("material.density", m.density)?;
+    positive("material.mu_s", m.mu_s)?;
+    positive("material.m", m.m)?;
+    positive("fluid_density", p.fluid_density)?;
+    positive("gravity", p.gravity)?;
+    positive("failure_threshold", p.failure_threshold)?;
+    positive("numerics.alpha_shape", p.numerics.alpha_shape)?;
+    positive("numerics.picard_tolerance", p.numerics.picard_tolerance)?;
+    if !(m.porosity > 0.0 && m.porosity < 1.0) {
+        return Err(ModelError::BadParameter(format!(
+            "`material.porosity` must be in (0, 1), got {}",
+            m.porosity
+        )));
+    }
+    if !(m.friction_angle_deg >= 0.0 && m.friction_angle_deg < 90.0) {
+        return Err(ModelError::BadParameter(format!(
+            "`material.friction_angle_deg` must be in [0, 90), got {}",
+            m.friction_angle_deg
+        )));
+    }
+    if !(p.numerics.bossak_alpha <= 0.0 && p.numerics.bossak_alpha >= -1.0 / 3.0) {
+        return Err(ModelError::BadParameter(format!(
+            "`numerics.bossak_alpha` must be in [-1/3, 0], got {}",
+            p.numerics.bossak_alpha
+        )));
+    }
+    if p.numerics.picard_max_iterations == 0 {
+        return Err(ModelError::BadParameter(
+            "`numerics.picard_max_iterations` must be >= 1".into(),
+        ));
+    }
+    let area = polygon_area(&p.polygon).abs();
+    let target = match (p.target_triangles, p.element_size) {
+        (Some(_), Some(_)) => {
+            return Err(ModelError::BadParameter(
+                "give either `target_triangles` or `element_size`, not both".into(),
+            ))
+        }
+        (Some(n), None) if n >= 2 => n,
+        (Some(n), None) => {
+            return Err(ModelError::BadParameter(format!(
+                "`target_triangles` must be >= 2, got {n}"
+            )))
+        }
+        (None, Some(h)) => {
+            positive("element_size", h)?;
+            ((area / (3f64.sqrt() / 4.0 * h * h)).round() as usize).max(2)
+        }
+        (None, None) => 3400,
+    };
+    if target > 2_000_000 {
+        return Err(ModelError::BadParameter(format!(
+            "{target} triangles is more than this solver is meant for (2e6)"
+        )));
+    }
+    let mesh = mesh::mesh_polygon(&p.polygon, target)
+        .map_err(|e| ModelError::BadParameter(format!("`polygon`: {e}")))?;
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for v in &p.polygon {
+        for c in 0..2 {
+            lo[c] = lo[c].min(v[c]);
+            hi[c] = hi[c].max(v[c]);
+        }
+    }
+    let size = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    let bounding_box = p.bounding_box.unwrap_or(Rect {
+        x_min: lo[0] - size,
+        x_max: hi[0] + size,
+        z_min: p.bottom_z - 0.1 * size,
+        z_max: hi[1] + size,
+    });
+    if !p.polygon.iter().all(|&v| bounding_box.contains(v)) {
+        return Err(ModelError::BadParameter(
+            "`bounding_box` does not contain the dam polygon".into(),
+        ));
+    }
+    let tol = 1e-9 * size.max(1.0);
+    let x_toe = match p.x_toe {
+        Some(x) => x,
+        None => p
+            .polygon
+            .iter()
+            .filter(|v| (v[1] - p.bottom_z).abs() <= tol)
+            .map(|v| v[0])
+            .fold(f64::NEG_INFINITY, f64::max),
+    };
+    if !x_toe.is_finite() {
+        return Err(ModelError::BadParameter(
+            "no polygon vertex lies on the bottom: give `x_toe`".into(),
+        ));
+    }
+    let config = BodyConfig {
+        density: m.density,
+        porosity: m.porosity,
+        rheology: Rheology {
+            fluidised_viscosity: m.mu_s,
+            regularisation: m.m,
+            tan_friction: match m.yield_slope {
+                YieldSlope::TanPhi => m.friction_angle_deg.to_radians().tan(),
+                YieldSlope::SinPhi => m.friction_angle_deg.to_radians().sin(),
+            },
+            cohesion: 0.0,
+        },
+        fluid_density: p.fluid_density,
+        gravity: p.gravity,
+        drag_exchange: p.drag_exchange,
+        bottom_z: p.bottom_z,
+        obstacles: p.obstacles.clone(),
+        bounding_box,
+        alpha: p.numerics.alpha_shape,
+        remesh_quality: p.numerics.remesh_quality,
+        numerics: Numerics {
+            bossak_alpha: p.numerics.bossak_alpha,
+            picard_tolerance: p.numerics.picard_tolerance,
+            picard_max_iterations: p.numerics.picard_max_iterations,
+            linear_solver: p.numerics.linear_solver,
+            ..Numerics::default()
+        },
+        max_step_halvings: p.numerics.max_step_halvings,
+        failure_threshold: p.failure_threshold,
+        x_toe,
+        area_correction: p.numerics.area_correction,
+    };
+    Body::new(mesh, config).map_err(|e| ModelError::BadParameter(e.to_string()))
+}
+
+fn step_error(t: f64, dt: f64, e: BodyError) -> ModelError {
+    let nodes = match &e {
+        BodyError::Fem(FemError::NotConverged { nodes, .. })
+        | BodyError::Fem(FemError::NonFinite { nodes }) => {
+            format!(" (nodes {nodes:?})")
+        }
+        _ => String::new(),
+    };
+    ModelError::StepFailed(format!("solid step from t = {t} s by {dt} s: {e}{nodes}"))
+}
+
+fn interleave(v: &[[f64; 2]]) -> Vec<f64> {
+    v.iter().flat_map(|p| [p[0], p[1]]).collect()
+}
+
+impl Model for SolidModel {
+    fn describe(&self) -> ComponentInfo {
+        use Causality::{Input, Output};
+        use Location::{SolidNodes, SolidTriangles};
+        let f = VariableInfo::field;
+        let s = VariableInfo::scalar;
+        ComponentInfo {
+            name: "solid-node".into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+            role: "solid".into(),
+            variables: vec![
+                f(
+                    "node_pressure",
+                    Input,
+                    SolidNodes,
+                    "Pa",
+                    1,
+                    "water pressure at the nodes",
+                ),
+                f(
+                    "node_darcy_force",
+                    Input,
+                    SolidNodes,
+                    "N/m3",
+                    2,
+                    "Darcy force D per unit volume at the nodes",
+                ),
+                f(
+                    "nodes",
+                    Output,
+                    SolidNodes,
+                    "m",
+                    2,
+                    "current node positions",
+                ),
+                VariableInfo::of_kind(
+                    "triangles",
+                    Output,
+                    ValueKind::Indices,
+                    SolidTriangles,
+                    "-",
+                    3,
+                    "node indices of the triangles, counter-clockwise",
+                ),
+                f(
+                    "displacement",
+                    Output,
+                    SolidNodes,
+                    "m",
+                    2,
+                    "displacement from the initial position",
+                ),
+                f(
+                    "velocity",
+                    Output,
+                    SolidNodes,
+                    "m/s",
+                    2,
+                    "solid velocity u_s",
+                ),
+                f(
+                    "effective_pressure",
+                    Output,
+                    SolidNodes,
+                    "Pa",
+                    1,
+                    "effective pressure p'_s",
+                ),
+                f(
+                    "apparent_viscosity",
+                    Output,
+                    SolidTriangles,
+                    "Pa s",
+                    1,
+                    "regularised Bingham mu_app",
+                ),
+                f(
+                    "yielded",
+                    Output,
+                    SolidTriangles,
+                    "1",
+                    1,
+                    "1 where 99 % of the yield stress is mobilised",
+                ),
+                s(
+                    "advance_of_failure",
+                    Output,
+                    "m",
+                    "B: x_toe minus the initial x of the highest failed node",
+                ),
+                s(
+                    "kinetic_energy",
+                    Output,
+                    "J/m",
+                    "kinetic energy per metre of width",
+                ),
+                s(
+                    "body_area",
+                    Output,
+                    "m2/m",
+                    "area of the body (incompressible: constant)",
+                ),
+                s(
+                    "mesh_version",
+                    Output,
+                    "1",
+                    "bumps whenever nodes or triangles change",
+                ),
+                s("remesh_count", Output, "1", "remeshes since the start"),
+                s(
+                    "picard_iterations",
+                    Output,
+                    "1",
+                    "nonlinear iterations of the last step (all substeps)",
+                ),
+                s(
+                    "substeps",
+                    Output,
+                    "1",
+                    "pieces the last step was split into",
+                ),
+            ],
+            can_get_and_set_state: true,
+            needs_fixed_step: false,
+        }
+    }
+
+    fn instantiate(&mut self, params: &Params) -> Result<(), ModelError> {
+        let p: SolidParams = schemas::params_into(params)?;
+        faer::set_global_parallelism(if p.numerics.parallel_lu {
+            faer::Par::rayon(0)
+        } else {
+            faer::Par::Seq
+        });
+        self.kind = p.model;
+        if p.vtk_every == 0 {
+            return Err(ModelError::BadParameter("`vtk_every` must be >= 1".into()));
+        }
+        self.vtk = match &p.vtk_dir {
+            Some(dir) => {
+                let dir = std::path::PathBuf::from(dir);
+                std::fs::create_dir_all(&dir).map_err(|e| {
+                    ModelError::BadParameter(format!("`vtk_dir` {}: {e}", dir.display()))
+                })?;
+                Some((dir, p.vtk_every))
+            }
+            None => None,
+        };
+        let body = body_from_params(&p)?;
+        tracing::info!(
+            model = ?self.kind,
+            nodes = body.nodes.len(),
+            triangles = body.triangles.len(),
+            area_m2 = body.area(),
+            "solid meshed"
+        );
+        self.body = Some(body);
+        Ok(())
+    }
+
+    fn entries(&self, location: Location) -> Option<usize> {
+        let body = self.body.as_ref()?;
+        match location {
+            Location::SolidNodes => Some(body.nodes.len()),
+            Location::SolidTriangles => Some(body.triangles.len()),
+            _ => None,
+        }
+    }
+
+    fn enter_initialization(&mut self, start_time: f64, _stop_time: f64) -> Result<(), ModelError> {
+        self.time = start_time;
+        Ok(())
+    }
+
+    /// The initial state at rest: the effective pressure under gravity and whatever loads
+    /// were set during initialisation, before any step (no shock at t = 0).
+    fn exit_initialization(&mut self) -> Result<(), ModelError> {
+        let time = self.time;
+        self.body_mut()?
+            .compute_rest_pressure()
+            .map_err(|e| step_error(time, 0.0, e))
+    }
+
+    fn set(&mut self, name: &str, value: Value) -> Result<(), ModelError> {
+        let body = self.body_mut()?;
+        let field = value.into_field().ok_or_else(|| {
+            ModelError::BadValue(format!("`{name}` takes a field on solid_nodes"))
+        })?;
+        if field.mesh_version != body.mesh_version {
+            return Err(ModelError::BadValue(format!(
+                "`{name}` is on mesh version {} but the solid mesh is at version {} (the solid remeshed: map again)",
+                field.mesh_version, body.mesh_version
+            )));
+        }
+        let n = body.nodes.len();
+        match name {
+            "node_pressure" if field.data.len() == n => body.water_pressure = field.data,
+            "node_darcy_force" if field.data.len() == 2 * n => {
+                body.darcy_force = field.data.chunks_exact(2).map(|c| [c[0], c[1]]).collect()
+            }
+            "node_pressure" | "node_darcy_force" => {
+                return Err(ModelError::BadValue(format!(
+                    "`{name}` has {} values for {n} nodes",
+                    field.data.len()
+                )))
+            }
+            other => return Err(ModelError::UnknownVariable(other.into())),
+        }
+        Ok(())
+    }
+
+    fn get(&mut self, name: &str) -> Result<Value, ModelError> {
+        let b = self.body_ref()?;
+        let v = b.mesh_version;
+        let nodes = |data| Value::Field(Field::vector(Location::SolidNodes, v, 2, data));
+        Ok(match name {
+            "node_pressure" => Value::Field(Field::scalar(
+                Location::SolidNodes,
+                v,
+                b.water_pressure.clone(),
+            )),
+            "node_darcy_force" => nodes(interleave(&b.darcy_force)),
+            "nodes" => nodes(interleave(&b.nodes)),
+            "triangles" => Value::Indices(IndexField {
+                location: Location::SolidTriangles,
+                mesh_version: v,
+                components: 3,
+                data: b
+                    .triangles
+                    .iter()
+                    .flat_map(|t| t.map(|i| i as u32))
+                    .collect(),
+            }),
+            "displacement" => nodes(interleave(&b.displacement())),
+            "velocity" => nodes(interleave(&b.velocity)),
+            "effective_pressure" => {
+                Value::Field(Field::scalar(Location::SolidNodes, v, b.pressure.clone()))
+            }
+            "apparent_viscosity" => Value::Field(Field::scalar(
+                Location::SolidTriangles,
+                v,
+                b.viscosity.clone(),
+            )),
+            "yielded" => Value::Field(Field::scalar(
+                Location::SolidTriangles,
+                v,
+                b.yielded()
+                    .iter()
+                    .map(|&y| if y { 1.0 } else { 0.0 })
+                    .collect(),
+            )),
+            "advance_of_failure" => Value::f64(match self.kind {
+                ModelKind::Pfem => b.advance_of_failure(),
+                ModelKind::Rigid => 0.0,
+            }),
+            "kinetic_energy" => Value::f64(b.kinetic_energy()),
+            "body_area" => Value::f64(b.area()),
+            "area_corrected" => Value::f64(b.area_corrected),
+            "mesh_version" => Value::f64(v as f64),
+            "remesh_count" => Value::f64(b.remesh_count as f64),
+            "picard_iterations" => Value::f64(b.last.picard_iterations as f64),
+            "substeps" => Value::f64(b.last.substeps as f64),
+            "fallbacks" => Value::f64(b.last.fallbacks as f64),
+            other => return Err(ModelError::UnknownVariable(other.into())),
+        })
+    }
+
+    fn do_step(&mut self, t: f64, dt: f64) -> Result<StepOutcome, ModelError> {
+        let kind = self.kind;
+        let body = self.body_mut()?;
+        let outcome = match kind {
+            ModelKind::Pfem => {
+                let stats = body.advance(dt).map_err(|e| step_error(t, dt, e))?;
+                if stats.substeps > 1 || stats.fallbacks > 0 {
+                    tracing::warn!(
+                        t,
+                        dt,
+                        substeps = stats.substeps,
+                        fallbacks = stats.fallbacks,
+                        iterations = stats.picard_iterations,
+                        "solid step needed halving or the lagged-pressure fallback"
+                    );
+                }
+                if stats.remeshed {
+                    tracing::debug!(
+                        t,
+                        version = body.mesh_version,
+                        nodes = body.nodes.len(),
+                        "solid remeshed"
+                    );
+                }
+                let mut o = StepOutcome::completed(t + dt, stats.substeps);
+                o.note = format!(
+                    "{} nonlinear iterations{}",
+                    stats.picard_iterations,
+                    if stats.remeshed { ", remeshed" } else { "" }
+                );
+                o
+            }
+            ModelKind::Rigid => {
+                // The rigid rockfill does not move; its effective pressure follows the loads.
+                body.compute_rest_pressure()
+                    .map_err(|e| step_error(t, dt, e))?;
+                StepOutcome::completed(t + dt, 1)
+            }
+        };
+        let bad: Vec<usize> = (0..body.nodes.len())
+            .filter(|&i| {
+                !(body.nodes[i]
+                    .iter()
+                    .chain(&body.velocity[i])
+                    .all(|v| v.is_finite())
+                    && body.pressure[i].is_finite())
+            })
+            .take(10)
+            .collect();
+        if !bad.is_empty() {
+            return Err(ModelError::StepFailed(format!(
+                "solid step from t = {t} s by {dt} s: non-finite state at nodes {bad:?}"
+            )));
+        }
+        self.time = t + dt;
+        self.steps += 1;
+        if self
+            .vtk
+            .as_ref()
+            .is_some_and(|(_, every)| self.steps.checked_rem(*every) == Some(0))
+        {
+            self.write_vtk()?;
+        }
+        Ok(outcome)
+    }
+
+    fn get_state(&self) -> Result<Vec<u8>, ModelError> {
+        Ok(state::encode(self.body_ref()?, self.time))
+    }
+
+    fn set_state(&mut self, bytes: &[u8]) -> Result<(), ModelError> {
+        let body = self.body_mut()?;
+        let time = state::decode(body, bytes).map_err(ModelError::BadState)?;
+        self.time = time;
+        Ok(())
+    }
+}

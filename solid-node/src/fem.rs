@@ -1,0 +1,957 @@
+//! The implicit FEM step of the viscoplastic body (MODEL.md section 2): monolithic P1-P1
+//! (u_s, p'_s) with PSPG pressure stabilisation, Bossak time integration and Picard iterations
+//! on the apparent viscosity, solved by faer's sparse LDL^T (symmetric quasi-definite form)
+//! or sparse LU.
+
+use crate::rheology::{shear_rate, Rheology};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering,
+};
+use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::{Pair, SparseColMat, SymbolicSparseColMat};
+use faer::Mat;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Why a FEM step failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FemError {
+    #[error("Picard iterations did not converge in {iterations} iterations (last relative change {change:.3e}); worst nodes {nodes:?}")]
+    NotConverged {
+        iterations: u32,
+        change: f64,
+        nodes: Vec<usize>,
+    },
+    #[error("non-finite value in the solution at nodes {nodes:?}")]
+    NonFinite { nodes: Vec<usize> },
+    #[error("degenerate or inverted element {0}")]
+    BadElement(usize),
+    #[error("linear solver: {0}")]
+    Linear(String),
+}
+
+/// The direct solver of the monolithic system.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LinearSolver {
+    /// Sparse LU with partial pivoting: any system.
+    Lu,
+    /// Sparse LDL^T without pivoting on the symmetric quasi-definite system (velocity block
+    /// positive definite, pressure block negative definite). The two non-symmetric terms are
+    /// treated so that the matrix is symmetric: the PSPG inertia term goes to the right-hand
+    /// side with the current iterate (same converged solution), and the Newton derivative of
+    /// mu_app with respect to p'_s is left out (a partial Newton). Falls back to LU if the
+    /// factorisation breaks down. Default: 2 (Case A) to 3 (Case B) times faster than LU.
+    #[default]
+    Ldlt,
+}
+
+/// Numerical settings of the step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Numerics {
+    /// Bossak alpha (<= 0; -0.3 damps the high frequencies, 0 is the trapezoidal Newmark).
+    pub bossak_alpha: f64,
+    /// Relative change of velocity and effective pressure between Picard iterations below
+    /// which the iteration has converged [1].
+    pub picard_tolerance: f64,
+    /// Iteration cap; reaching it without convergence is a failure.
+    pub picard_max_iterations: u32,
+    /// Velocity below which changes are measured absolutely [m/s] (a resting body has
+    /// velocities near round-off, where a relative criterion means nothing).
+    pub velocity_floor: f64,
+    /// Pressure below which changes are measured absolutely [Pa].
+    pub pressure_floor: f64,
+    /// Take the yield stress p'_s tan(phi') from the effective pressure at the start of the
+    /// step instead of the current iterate, from the first attempt on (false: only when the
+    /// fully implicit iteration fails, see [`solve_step`]). Lagging from the start lets a
+    /// slope that should stand creep at its surface in the first steps (the rest-state
+    /// pressure is not the Stokes pressure), so it is off by default.
+    pub lag_yield_pressure: bool,
+    /// Plain Picard iterations before switching to Newton on the viscous term
+    /// (u32::MAX: Picard only).
+    pub picard_before_newton: u32,
+    /// Weight of the strain-rate derivative in the Newton tangent (1: full Newton, 0:
+    /// Picard). Full Newton overshoots where the regularised law saturates (m gamma_dot ~ 1,
+    /// tangent nearly mu_s); a weight below 1 sits between Picard and Newton.
+    pub newton_weight: f64,
+    pub linear_solver: LinearSolver,
+    /// The Picard fallback may take this many times `picard_max_iterations`.
+    pub picard_fallback_factor: u32,
+}
+
+impl Default for Numerics {
+    fn default() -> Self {
+        Numerics {
+            bossak_alpha: -0.3,
+            picard_tolerance: 1e-4,
+            picard_max_iterations: 60,
+            velocity_floor: 1e-6,
+            pressure_floor: 1.0,
+            picard_before_newton: 3,
+            picard_fallback_factor: 5,
+            newton_weight: 0.5,
+            linear_solver: LinearSolver::Ldlt,
+            lag_yield_pressure: false,
+        }
+    }
+}
+
+/// The discrete problem of one step (geometry and loads frozen at the start of the step).
+pub struct Problem<'a> {
+    pub nodes: &'a [[f64; 2]],
+    pub triangles: &'a [[usize; 3]],
+    /// Velocity components held at zero (bottom: both; an obstacle face: its normal).
+    pub fixed: &'a [[bool; 2]],
+    /// Nodes where p'_s = 0 (the free surface).
+    pub pressure_fixed: &'a [bool],
+    /// Bulk density rho_s [kg/m3].
+    pub density: f64,
+    pub rheology: Rheology,
+    /// Body force per unit volume at the nodes [N/m3] (gravity and drag).
+    pub nodal_force: &'a [[f64; 2]],
+    /// Body force per unit volume constant per element [N/m3] (the pore-pressure gradient term).
+    pub element_force: &'a [[f64; 2]],
+}
+
+/// The state at the start of the step.
+pub struct Previous<'a> {
+    pub velocity: &'a [[f64; 2]],
+    pub acceleration: &'a [[f64; 2]],
+    /// Effective pressure: the Picard iteration starts from it [Pa].
+    pub pressure: &'a [f64],
+}
+
+/// The solution of one step.
+#[derive(Debug, Clone, Default)]
+pub struct Solution {
+    pub velocity: Vec<[f64; 2]>,
+    pub acceleration: Vec<[f64; 2]>,
+    pub pressure: Vec<f64>,
+    /// Apparent viscosity per element [Pa s].
+    pub viscosity: Vec<f64>,
+    /// Equivalent shear rate per element [1/s].
+    pub shear_rate: Vec<f64>,
+    pub iterations: u32,
+    /// Which attempt converged (see [`solve_step`]): 0 implicit Newton, 1 lagged yield
+    /// pressure, 2 lagged Picard.
+    pub fallback: u32,
+    /// Last relative change of the Picard iteration.
+    pub change: f64,
+    pub assembly_seconds: f64,
+    pub solve_seconds: f64,
+}
+
+/// Element geometry: area and the gradients of the three linear shape functions.
+#[derive(Debug, Clone, Copy)]
+pub struct Element {
+    pub area: f64,
+    pub grad: [[f64; 2]; 3],
+}
+
+pub fn element(nodes: &[[f64; 2]], tri: [usize; 3]) -> Option<Element> {
+    let [a, b, c] = tri.map(|i| nodes[i]);
+    let two_area = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
+    if !(two_area > 0.0) {
+        return None;
+    }
+    let p = [a, b, c];
+    let mut grad = [[0.0; 2]; 3];
+    for i in 0..3 {
+        let (j, k) = (p[(i + 1) % 3], p[(i + 2) % 3]);
+        grad[i] = [(j[1] - k[1]) / two_area, (k[0] - j[0]) / two_area];
+    }
+    Some(Element {
+        area: 0.5 * two_area,
+        grad,
+    })
+}
+
+/// Strain rate (eps_xx, eps_zz, eps_xz) of a P1 velocity field on one element [1/s].
+pub fn strain_rate(el: &Element, tri: [usize; 3], velocity: &[[f64; 2]]) -> [f64; 3] {
+    let mut g = [[0.0; 2]; 2]; // g[a][b] = d u_a / d x_b
+    for k in 0..3 {
+        let u = velocity[tri[k]];
+        for a in 0..2 {
+            for b in 0..2 {
+                g[a][b] += u[a] * el.grad[k][b];
+            }
+        }
+    }
+    [g[0][0], g[1][1], 0.5 * (g[0][1] + g[1][0])]
+}
+
+/// Element apparent viscosities and shear rates from a velocity and pressure iterate.
+pub fn element_viscosities(
+    problem: &Problem,
+    elements: &[Element],
+    velocity: &[[f64; 2]],
+    pressure: &[f64],
+) -> (Vec<f64>, Vec<f64>) {
+    elements
+        .par_iter()
+        .zip(problem.triangles.par_iter())
+        .map(|(el, &tri)| {
+            let [exx, ezz, exz] = strain_rate(el, tri, velocity);
+            let gd = shear_rate(exx, ezz, exz);
+            let p_mean = (pressure[tri[0]] + pressure[tri[1]] + pressure[tri[2]]) / 3.0;
+            (problem.rheology.apparent_viscosity(p_mean, gd), gd)
+        })
+        .unzip()
+}
+
+/// Index of the unknowns: 3 per node (u_x, u_z, p'_s).
+fn dof(node: usize, comp: usize) -> usize {
+    3 * node + comp
+}
+
+/// The sparsity pattern of the monolithic matrix on a mesh and its symbolic LU, reused by
+/// every Picard iteration of a step (the pattern depends on the mesh only).
+struct Pattern {
+    symbolic: SymbolicSparseColMat<usize>,
+    argsort: faer::sparse::Argsort<usize>,
+    lu: Option<SymbolicLu<usize>>,
+    cholesky: Option<SymbolicCholesky<usize>>,
+}
+
+/// The last pattern built, with the mesh it was built for. Not part of the physical state:
+/// it compares equal to any other cache and clones cheaply.
+#[derive(Clone, Default)]
+pub struct PatternCache(Option<std::sync::Arc<PatternEntry>>);
+
+/// A pattern with the mesh (triangles, node count) it belongs to.
+pub struct PatternEntry {
+    triangles: Vec<[usize; 3]>,
+    n_nodes: usize,
+    solver: LinearSolver,
+    pattern: Pattern,
+}
+
+impl PartialEq for PatternCache {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl std::fmt::Debug for PatternCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "PatternCache({})",
+            if self.0.is_some() { "built" } else { "empty" }
+        )
+    }
+}
+
+fn pattern(
+    n_nodes: usize,
+    triangles: &[[usize; 3]],
+    solver: LinearSolver,
+) -> Result<Pattern, FemError> {
+    let n = 3 * n_nodes;
+    let mut pairs = Vec::with_capacity(81 * triangles.len() + n);
+    for tri in triangles {
+        for &i in tri {
+            for ci in 0..3 {
+                for &j in tri {
+                    for cj in 0..3 {
+                        pairs.push(Pair::new(dof(i, ci), dof(j, cj)));
+                    }
+                }
+            }
+        }
+    }
+    for d in 0..n {
+        pairs.push(Pair::new(d, d));
+    }
+    let (symbolic, argsort) = SymbolicSparseColMat::try_new_from_indices(n, n, &pairs)
+        .map_err(|e| FemError::Linear(format!("{e:?}")))?;
+    let (lu, cholesky) = match solver {
+        LinearSolver::Lu => (
+            Some(
+                SymbolicLu::try_new(symbolic.as_ref())
+                    .map_err(|e| FemError::Linear(format!("{e:?}")))?,
+            ),
+            None,
+        ),
+        LinearSolver::Ldlt => (
+            None,
+            Some(
+                factorize_symbolic_cholesky(
+                    symbolic.as_ref(),
+                    faer::Side::Lower,
+                    SymmetricOrdering::Amd,
+                    CholeskySymbolicParams::default(),
+                )
+                .map_err(|e| FemError::Linear(format!("{e:?}")))?,
+            ),
+        ),
+    };
+    Ok(Pattern {
+        symbolic,
+        argsort,
+        lu,
+        cholesky,
+    })
+}
+
+/// Solve one implicit step of length `dt`. Attempts, in order, until one converges:
+/// 1. Newton (after a few Picard iterations) with the yield stress from the current iterate
+///    of p'_s (fully implicit);
+/// 2. the same with the yield stress lagged to p'_s at the start of the step (the coupling
+///    of the viscosity to the pressure of the same solve can make the iteration oscillate
+///    where material yields fast; lagged, Newton is as robust as for a plain Bingham fluid,
+///    at an O(dt) error in tau_0);
+/// 3. lagged plain Picard (globally convergent, slow) with `picard_fallback_factor` times
+///    the cap.
+///
+/// The iteration count reported is the total over the attempts; `fallback` says which one
+/// converged (0, 1, 2).
+pub fn solve_step(
+    problem: &Problem,
+    prev: &Previous,
+    numerics: &Numerics,
+    dt: f64,
+) -> Result<Solution, FemError> {
+    solve_step_cached(problem, prev, numerics, dt, &mut PatternCache::default())
+}
+
+/// [`solve_step`] reusing the sparsity pattern and symbolic factorisation of the last call
+/// when the mesh is the same (most steps: a body remeshes only when it has distorted). If the
+/// LDLT factorisation (no pivoting) breaks down or gives non-finite values, the step is
+/// redone with the pivoting LU.
+pub fn solve_step_cached(
+    problem: &Problem,
+    prev: &Previous,
+    numerics: &Numerics,
+    dt: f64,
+    cache: &mut PatternCache,
+) -> Result<Solution, FemError> {
+    match solve_step_attempts(problem, prev, numerics, dt, cache) {
+        Err(FemError::Linear(_) | FemError::NonFinite { .. })
+            if numerics.linear_solver == LinearSolver::Ldlt =>
+        {
+            let lu = Numerics {
+                linear_solver: LinearSolver::Lu,
+                ..*numerics
+            };
+            solve_step_attempts(problem, prev, &lu, dt, cache)
+        }
+        other => other,
+    }
+}
+
+fn solve_step_attempts(
+    problem: &Problem,
+    prev: &Previous,
+    numerics: &Numerics,
+    dt: f64,
+    cache: &mut PatternCache,
+) -> Result<Solution, FemError> {
+    let attempts = [
+        *numerics,
+        Numerics {
+            lag_yield_pressure: true,
+            ..*numerics
+        },
+        Numerics {
+            lag_yield_pressure: true,
+            picard_before_newton: u32::MAX,
+            picard_max_iterations: numerics
+                .picard_max_iterations
+                .saturating_mul(numerics.picard_fallback_factor),
+            ..*numerics
+        },
+    ];
+    let mut spent = 0;
+    let mut last_error = None;
+    for (k, attempt) in attempts.iter().enumerate() {
+        if k == 1 && numerics.lag_yield_pressure {
+            continue; // already lagged: the second attempt would repeat the first
+        }
+        match solve_step_with(problem, prev, attempt, dt, cache) {
+            Ok(mut s) => {
+                s.iterations += spent;
+                s.fallback = k as u32;
+                return Ok(s);
+            }
+            Err(FemError::NotConverged {
+                iterations,
+                change,
+                nodes,
+            }) => {
+                spent += iterations;
+                last_error = Some(FemError::NotConverged {
+                    iterations: spent,
+                    change,
+                    nodes,
+                });
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    Err(last_error.unwrap_or(FemError::Linear("no attempt made".into())))
+}
+
+fn solve_step_with(
+    problem: &Problem,
+    prev: &Previous,
+    numerics: &Numerics,
+    dt: f64,
+    cache: &mut PatternCache,
+) -> Result<Solution, FemError> {
+    let n_nodes = problem.nodes.len();
+    let elements: Vec<Element> = problem
+        .triangles
+        .iter()
+        .enumerate()
+        .map(|(e, &t)| element(problem.nodes, t).ok_or(FemError::BadElement(e)))
+        .collect::<Result<_, _>>()?;
+    let mut has_element = vec![false; n_nodes];
+    for t in problem.triangles {
+        for &i in t {
+            has_element[i] = true;
+        }
+    }
+    let t0 = Instant::now();
+    let pat = match &cache.0 {
+        Some(c)
+            if c.triangles == problem.triangles
+                && c.n_nodes == n_nodes
+                && c.solver == numerics.linear_solver =>
+        {
+            c.clone()
+        }
+        _ => {
+            let p = std::sync::Arc::new(PatternEntry {
+                triangles: problem.triangles.to_vec(),
+                n_nodes,
+                solver: numerics.linear_solver,
+                pattern: pattern(n_nodes, problem.triangles, numerics.linear_solver)?,
+            });
+            cache.0 = Some(p.clone());
+            p
+        }
+    };
+    let pat = &pat.pattern;
+    let mut assembly_seconds = t0.elapsed().as_secs_f64();
+    let mut solve_seconds = 0.0;
+
+    // Bossak-Newmark for a first-order (velocity) system: a^{n+1} = (u^{n+1} - u^n)/(gamma dt)
+    // - (1 - gamma)/gamma a^n, inertia rho [(1 - alpha) a^{n+1} + alpha a^n].
+    let alpha = numerics.bossak_alpha;
+    let gamma = 0.5 - alpha;
+    let c_mass = (1.0 - alpha) / (gamma * dt);
+    let c_acc = (1.0 - alpha) * (1.0 - gamma) / gamma - alpha;
+    let rho = problem.density;
+
+    // Lumped mass and the known part of the inertia, per node.
+    let mut lumped = vec![0.0; n_nodes];
+    for (el, tri) in elements.iter().zip(problem.triangles) {
+        for &i in tri {
+            lumped[i] += rho * el.area / 3.0;
+        }
+    }
+
+    let mut velocity = prev.velocity.to_vec();
+    let mut pressure = prev.pressure.to_vec();
+    let mut change = f64::INFINITY;
+    let mut iterations = 0;
+    let mut worst_nodes = Vec::new();
+    let mut relaxation: f64 = 1.0;
+    while iterations < numerics.picard_max_iterations {
+        iterations += 1;
+        let ta = Instant::now();
+        // A few Picard iterations bring the yield front near its place; then Newton on the
+        // viscous term (the derivatives of mu_app with respect to the strain rate and p'_s)
+        // removes the slow linear convergence of Picard,
+        // which needs hundreds of iterations for large m.
+        let use_newton = iterations > numerics.picard_before_newton;
+        let symmetric = numerics.linear_solver == LinearSolver::Ldlt;
+        let yield_pressure: &[f64] = if numerics.lag_yield_pressure {
+            prev.pressure
+        } else {
+            &pressure
+        };
+        let (viscosity, _) = element_viscosities(problem, &elements, &velocity, yield_pressure);
+        // Element matrices (9x9, rows/cols ordered node-major: ux, uz, p) and right-hand sides.
+        let blocks: Vec<([[f64; 9]; 9], [f64; 9])> = elements
+            .par_iter()
+            .zip(problem.triangles.par_iter())
+            .zip(viscosity.par_iter())
+            .enumerate()
+            .map(|(e, ((el, tri), &mu))| {
+                let tangent = use_newton.then(|| {
+                    viscous_tangent(
+                        problem,
+                        el,
+                        *tri,
+                        &velocity,
+                        yield_pressure,
+                        !numerics.lag_yield_pressure && !symmetric,
+                        numerics.newton_weight,
+                    )
+                });
+                element_system(
+                    problem,
+                    prev,
+                    el,
+                    *tri,
+                    mu,
+                    problem.element_force[e],
+                    c_mass,
+                    c_acc,
+                    dt,
+                    tangent,
+                    symmetric,
+                    Some(&velocity),
+                )
+            })
+            .collect();
+        let mut values = Vec::with_capacity(81 * blocks.len() + 3 * n_nodes);
+        let mut rhs = vec![0.0; 3 * n_nodes];
+        let is_fixed = |d: usize| {
+            let node = d / 3;
+            match d % 3 {
+                2 => problem.pressure_fixed[node] || !has_element[node],
+                c => problem.fixed[node][c] || !has_element[node],
+            }
+        };
+        // Diagonal scaling D A D y = D b, x = D y: velocity unknowns by 1/sqrt(K_ii), the
+        // pressure of a node by sqrt(K)/h. The viscosity spans many decades between yielded
+        // and rigid material; scaled, every block is of order one, so the LU's pivoting keeps
+        // to the fill-reducing order and the solve keeps its accuracy.
+        let mut diag_u = vec![0.0; n_nodes];
+        let mut node_area = vec![0.0; n_nodes];
+        for ((mat, _), (tri, el)) in blocks.iter().zip(problem.triangles.iter().zip(&elements)) {
+            for (li, &i) in tri.iter().enumerate() {
+                diag_u[i] += 0.5 * (mat[3 * li][3 * li] + mat[3 * li + 1][3 * li + 1]);
+                node_area[i] += el.area / 3.0;
+            }
+        }
+        let scale: Vec<f64> = (0..3 * n_nodes)
+            .map(|d| {
+                let node = d / 3;
+                let k = diag_u[node];
+                if !(k > 0.0) || is_fixed(d) {
+                    1.0
+                } else if d % 3 == 2 {
+                    // h^2 ~ the area around the node (about 2 triangles' worth).
+                    k.sqrt() / (2.0 * node_area[node]).sqrt()
+                } else {
+                    1.0 / k.sqrt()
+                }
+            })
+            .collect();
+        for ((mat, vec), tri) in blocks.iter().zip(problem.triangles) {
+            for (li, &i) in tri.iter().enumerate() {
+                for ci in 0..3 {
+                    let row = dof(i, ci);
+                    let r = 3 * li + ci;
+                    if !is_fixed(row) {
+                        rhs[row] += vec[r];
+                    }
+                    for (lj, &j) in tri.iter().enumerate() {
+                        for cj in 0..3 {
+                            let col = dof(j, cj);
+                            // Prescribed values are all zero: drop fixed rows and columns.
+                            let v = if is_fixed(row) || is_fixed(col) {
+                                0.0
+                            } else {
+                                mat[r][3 * lj + cj] * scale[row] * scale[col]
+                            };
+                            values.push(v);
+                        }
+                    }
+                }
+            }
+        }
+        for d in 0..3 * n_nodes {
+            values.push(if is_fixed(d) { 1.0 } else { 0.0 });
+        }
+        let matrix = SparseColMat::new_from_argsort(pat.symbolic.clone(), &pat.argsort, &values)
+            .map_err(|e| FemError::Linear(format!("{e:?}")))?;
+        assembly_seconds += ta.elapsed().as_secs_f64();
+        let ts = Instant::now();
+        let mut x = Mat::<f64>::from_fn(3 * n_nodes, 1, |i, _| rhs[i] * scale[i]);
+        match (&pat.lu, &pat.cholesky) {
+            (Some(symbolic_lu), _) => {
+                let lu = Lu::try_new_with_symbolic(symbolic_lu.clone(), matrix.as_ref())
+                    .map_err(|e| FemError::Linear(format!("{e:?}")))?;
+                lu.solve_in_place(x.as_mut());
+            }
+            (None, Some(chol)) => {
+                let par = faer::get_global_parallelism();
+                let mut values = vec![0.0f64; chol.len_val()];
+                let mut mem = MemBuffer::new(
+                    chol.factorize_numeric_ldlt_scratch::<f64>(par, Default::default()),
+                );
+                let ldlt = chol
+                    .factorize_numeric_ldlt::<f64>(
+                        &mut values,
+                        matrix.as_ref(),
+                        faer::Side::Lower,
+                        LdltRegularization::default(),
+                        par,
+                        MemStack::new(&mut mem),
+                        Default::default(),
+                    )
+                    .map_err(|e| FemError::Linear(format!("LDLT: {e:?}")))?;
+                let mut mem = MemBuffer::new(chol.solve_in_place_scratch::<f64>(1, par));
+                ldlt.solve_in_place_with_conj(
+                    faer::Conj::No,
+                    x.as_mut(),
+                    par,
+                    MemStack::new(&mut mem),
+                );
+            }
+            (None, None) => return Err(FemError::Linear("no factorisation prepared".into())),
+        }
+        for i in 0..3 * n_nodes {
+            x[(i, 0)] *= scale[i];
+        }
+        solve_seconds += ts.elapsed().as_secs_f64();
+
+        let new_velocity: Vec<[f64; 2]> = (0..n_nodes)
+            .map(|i| [x[(dof(i, 0), 0)], x[(dof(i, 1), 0)]])
+            .collect();
+        let new_pressure: Vec<f64> = (0..n_nodes).map(|i| x[(dof(i, 2), 0)]).collect();
+        let bad: Vec<usize> = (0..n_nodes)
+            .filter(|&i| {
+                !(new_velocity[i][0].is_finite()
+                    && new_velocity[i][1].is_finite()
+                    && new_pressure[i].is_finite())
+            })
+            .take(10)
+            .collect();
+        if !bad.is_empty() {
+            return Err(FemError::NonFinite { nodes: bad });
+        }
+        let norm = |v: &[[f64; 2]]| {
+            v.iter()
+                .map(|u| u[0] * u[0] + u[1] * u[1])
+                .sum::<f64>()
+                .sqrt()
+        };
+        let du: Vec<f64> = (0..n_nodes)
+            .map(|i| {
+                ((new_velocity[i][0] - velocity[i][0]).powi(2)
+                    + (new_velocity[i][1] - velocity[i][1]).powi(2))
+                .sqrt()
+            })
+            .collect();
+        let du_norm = du.iter().map(|d| d * d).sum::<f64>().sqrt();
+        let dp_norm = (0..n_nodes)
+            .map(|i| (new_pressure[i] - pressure[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let p_norm = new_pressure.iter().map(|p| p * p).sum::<f64>().sqrt();
+        let scale_n = (n_nodes as f64).sqrt();
+        let change_u = du_norm / norm(&new_velocity).max(numerics.velocity_floor * scale_n);
+        let change_p = dp_norm / p_norm.max(numerics.pressure_floor * scale_n);
+        let previous_change = change;
+        let old_pressure = pressure.clone();
+        let new_pressure_snapshot = new_pressure.clone();
+        change = change_u.max(change_p);
+        if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
+            eprintln!(
+                "picard {iterations}: du {change_u:.3e} dp {change_p:.3e} relaxation {relaxation}"
+            );
+        }
+        // Damped updates when the change grows (Newton overshooting far from the solution,
+        // e.g. where the yield front jumps); back to full steps once it shrinks again.
+        if use_newton && change > previous_change {
+            relaxation = (0.5 * relaxation).max(0.125);
+        } else {
+            relaxation = (2.0 * relaxation).min(1.0);
+        }
+        for i in 0..n_nodes {
+            for c in 0..2 {
+                velocity[i][c] += relaxation * (new_velocity[i][c] - velocity[i][c]);
+            }
+            pressure[i] += relaxation * (new_pressure[i] - pressure[i]);
+        }
+        if change < numerics.picard_tolerance {
+            break;
+        }
+        // Rank nodes by their share of the change (velocity and pressure, each scaled).
+        let u_scale = norm(&velocity).max(numerics.velocity_floor * scale_n) / scale_n;
+        let p_scale = p_norm.max(numerics.pressure_floor * scale_n) / scale_n;
+        let score: Vec<f64> = (0..n_nodes)
+            .map(|i| {
+                (du[i] / u_scale).max((new_pressure_snapshot[i] - old_pressure[i]).abs() / p_scale)
+            })
+            .collect();
+        let mut order: Vec<usize> = (0..n_nodes).collect();
+        order.sort_by(|&a, &b| score[b].total_cmp(&score[a]));
+        worst_nodes = order.into_iter().take(10).collect();
+    }
+    if !(change < numerics.picard_tolerance) {
+        return Err(FemError::NotConverged {
+            iterations,
+            change,
+            nodes: worst_nodes,
+        });
+    }
+    // Nodes outside every element move freely under their nodal force (a grain in flight).
+    for i in 0..n_nodes {
+        if !has_element[i] {
+            for c in 0..2 {
+                velocity[i][c] = if problem.fixed[i][c] {
+                    0.0
+                } else {
+                    prev.velocity[i][c] + dt * problem.nodal_force[i][c] / rho
+                };
+            }
+            pressure[i] = 0.0;
+        }
+    }
+    let acceleration = (0..n_nodes)
+        .map(|i| {
+            let mut a = [0.0; 2];
+            for c in 0..2 {
+                a[c] = (velocity[i][c] - prev.velocity[i][c]) / (gamma * dt)
+                    - (1.0 - gamma) / gamma * prev.acceleration[i][c];
+            }
+            a
+        })
+        .collect();
+    // Viscosity and shear rate consistent with the converged fields.
+    let yield_pressure: &[f64] = if numerics.lag_yield_pressure {
+        prev.pressure
+    } else {
+        &pressure
+    };
+    let (viscosity, rates) = element_viscosities(problem, &elements, &velocity, yield_pressure);
+    Ok(Solution {
+        velocity,
+        acceleration,
+        pressure,
+        viscosity,
+        shear_rate: rates,
+        iterations,
+        fallback: 0,
+        change,
+        assembly_seconds,
+        solve_seconds,
+    })
+}
+
+/// The 9x9 element matrix and right-hand side. Momentum rows: lumped Bossak inertia, viscous
+/// 2 mu eps:eps, -p div v, body forces. Continuity rows, multiplied by -1 so that the system
+/// is symmetric apart from the PSPG inertia coupling: -q div u - tau grad q.(rho a + grad p - f).
+#[allow(clippy::too_many_arguments)]
+fn element_system(
+    problem: &Problem,
+    prev: &Previous,
+    el: &Element,
+    tri: [usize; 3],
+    mu: f64,
+    element_force: [f64; 2],
+    c_mass: f64,
+    c_acc: f64,
+    dt: f64,
+    tangent: Option<([[f64; 9]; 9], [f64; 9])>,
+    symmetric: bool,
+    iterate: Option<&[[f64; 2]]>,
+) -> ([[f64; 9]; 9], [f64; 9]) {
+    let rho = problem.density;
+    let a = el.area;
+    let b = &el.grad;
+    // PSPG time scale from the local apparent viscosity, which spans orders of magnitude:
+    // tau = (rho / dt + 4 mu / h^2)^-1, h the side of the equilateral triangle of this area.
+    let h2 = 4.0 * a / 3f64.sqrt();
+    let tau = 1.0 / (rho / dt + 4.0 * mu / h2);
+    let mut k = [[0.0; 9]; 9];
+    let mut f = [0.0; 9];
+    let mut f_mean = element_force;
+    for &n in &tri {
+        for c in 0..2 {
+            f_mean[c] += problem.nodal_force[n][c] / 3.0;
+        }
+    }
+    for i in 0..3 {
+        let m_i = rho * a / 3.0;
+        let node = tri[i];
+        for c in 0..2 {
+            let r = 3 * i + c;
+            k[r][r] += m_i * c_mass;
+            f[r] += a / 3.0 * (problem.nodal_force[node][c] + element_force[c])
+                + m_i * (c_mass * prev.velocity[node][c] + c_acc * prev.acceleration[node][c]);
+        }
+        for j in 0..3 {
+            let bij = b[i][0] * b[j][0] + b[i][1] * b[j][1];
+            for ca in 0..2 {
+                for cb in 0..2 {
+                    let delta = if ca == cb { bij } else { 0.0 };
+                    k[3 * i + ca][3 * j + cb] += mu * a * (delta + b[i][cb] * b[j][ca]);
+                }
+                // -int p div v and its transpose -int q div u.
+                k[3 * i + ca][3 * j + 2] += -a / 3.0 * b[i][ca];
+                k[3 * j + 2][3 * i + ca] += -a / 3.0 * b[i][ca];
+                // PSPG inertia: -tau int grad q_i . rho c_mass N_j u_j (lumped: N_j -> 1/3).
+                // The symmetric (LDLT) system takes it to the right-hand side with the current
+                // iterate: the converged solution is the same, the matrix stays symmetric.
+                let coupling = -tau * rho * c_mass * a / 3.0 * b[i][ca];
+                match iterate {
+                    Some(u) if symmetric => f[3 * i + 2] -= coupling * u[tri[j]][ca],
+                    _ => k[3 * i + 2][3 * j + ca] += coupling,
+                }
+            }
+            k[3 * i + 2][3 * j + 2] += -tau * a * bij;
+        }
+        // -tau int grad q_i . (f + rho (c_mass u^n + c_acc a^n)), the known part of the residual.
+        let mut known = f_mean;
+        for &n in &tri {
+            for c in 0..2 {
+                known[c] +=
+                    rho * (c_mass * prev.velocity[n][c] + c_acc * prev.acceleration[n][c]) / 3.0;
+            }
+        }
+        f[3 * i + 2] += -tau * a * (b[i][0] * known[0] + b[i][1] * known[1]);
+    }
+    if let Some((e, ex)) = tangent {
+        for r in 0..9 {
+            f[r] += ex[r];
+            for c in 0..9 {
+                k[r][c] += e[r][c];
+            }
+        }
+    }
+    (k, f)
+}
+
+/// Newton's correction of the viscous term: with tau = 2 mu(gamma_dot) eps, the tangent is
+/// 2 mu I + 4 (mu'(gamma_dot) / gamma_dot) eps (x) eps. Returns E (the extra matrix) and
+/// E x_k (what it adds to the right-hand side, so that the solve gives x_{k+1} directly).
+fn viscous_tangent(
+    problem: &Problem,
+    el: &Element,
+    tri: [usize; 3],
+    velocity: &[[f64; 2]],
+    pressure: &[f64],
+    pressure_coupled: bool,
+    newton_weight: f64,
+) -> ([[f64; 9]; 9], [f64; 9]) {
+    let mut e = [[0.0; 9]; 9];
+    let mut ex = [0.0; 9];
+    let [exx, ezz, exz] = strain_rate(el, tri, velocity);
+    let gd = shear_rate(exx, ezz, exz);
+    if !(gd > 1e-14) {
+        return (e, ex);
+    }
+    let p_mean = (pressure[tri[0]] + pressure[tri[1]] + pressure[tri[2]]) / 3.0;
+    let tau0 = problem.rheology.yield_stress(p_mean);
+    let x = problem.rheology.regularisation * gd;
+    // d/dg [(1 - e^-mg)/g] = (x e^-x - (1 - e^-x)) / g^2, x = m g; the series -x^2/2 + x^3/3
+    // avoids cancellation for small x.
+    let num = if x < 1e-4 {
+        -0.5 * x * x + x * x * x / 3.0
+    } else {
+        x * (-x).exp() + (-x).exp_m1()
+    };
+    let dmu = tau0 * num / (gd * gd);
+    let coef = newton_weight * 4.0 * dmu / gd * el.area;
+    let eps = [[exx, exz], [exz, ezz]];
+    // w_(i,a) = eps(N_i e_a) : eps = sum_d b_i[d] eps[a][d].
+    let mut w = [0.0; 9];
+    for i in 0..3 {
+        for a in 0..2 {
+            w[3 * i + a] = el.grad[i][0] * eps[a][0] + el.grad[i][1] * eps[a][1];
+        }
+    }
+    let mut xk = [0.0; 9];
+    for i in 0..3 {
+        xk[3 * i] = velocity[tri[i]][0];
+        xk[3 * i + 1] = velocity[tri[i]][1];
+        xk[3 * i + 2] = pressure[tri[i]];
+    }
+    // d mu / d p'_j = tan(phi') (1 - e^-x) / g / 3 for each node j (the yield stress uses the
+    // element mean of p'_s), zero in tension where the yield stress is clipped.
+    let dmu_dp = if pressure_coupled && p_mean > 0.0 {
+        problem.rheology.tan_friction * -(-x).exp_m1() / gd / 3.0
+    } else {
+        0.0
+    };
+    for r in 0..9 {
+        if r % 3 == 2 {
+            continue;
+        }
+        for c in 0..9 {
+            e[r][c] = if c % 3 == 2 {
+                2.0 * el.area * w[r] * dmu_dp
+            } else {
+                coef * w[r] * w[c]
+            };
+        }
+    }
+    for r in 0..9 {
+        ex[r] = (0..9).map(|c| e[r][c] * xk[c]).sum();
+    }
+    (e, ex)
+}
+
+/// Effective pressure of a body at rest: the least-squares solution of grad p' = f, i.e.
+/// int grad q . grad p' = int grad q . f with p' = 0 on the free surface. Exact (the
+/// lithostatic/buoyant pressure) when f is a gradient, as gravity and hydrostatic water are.
+pub fn rest_pressure(
+    nodes: &[[f64; 2]],
+    triangles: &[[usize; 3]],
+    pressure_fixed: &[bool],
+    nodal_force: &[[f64; 2]],
+    element_force: &[[f64; 2]],
+) -> Result<Vec<f64>, FemError> {
+    let n = nodes.len();
+    let mut has_element = vec![false; n];
+    let mut triplets = Vec::with_capacity(9 * triangles.len() + n);
+    let mut rhs = vec![0.0; n];
+    let fixed = |i: usize, has: &[bool]| pressure_fixed[i] || !has[i];
+    for t in triangles {
+        for &i in t {
+            has_element[i] = true;
+        }
+    }
+    for (e, &tri) in triangles.iter().enumerate() {
+        let el = element(nodes, tri).ok_or(FemError::BadElement(e))?;
+        let mut f = element_force[e];
+        for &nd in &tri {
+            for c in 0..2 {
+                f[c] += nodal_force[nd][c] / 3.0;
+            }
+        }
+        for i in 0..3 {
+            if fixed(tri[i], &has_element) {
+                continue;
+            }
+            rhs[tri[i]] += el.area * (el.grad[i][0] * f[0] + el.grad[i][1] * f[1]);
+            for j in 0..3 {
+                if fixed(tri[j], &has_element) {
+                    continue;
+                }
+                let v = el.area * (el.grad[i][0] * el.grad[j][0] + el.grad[i][1] * el.grad[j][1]);
+                triplets.push(faer::sparse::Triplet::new(tri[i], tri[j], v));
+            }
+        }
+    }
+    for i in 0..n {
+        if fixed(i, &has_element) {
+            triplets.push(faer::sparse::Triplet::new(i, i, 1.0));
+        }
+    }
+    let matrix = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
+        .map_err(|e| FemError::Linear(format!("{e:?}")))?;
+    let lu = matrix
+        .sp_lu()
+        .map_err(|e| FemError::Linear(format!("{e:?}")))?;
+    let mut x = Mat::<f64>::from_fn(n, 1, |i, _| rhs[i]);
+    lu.solve_in_place(x.as_mut());
+    let p: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
+    let bad: Vec<usize> = (0..n).filter(|&i| !p[i].is_finite()).take(10).collect();
+    if bad.is_empty() {
+        Ok(p)
+    } else {
+        Err(FemError::NonFinite { nodes: bad })
+    }
+}

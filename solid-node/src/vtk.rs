@@ -1,0 +1,110 @@
+//! The body as an XML VTK unstructured grid (`.vtu`, ASCII), readable by ParaView and meshio:
+//! points, triangles, and the nodal and element fields of the component.
+
+use crate::body::Body;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The `.vtu` document of the body's current state.
+pub fn vtu_string(body: &Body) -> String {
+    let n = body.nodes.len();
+    let nt = body.triangles.len();
+    let mut s = String::new();
+    let _ = writeln!(s, r#"<?xml version="1.0"?>"#);
+    let _ = writeln!(
+        s,
+        r#"<VTKFile type="UnstructuredGrid" version="0.1" byte_order="LittleEndian">"#
+    );
+    let _ = writeln!(
+        s,
+        r#"<UnstructuredGrid><Piece NumberOfPoints="{n}" NumberOfCells="{nt}">"#
+    );
+    let _ = writeln!(
+        s,
+        r#"<Points><DataArray type="Float64" NumberOfComponents="3" format="ascii">"#
+    );
+    for p in &body.nodes {
+        let _ = writeln!(s, "{:e} {:e} 0", p[0], p[1]);
+    }
+    let _ = writeln!(s, "</DataArray></Points>");
+    let _ = writeln!(s, "<Cells>");
+    let _ = writeln!(
+        s,
+        r#"<DataArray type="Int64" Name="connectivity" format="ascii">"#
+    );
+    for t in &body.triangles {
+        let _ = writeln!(s, "{} {} {}", t[0], t[1], t[2]);
+    }
+    let _ = writeln!(s, "</DataArray>");
+    let _ = writeln!(
+        s,
+        r#"<DataArray type="Int64" Name="offsets" format="ascii">"#
+    );
+    for k in 1..=nt {
+        let _ = write!(s, "{} ", 3 * k);
+    }
+    let _ = writeln!(s, "\n</DataArray>");
+    let _ = writeln!(s, r#"<DataArray type="UInt8" Name="types" format="ascii">"#);
+    let _ = writeln!(s, "{}", "5 ".repeat(nt));
+    let _ = writeln!(s, "</DataArray></Cells>");
+    let vectors = |s: &mut String, name: &str, v: &[[f64; 2]]| {
+        let _ = writeln!(
+            s,
+            r#"<DataArray type="Float64" Name="{name}" NumberOfComponents="3" format="ascii">"#
+        );
+        for u in v {
+            let _ = writeln!(s, "{:e} {:e} 0", u[0], u[1]);
+        }
+        let _ = writeln!(s, "</DataArray>");
+    };
+    let scalars = |s: &mut String, name: &str, v: &[f64]| {
+        let _ = writeln!(
+            s,
+            r#"<DataArray type="Float64" Name="{name}" format="ascii">"#
+        );
+        for x in v {
+            let _ = write!(s, "{x:e} ");
+        }
+        let _ = writeln!(s, "\n</DataArray>");
+    };
+    let _ = writeln!(s, "<PointData>");
+    vectors(&mut s, "velocity", &body.velocity);
+    vectors(&mut s, "displacement", &body.displacement());
+    scalars(&mut s, "effective_pressure", &body.pressure);
+    scalars(&mut s, "water_pressure", &body.water_pressure);
+    let _ = writeln!(s, "</PointData>");
+    let _ = writeln!(s, "<CellData>");
+    scalars(&mut s, "apparent_viscosity", &body.viscosity);
+    let yielded: Vec<f64> = body
+        .yielded()
+        .iter()
+        .map(|&y| f64::from(u8::from(y)))
+        .collect();
+    scalars(&mut s, "yielded", &yielded);
+    let _ = writeln!(s, "</CellData>");
+    let _ = writeln!(s, "</Piece></UnstructuredGrid></VTKFile>");
+    s
+}
+
+pub fn write_vtu(body: &Body, path: &Path) -> std::io::Result<()> {
+    std::fs::write(path, vtu_string(body))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::body::BodyConfig;
+    use crate::mesh::mesh_polygon;
+
+    #[test]
+    fn vtu_lists_every_point_and_cell() {
+        let mesh = mesh_polygon(&[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]], 20).unwrap();
+        let (n, nt) = (mesh.nodes.len(), mesh.triangles.len());
+        let body = Body::new(mesh, BodyConfig::reference()).unwrap();
+        let s = vtu_string(&body);
+        assert!(s.contains(&format!(r#"NumberOfPoints="{n}" NumberOfCells="{nt}""#)));
+        // Points 1, cells 3 (connectivity, offsets, types), point data 4, cell data 2.
+        assert_eq!(s.matches("<DataArray").count(), 1 + 3 + 4 + 2);
+        assert!(s.contains(&format!("{} ", 3 * nt)));
+    }
+}
