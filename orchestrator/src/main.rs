@@ -1,1 +1,260 @@
-fn main() {}
+//! `orchestrator`: run a case, inspect or replay a log, or serve a component.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use orchestrator::{case, inspect, master, replay};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// The default laboratory case, run by `cargo run --release` with no argument.
+const DEFAULT_CASE: &str = "cases/a2_1.toml";
+
+#[derive(Parser)]
+#[command(
+    name = "orchestrator",
+    version,
+    about = "Rockfill-dam co-simulation: runs a case over zenoh, records, replays"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a case: start the components, drive the staggered loop, write the outputs.
+    Run {
+        /// The case file (TOML).
+        case: PathBuf,
+        /// Output folder (default: out/<case name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a case key with a TOML value, e.g. --set coupling.ratio=5 --set solid.model='"pfem"'.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Also listen on this zenoh endpoint (to let components on another host attach).
+        #[arg(long, value_name = "ENDPOINT")]
+        listen: Vec<String>,
+        /// Compression of the MCAP log chunks.
+        #[arg(long, default_value = "zstd", value_parser = ["zstd", "none"])]
+        log_compression: String,
+        /// No progress display.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// What a log holds: components, channels, counts, steps, ratio, time span.
+    Inspect {
+        log: PathBuf,
+        /// Print a JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Drive a fresh component with the calls recorded for ROLE and compare its replies.
+    Replay {
+        log: PathBuf,
+        #[arg(long)]
+        role: String,
+        /// The command that starts the component (default: the role's own binary).
+        #[arg(long = "with", value_name = "COMMAND")]
+        with: Option<String>,
+        /// Relative difference accepted as equal.
+        #[arg(long, default_value_t = 0.0)]
+        tolerance: f64,
+        /// Absolute difference accepted as equal.
+        #[arg(long, default_value_t = 0.0)]
+        abs_tolerance: f64,
+        /// Print the comparison as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Serve one of the built-in components (what the orchestrator starts when the sibling
+    /// binary is missing): `orchestrator component fluid --run RUN --connect EP`.
+    #[command(hide = true)]
+    Component {
+        role: String,
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+}
+
+fn main() -> ExitCode {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(schemas::bus::QUIET_LOG_FILTER));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+    let cli = Cli::parse();
+    match dispatch(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> Result<ExitCode> {
+    match cli.command {
+        None => {
+            let path = default_case()?;
+            run(&path, None, &[], &[], "zstd", false)
+        }
+        Some(Command::Run {
+            case,
+            out,
+            set,
+            listen,
+            log_compression,
+            quiet,
+        }) => run(&case, out, &set, &listen, &log_compression, quiet),
+        Some(Command::Inspect { log, json }) => {
+            let i = inspect::inspect(&log).map_err(anyhow::Error::msg)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&i)?);
+            } else {
+                inspect::print_human(&i);
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Some(Command::Replay {
+            log,
+            role,
+            with,
+            tolerance,
+            abs_tolerance,
+            json,
+        }) => {
+            let dir = std::env::temp_dir().join(format!("dam-replay-{}", std::process::id()));
+            let r = replay::replay(&log, &role, with.as_deref(), &dir)
+                .map_err(anyhow::Error::msg)
+                .with_context(|| format!("replaying {} for role `{role}`", log.display()))?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                replay::print_report(&r);
+            }
+            let ok = r.within(tolerance, abs_tolerance);
+            println!(
+                "{}",
+                if ok {
+                    "replies match"
+                } else {
+                    "replies differ"
+                }
+            );
+            Ok(if ok {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
+        }
+        Some(Command::Component { role, args }) => Ok(serve_builtin(&role, args)),
+    }
+}
+
+fn default_case() -> Result<PathBuf> {
+    let here = PathBuf::from(DEFAULT_CASE);
+    if here.is_file() {
+        return Ok(here);
+    }
+    let beside = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(DEFAULT_CASE);
+    if beside.is_file() {
+        return Ok(beside);
+    }
+    bail!("the default case {DEFAULT_CASE} is not found; give one: orchestrator run CASE.toml")
+}
+
+fn run(
+    path: &Path,
+    out: Option<PathBuf>,
+    set: &[String],
+    listen: &[String],
+    compression: &str,
+    quiet: bool,
+) -> Result<ExitCode> {
+    let case = case::load(path, set)?;
+    let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&case.case.name));
+    std::fs::create_dir_all(&out_dir)
+        .with_context(|| format!("creating the output folder {}", out_dir.display()))?;
+    let interrupted = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupted.clone();
+        let _ = ctrlc::set_handler(move || {
+            if flag.swap(true, Ordering::SeqCst) {
+                eprintln!("second Ctrl-C: stopping at once");
+                std::process::exit(130);
+            }
+            eprintln!("Ctrl-C: finishing the current step, then writing the outputs (Ctrl-C again to abort)");
+        });
+    }
+    let opts = master::RunOptions {
+        out_dir: out_dir.clone(),
+        case_dir: master::case_dir(path),
+        listen: listen.to_vec(),
+        compression: match compression {
+            "none" => None,
+            _ => Some(mcap::Compression::Zstd),
+        },
+        progress: !quiet,
+        interrupted,
+    };
+    if !quiet {
+        eprintln!(
+            "case {} ({}): t = {} .. {} s, outputs in {}",
+            case.case.name,
+            path.display(),
+            case.case.start_time,
+            case.case.end_time,
+            out_dir.display()
+        );
+    }
+    let summary = master::run_case(&case, &opts);
+    summary
+        .write_all(&out_dir)
+        .map_err(anyhow::Error::msg)
+        .context("writing the outputs")?;
+    if summary.status == "completed" {
+        eprintln!(
+            "completed at t = {:.3} s{} in {:.1} s; outputs in {}",
+            summary.sim_time_s,
+            if summary.steady {
+                " (steady state)"
+            } else {
+                ""
+            },
+            summary.wall_time_s,
+            out_dir.display()
+        );
+        Ok(ExitCode::SUCCESS)
+    } else {
+        eprintln!(
+            "failed{}: {}\noutputs so far in {}",
+            summary
+                .failed_role
+                .as_ref()
+                .map(|r| format!(" ({r})"))
+                .unwrap_or_default(),
+            summary.error.as_deref().unwrap_or("unknown error"),
+            out_dir.display()
+        );
+        Ok(ExitCode::from(1))
+    }
+}
+
+fn serve_builtin(role: &str, args: Vec<String>) -> ExitCode {
+    use schemas::bus::component_main_with_args as serve;
+    match role {
+        "fluid" => serve("fluid", fluid_node::FluidModel::new, args),
+        "solid" => serve("solid", solid_node::SolidModel::new, args),
+        "mapper" => serve("mapper", mapper_node::Mapper::new, args),
+        _ => {
+            eprintln!("`{role}`: no built-in component of this name (roles: fluid, solid, mapper)");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -18,13 +18,31 @@ pub enum BusError {
     #[error("zenoh: {0}")]
     Zenoh(String),
     #[error("no reply from `{role}` to `{op}` within {timeout:?}")]
-    Timeout { role: String, op: String, timeout: Duration },
+    Timeout {
+        role: String,
+        op: String,
+        timeout: Duration,
+    },
     #[error("`{role}` answered `{op}` with an error: {error}")]
-    Remote { role: String, op: String, error: ModelError },
+    Remote {
+        role: String,
+        op: String,
+        error: ModelError,
+    },
     #[error("`{role}` sent an unreadable reply to `{op}`: {message}")]
-    BadReply { role: String, op: String, message: String },
+    BadReply {
+        role: String,
+        op: String,
+        message: String,
+    },
+    #[error("no component answers `{op}` on the key of `{role}`")]
+    NoReply { role: String, op: String },
     #[error("`{role}` died during `{op}`: {cause}")]
-    Died { role: String, op: String, cause: String },
+    Died {
+        role: String,
+        op: String,
+        cause: String,
+    },
     #[error("invalid {what} `{value}`: only letters, digits, '-' and '_'")]
     BadName { what: &'static str, value: String },
 }
@@ -47,13 +65,18 @@ pub struct Endpoints {
 pub fn config(endpoints: &Endpoints) -> Result<zenoh::Config, BusError> {
     let mut c = zenoh::Config::default();
     c.insert_json5("mode", r#""peer""#).map_err(z)?;
-    c.insert_json5("scouting/multicast/enabled", "false").map_err(z)?;
-    c.insert_json5("scouting/gossip/enabled", "false").map_err(z)?;
+    c.insert_json5("scouting/multicast/enabled", "false")
+        .map_err(z)?;
+    c.insert_json5("scouting/gossip/enabled", "false")
+        .map_err(z)?;
     let list = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
-    c.insert_json5("listen/endpoints", &list(&endpoints.listen)).map_err(z)?;
-    c.insert_json5("connect/endpoints", &list(&endpoints.connect)).map_err(z)?;
+    c.insert_json5("listen/endpoints", &list(&endpoints.listen))
+        .map_err(z)?;
+    c.insert_json5("connect/endpoints", &list(&endpoints.connect))
+        .map_err(z)?;
     // Large fields go through shared memory between processes on this machine.
-    c.insert_json5("transport/shared_memory/enabled", "true").map_err(z)?;
+    c.insert_json5("transport/shared_memory/enabled", "true")
+        .map_err(z)?;
     Ok(c)
 }
 
@@ -91,16 +114,29 @@ pub fn serve<M: Model>(
 ) -> Result<(), BusError> {
     for (what, value) in [("run id", run), ("role", role)] {
         if !keys::is_valid_chunk(value) {
-            return Err(BusError::BadName { what, value: value.into() });
+            return Err(BusError::BadName {
+                what,
+                value: value.into(),
+            });
         }
     }
-    let queryable = session.declare_queryable(keys::rpc(run, role)).wait().map_err(z)?;
-    let _token = session.liveliness().declare_token(keys::alive(run, role)).wait().map_err(z)?;
+    let queryable = session
+        .declare_queryable(keys::rpc(run, role))
+        .wait()
+        .map_err(z)?;
+    let _token = session
+        .liveliness()
+        .declare_token(keys::alive(run, role))
+        .wait()
+        .map_err(z)?;
     tracing::info!(run, role, "serving");
     while let Ok(query) = queryable.recv() {
         let request = query.payload().map(payload_bytes).unwrap_or_default();
         let reply = component.handle_bytes(&request);
-        query.reply(query.key_expr().clone(), reply).wait().map_err(z)?;
+        query
+            .reply(query.key_expr().clone(), reply)
+            .wait()
+            .map_err(z)?;
         if component.state() == State::Terminated {
             break;
         }
@@ -113,7 +149,10 @@ pub fn serve<M: Model>(
 /// `NAME --run RUN [--role ROLE] [--connect ENDPOINT]... [--listen ENDPOINT]...`.
 /// With no `--connect` and no `--listen` it listens on `tcp/127.0.0.1:7447`.
 /// The process exits when terminated, or when the orchestrator of its run disappears.
-pub fn component_main<M: Model + 'static>(default_role: &str, make: impl FnOnce() -> M) -> ExitCode {
+pub fn component_main<M: Model + 'static>(
+    default_role: &str,
+    make: impl FnOnce() -> M,
+) -> ExitCode {
     component_main_with_args(default_role, make, std::env::args().skip(1).collect())
 }
 
@@ -172,12 +211,18 @@ pub fn component_main_with_args<M: Model + 'static>(
     }
 }
 
+/// Warnings of our own; zenoh's start-up notes (gossip off, by design) only as errors.
+pub const QUIET_LOG_FILTER: &str = "warn,zenoh=error,zenoh_transport=error,zenoh_link_tcp=error";
+
 /// Components log to stderr (the orchestrator keeps it in the run's folder); RUST_LOG
 /// selects the level, `warn` by default.
 fn tracing_subscriber_init() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
-    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(QUIET_LOG_FILTER));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init()
 }
 
 struct ComponentArgs {
@@ -195,7 +240,10 @@ const COMPONENT_USAGE: &str = "usage: COMPONENT --run RUN [--role ROLE] [--conne
   --listen EP        zenoh endpoint to listen on (default tcp/127.0.0.1:7447 when nothing is given)\n\
   --describe         print the component's description as JSON and exit";
 
-fn parse_component_args(args: &[String], default_role: &str) -> Result<Option<ComponentArgs>, String> {
+fn parse_component_args(
+    args: &[String],
+    default_role: &str,
+) -> Result<Option<ComponentArgs>, String> {
     let mut run = None;
     let mut role = default_role.to_string();
     let mut endpoints = Endpoints::default();
@@ -203,7 +251,9 @@ fn parse_component_args(args: &[String], default_role: &str) -> Result<Option<Co
     let mut it = args.iter();
     while let Some(a) = it.next() {
         let mut value = |name: &str| {
-            it.next().cloned().ok_or_else(|| format!("{name} needs a value\n{COMPONENT_USAGE}"))
+            it.next()
+                .cloned()
+                .ok_or_else(|| format!("{name} needs a value\n{COMPONENT_USAGE}"))
         };
         match a.as_str() {
             "--run" => run = Some(value("--run")?),
@@ -219,13 +269,23 @@ fn parse_component_args(args: &[String], default_role: &str) -> Result<Option<Co
         }
     }
     if describe {
-        return Ok(Some(ComponentArgs { run: String::new(), role, endpoints, describe }));
+        return Ok(Some(ComponentArgs {
+            run: String::new(),
+            role,
+            endpoints,
+            describe,
+        }));
     }
     let run = run.ok_or_else(|| format!("--run is required\n{COMPONENT_USAGE}"))?;
     if endpoints.connect.is_empty() && endpoints.listen.is_empty() {
         endpoints.listen.push("tcp/127.0.0.1:7447".into());
     }
-    Ok(Some(ComponentArgs { run, role, endpoints, describe }))
+    Ok(Some(ComponentArgs {
+        run,
+        role,
+        endpoints,
+        describe,
+    }))
 }
 
 /// One message crossing the bus, as the recorder sees it.
@@ -241,7 +301,10 @@ pub struct Traffic<'a> {
 }
 
 pub fn now_ns() -> u64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
 }
 
 /// A proxy for a component on the bus.
@@ -303,7 +366,9 @@ impl RemoteComponent {
                         message: "describe did not return a description".into(),
                     })
                 }
-                Err(BusError::Timeout { .. }) if start.elapsed() < within => {
+                Err(BusError::Timeout { .. } | BusError::NoReply { .. })
+                    if start.elapsed() < within =>
+                {
                     std::thread::sleep(Duration::from_millis(50))
                 }
                 Err(e) => return Err(e),
@@ -320,7 +385,12 @@ impl RemoteComponent {
     ) -> Result<ReplyData, BusError> {
         self.seq += 1;
         let op = call.op();
-        let request = Request { v: PROTOCOL_VERSION, seq: self.seq, sim_time, call };
+        let request = Request {
+            v: PROTOCOL_VERSION,
+            seq: self.seq,
+            sim_time,
+            call,
+        };
         let bytes = wire::encode(&request).map_err(|e| BusError::BadReply {
             role: self.role.clone(),
             op: op.into(),
@@ -332,9 +402,11 @@ impl RemoteComponent {
             op: op.into(),
             message: e.to_string(),
         })?;
-        reply
-            .into_result()
-            .map_err(|error| BusError::Remote { role: self.role.clone(), op: op.into(), error })
+        reply.into_result().map_err(|error| BusError::Remote {
+            role: self.role.clone(),
+            op: op.into(),
+            error,
+        })
     }
 
     /// Send encoded request bytes; return the reply bytes (used by replay, which resends
@@ -346,7 +418,11 @@ impl RemoteComponent {
         sim_time: f64,
         record: &mut dyn FnMut(Traffic<'_>),
     ) -> Result<Vec<u8>, BusError> {
-        let timeout = if op == "do_step" { self.step_timeout } else { self.timeout };
+        let timeout = if op == "do_step" {
+            self.step_timeout
+        } else {
+            self.timeout
+        };
         record(Traffic {
             role: &self.role,
             direction: "call",
@@ -359,6 +435,9 @@ impl RemoteComponent {
             .session
             .get(&self.key)
             .payload(bytes)
+            // One component answers: deliver its reply at once, without waiting for the
+            // query to be finalised (consolidation would hold it until then).
+            .consolidation(zenoh::query::ConsolidationMode::None)
             .timeout(timeout)
             .wait()
             .map_err(z)?;
@@ -367,28 +446,62 @@ impl RemoteComponent {
             match replies.recv_timeout(Duration::from_millis(50)) {
                 Ok(Some(r)) => break r,
                 Ok(None) => {}
-                // The reply channel closed without a reply: the query timed out or the
-                // component's session went away.
+                // The reply channel closed without a reply: nobody answers the key, or the
+                // component's session went away. A dying process may take a moment to be
+                // reaped: give the probe up to a second to name the cause.
                 Err(_) => {
-                    if let Some(cause) = self.dead() {
-                        return Err(BusError::Died { role: self.role.clone(), op: op.into(), cause });
+                    let closed = Instant::now();
+                    loop {
+                        if let Some(cause) = self.dead() {
+                            return Err(BusError::Died {
+                                role: self.role.clone(),
+                                op: op.into(),
+                                cause,
+                            });
+                        }
+                        if self.death_probe.is_none() || closed.elapsed() > Duration::from_secs(1) {
+                            break;
+                        }
+                        std::thread::sleep(Duration::from_millis(20));
                     }
-                    if start.elapsed() >= timeout {
-                        return Err(BusError::Timeout { role: self.role.clone(), op: op.into(), timeout });
-                    }
-                    // Closed early (nobody answers the key): a component still starting.
-                    return Err(BusError::Timeout { role: self.role.clone(), op: op.into(), timeout: start.elapsed() });
+                    return Err(BusError::NoReply {
+                        role: self.role.clone(),
+                        op: op.into(),
+                    });
                 }
             }
             if let Some(cause) = self.dead() {
-                return Err(BusError::Died { role: self.role.clone(), op: op.into(), cause });
+                return Err(BusError::Died {
+                    role: self.role.clone(),
+                    op: op.into(),
+                    cause,
+                });
             }
             if start.elapsed() > timeout + Duration::from_millis(200) {
-                return Err(BusError::Timeout { role: self.role.clone(), op: op.into(), timeout });
+                return Err(BusError::Timeout {
+                    role: self.role.clone(),
+                    op: op.into(),
+                    timeout,
+                });
             }
         };
         let out = match reply.result() {
             Ok(sample) => payload_bytes(sample.payload()),
+            // zenoh answers a query that expired with an error reply of its own.
+            Err(e) if payload_bytes(e.payload()) == b"Timeout" => {
+                if let Some(cause) = self.dead() {
+                    return Err(BusError::Died {
+                        role: self.role.clone(),
+                        op: op.into(),
+                        cause,
+                    });
+                }
+                return Err(BusError::Timeout {
+                    role: self.role.clone(),
+                    op: op.into(),
+                    timeout,
+                });
+            }
             Err(e) => {
                 return Err(BusError::BadReply {
                     role: self.role.clone(),
@@ -428,7 +541,10 @@ impl LivelinessWatch {
             })
             .wait()
             .map_err(z)?;
-        Ok(LivelinessWatch { _subscriber: subscriber, rx })
+        Ok(LivelinessWatch {
+            _subscriber: subscriber,
+            rx,
+        })
     }
 
     /// Roles whose token appeared (true) or disappeared (false) since the last call.

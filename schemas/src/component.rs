@@ -33,7 +33,12 @@ pub struct Component<M: Model> {
 impl<M: Model> Component<M> {
     pub fn new(model: M) -> Self {
         let info = model.describe();
-        Component { model, info, state: State::Created, time: 0.0 }
+        Component {
+            model,
+            info,
+            state: State::Created,
+            time: 0.0,
+        }
     }
 
     pub fn state(&self) -> State {
@@ -74,7 +79,10 @@ impl<M: Model> Component<M> {
                 self.state = Instantiated;
                 Ok(ReplyData::Done)
             }
-            Call::EnterInitialization { start_time, stop_time } => {
+            Call::EnterInitialization {
+                start_time,
+                stop_time,
+            } => {
                 self.require("enter_initialization", &[Instantiated])?;
                 if !start_time.is_finite() || !stop_time.is_finite() || stop_time < start_time {
                     return Err(ModelError::BadValue(format!(
@@ -134,8 +142,15 @@ impl<M: Model> Component<M> {
                 }
                 match self.model.do_step(self.time, dt) {
                     Ok(outcome) => {
-                        self.time = if outcome.early_return { outcome.time_reached } else { t + dt };
-                        Ok(ReplyData::Step(StepOutcome { time_reached: self.time, ..outcome }))
+                        self.time = if outcome.early_return {
+                            outcome.time_reached
+                        } else {
+                            t + dt
+                        };
+                        Ok(ReplyData::Step(StepOutcome {
+                            time_reached: self.time,
+                            ..outcome
+                        }))
                     }
                     Err(e) => {
                         self.state = Failed;
@@ -155,7 +170,9 @@ impl<M: Model> Component<M> {
             Call::SetState { state } => {
                 self.require("set_state", &[StepMode, Failed])?;
                 if state.len() < 8 {
-                    return Err(ModelError::BadState("state shorter than its time header".into()));
+                    return Err(ModelError::BadState(
+                        "state shorter than its time header".into(),
+                    ));
                 }
                 let mut t = [0u8; 8];
                 t.copy_from_slice(&state[..8]);
@@ -165,7 +182,10 @@ impl<M: Model> Component<M> {
                 Ok(ReplyData::Done)
             }
             Call::Terminate => {
-                self.require("terminate", &[Created, Instantiated, Initialization, StepMode, Failed])?;
+                self.require(
+                    "terminate",
+                    &[Created, Instantiated, Initialization, StepMode, Failed],
+                )?;
                 self.model.terminate()?;
                 self.state = Terminated;
                 Ok(ReplyData::Done)
@@ -174,7 +194,12 @@ impl<M: Model> Component<M> {
     }
 
     fn unknown(&self, name: &str) -> ModelError {
-        let names: Vec<&str> = self.info.variables.iter().map(|v| v.name.as_str()).collect();
+        let names: Vec<&str> = self
+            .info
+            .variables
+            .iter()
+            .map(|v| v.name.as_str())
+            .collect();
         ModelError::UnknownVariable(match crate::nearest(name, &names) {
             Some(n) => format!("`{name}` (did you mean `{n}`?)"),
             None => format!("`{name}`"),
@@ -184,7 +209,9 @@ impl<M: Model> Component<M> {
     fn check_input(&self, name: &str, value: &Value) -> Result<(), ModelError> {
         let var = self.info.variable(name).ok_or_else(|| self.unknown(name))?;
         if var.causality != Causality::Input {
-            return Err(ModelError::BadValue(format!("`{name}` is an output and cannot be set")));
+            return Err(ModelError::BadValue(format!(
+                "`{name}` is an output and cannot be set"
+            )));
         }
         let kind = value.kind();
         let compatible = kind == var.kind || (var.kind == ValueKind::F64 && kind == ValueKind::I64);
@@ -241,7 +268,10 @@ impl<M: Model> Component<M> {
         };
         wire::encode(&reply).unwrap_or_else(|e| {
             // Only a reply that cannot be encoded at all lands here; say so in a small reply.
-            let r = Reply::error(reply.seq, ModelError::Protocol(format!("cannot encode reply: {e}")));
+            let r = Reply::error(
+                reply.seq,
+                ModelError::Protocol(format!("cannot encode reply: {e}")),
+            );
             wire::encode(&r).unwrap_or_default()
         })
     }
@@ -283,15 +313,31 @@ mod tests {
                 version: "0".into(),
                 role: "test".into(),
                 variables: vec![
-                    VariableInfo::field("rate", Causality::Input, Location::GridCells, "1/s", 1, ""),
-                    VariableInfo::field("level", Causality::Output, Location::GridCells, "1", 1, ""),
+                    VariableInfo::field(
+                        "rate",
+                        Causality::Input,
+                        Location::GridCells,
+                        "1/s",
+                        1,
+                        "",
+                    ),
+                    VariableInfo::field(
+                        "level",
+                        Causality::Output,
+                        Location::GridCells,
+                        "1",
+                        1,
+                        "",
+                    ),
                 ],
                 can_get_and_set_state: true,
                 needs_fixed_step: false,
             }
         }
         fn instantiate(&mut self, params: &crate::Params) -> Result<(), ModelError> {
-            let n = params["n"].as_u64().ok_or_else(|| ModelError::BadParameter("n".into()))? as usize;
+            let n = params["n"]
+                .as_u64()
+                .ok_or_else(|| ModelError::BadParameter("n".into()))? as usize;
             self.x = vec![0.0; n];
             self.u = vec![0.0; n];
             Ok(())
@@ -310,7 +356,11 @@ mod tests {
             Ok(())
         }
         fn get(&mut self, _: &str) -> Result<Value, ModelError> {
-            Ok(Value::Field(Field::scalar(Location::GridCells, 0, self.x.clone())))
+            Ok(Value::Field(Field::scalar(
+                Location::GridCells,
+                0,
+                self.x.clone(),
+            )))
         }
         fn do_step(&mut self, t: f64, dt: f64) -> Result<StepOutcome, ModelError> {
             for (x, u) in self.x.iter_mut().zip(&self.u) {
@@ -325,49 +375,82 @@ mod tests {
             Ok(self.x.iter().flat_map(|v| v.to_le_bytes()).collect())
         }
         fn set_state(&mut self, s: &[u8]) -> Result<(), ModelError> {
-            self.x = s.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8]))).collect();
+            self.x = s
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
+                .collect();
             Ok(())
         }
     }
 
     fn ready(n: u64) -> Component<Integrator> {
-        let mut c = Component::new(Integrator { x: vec![], u: vec![] });
-        c.call(Call::Instantiate { params: serde_json::json!({ "n": n }) }).unwrap();
-        c.call(Call::EnterInitialization { start_time: 0.0, stop_time: 1.0 }).unwrap();
+        let mut c = Component::new(Integrator {
+            x: vec![],
+            u: vec![],
+        });
+        c.call(Call::Instantiate {
+            params: serde_json::json!({ "n": n }),
+        })
+        .unwrap();
+        c.call(Call::EnterInitialization {
+            start_time: 0.0,
+            stop_time: 1.0,
+        })
+        .unwrap();
         c.call(Call::ExitInitialization).unwrap();
         c
     }
 
     fn set_rate(data: Vec<f64>) -> Call {
         let mut values = BTreeMap::new();
-        values.insert("rate".to_string(), Value::Field(Field::scalar(Location::GridCells, 0, data)));
+        values.insert(
+            "rate".to_string(),
+            Value::Field(Field::scalar(Location::GridCells, 0, data)),
+        );
         Call::Set { values }
     }
 
     fn level(c: &mut Component<Integrator>) -> Vec<f64> {
-        match c.call(Call::Get { names: vec!["level".into()] }).unwrap() {
-            ReplyData::Values { mut values } => values.remove("level").unwrap().into_field().unwrap().data,
+        match c
+            .call(Call::Get {
+                names: vec!["level".into()],
+            })
+            .unwrap()
+        {
+            ReplyData::Values { mut values } => {
+                values.remove("level").unwrap().into_field().unwrap().data
+            }
             other => panic!("{other:?}"),
         }
     }
 
     #[test]
     fn calls_out_of_order_are_refused_and_change_nothing() {
-        let mut c = Component::new(Integrator { x: vec![], u: vec![] });
+        let mut c = Component::new(Integrator {
+            x: vec![],
+            u: vec![],
+        });
         let e = c.call(Call::DoStep { t: 0.0, dt: 0.1 }).unwrap_err();
         assert!(matches!(e, ModelError::OutOfOrder(_)), "{e}");
         assert_eq!(c.state(), State::Created);
         let e = c.call(Call::ExitInitialization).unwrap_err();
         assert!(matches!(e, ModelError::OutOfOrder(_)));
         // Still usable: the regular sequence works afterwards.
-        c.call(Call::Instantiate { params: serde_json::json!({ "n": 2 }) }).unwrap();
+        c.call(Call::Instantiate {
+            params: serde_json::json!({ "n": 2 }),
+        })
+        .unwrap();
         assert_eq!(c.state(), State::Instantiated);
     }
 
     #[test]
     fn unknown_variable_suggests_the_nearest_and_component_stays_usable() {
         let mut c = ready(3);
-        let e = c.call(Call::Get { names: vec!["levl".into()] }).unwrap_err();
+        let e = c
+            .call(Call::Get {
+                names: vec!["levl".into()],
+            })
+            .unwrap_err();
         assert!(e.to_string().contains("did you mean `level`"), "{e}");
         c.call(set_rate(vec![1.0, 2.0, 3.0])).unwrap();
         c.call(Call::DoStep { t: 0.0, dt: 0.5 }).unwrap();
@@ -378,11 +461,17 @@ mod tests {
     fn wrong_length_wrong_kind_output_and_nan_are_bad_values() {
         let mut c = ready(3);
         let e = c.call(set_rate(vec![1.0, 2.0])).unwrap_err();
-        assert!(e.to_string().contains("needs 3 values") && e.to_string().contains("got 2"), "{e}");
+        assert!(
+            e.to_string().contains("needs 3 values") && e.to_string().contains("got 2"),
+            "{e}"
+        );
         let e = c.call(set_rate(vec![1.0, f64::NAN, 3.0])).unwrap_err();
         assert!(e.to_string().contains("index 1"), "{e}");
         let mut values = BTreeMap::new();
-        values.insert("level".to_string(), Value::Field(Field::scalar(Location::GridCells, 0, vec![0.0; 3])));
+        values.insert(
+            "level".to_string(),
+            Value::Field(Field::scalar(Location::GridCells, 0, vec![0.0; 3])),
+        );
         let e = c.call(Call::Set { values }).unwrap_err();
         assert!(e.to_string().contains("output"), "{e}");
         let mut values = BTreeMap::new();
@@ -413,9 +502,15 @@ mod tests {
             other => panic!("{other:?}"),
         };
         c.call(set_rate(vec![1e7])).unwrap();
-        assert!(matches!(c.call(Call::DoStep { t: 1.0, dt: 1.0 }), Err(ModelError::StepFailed(_))));
+        assert!(matches!(
+            c.call(Call::DoStep { t: 1.0, dt: 1.0 }),
+            Err(ModelError::StepFailed(_))
+        ));
         assert_eq!(c.state(), State::Failed);
-        assert!(matches!(c.call(Call::DoStep { t: 1.0, dt: 1.0 }), Err(ModelError::OutOfOrder(_))));
+        assert!(matches!(
+            c.call(Call::DoStep { t: 1.0, dt: 1.0 }),
+            Err(ModelError::OutOfOrder(_))
+        ));
         c.call(Call::SetState { state: saved }).unwrap();
         c.call(set_rate(vec![1.0])).unwrap();
         c.call(Call::DoStep { t: 1.0, dt: 1.0 }).unwrap();
@@ -425,10 +520,18 @@ mod tests {
     #[test]
     fn bytes_of_another_version_get_a_protocol_error_reply() {
         let mut c = ready(1);
-        let req = Request { v: PROTOCOL_VERSION + 1, seq: 42, sim_time: 0.0, call: Call::Describe };
+        let req = Request {
+            v: PROTOCOL_VERSION + 1,
+            seq: 42,
+            sim_time: 0.0,
+            call: Call::Describe,
+        };
         let reply: Reply = decode(&c.handle_bytes(&encode(&req).unwrap())).unwrap();
         assert_eq!(reply.seq, 42);
-        assert!(matches!(reply.error, Some(ModelError::Protocol(ref m)) if m.contains("version")), "{reply:?}");
+        assert!(
+            matches!(reply.error, Some(ModelError::Protocol(ref m)) if m.contains("version")),
+            "{reply:?}"
+        );
         let reply: Reply = decode(&c.handle_bytes(b"\x00garbage")).unwrap();
         assert!(matches!(reply.error, Some(ModelError::Protocol(_))));
         assert_eq!(c.state(), State::StepMode);

@@ -19,7 +19,13 @@ pub fn alive_all(run: &str) -> String {
 /// The role named in a liveliness key `dam/<run>/<role>/alive`.
 pub fn role_of_alive(key: &str) -> Option<&str> {
     let mut parts = key.split('/');
-    match (parts.next(), parts.next(), parts.next(), parts.next(), parts.next()) {
+    match (
+        parts.next(),
+        parts.next(),
+        parts.next(),
+        parts.next(),
+        parts.next(),
+    ) {
         (Some("dam"), Some(_), Some(role), Some("alive"), None) => Some(role),
         _ => None,
     }
@@ -27,5 +33,7 @@ pub fn role_of_alive(key: &str) -> Option<&str> {
 
 /// A run id or role must be one chunk of a key expression.
 pub fn is_valid_chunk(s: &str) -> bool {
-    !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
 }

@@ -18,12 +18,17 @@ pub mod bus;
 
 pub use component::{Component, State};
 pub use model::{params_into, Model, ModelError, Params, StepOutcome};
-pub use value::{Causality, ComponentInfo, Field, IndexField, Location, Value, ValueKind, VariableInfo};
+pub use value::{
+    Causality, ComponentInfo, Field, IndexField, Location, Value, ValueKind, VariableInfo,
+};
 pub use wire::{Call, Reply, ReplyData, Request, PROTOCOL_VERSION};
 
 /// The candidate closest to `word` by edit distance, if it is close enough to be a typo.
 pub fn nearest<'a>(word: &str, candidates: &[&'a str]) -> Option<&'a str> {
-    let best = candidates.iter().map(|c| (levenshtein(word, c), *c)).min_by_key(|(d, _)| *d)?;
+    let best = candidates
+        .iter()
+        .map(|c| (levenshtein(word, c), *c))
+        .min_by_key(|(d, _)| *d)?;
     let limit = (word.chars().count() / 3).max(2);
     (best.0 <= limit).then_some(best.1)
 }
@@ -48,7 +53,10 @@ mod tests {
     fn nearest_finds_typos_only() {
         let keys = ["porosity", "d50", "friction_angle"];
         assert_eq!(super::nearest("porossity", &keys), Some("porosity"));
-        assert_eq!(super::nearest("friction_angel", &keys), Some("friction_angle"));
+        assert_eq!(
+            super::nearest("friction_angel", &keys),
+            Some("friction_angle")
+        );
         assert_eq!(super::nearest("completely_else", &keys), None);
     }
 }

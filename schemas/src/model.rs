@@ -51,7 +51,12 @@ pub struct StepOutcome {
 
 impl StepOutcome {
     pub fn completed(time_reached: f64, substeps: u32) -> Self {
-        StepOutcome { time_reached, early_return: false, substeps, note: String::new() }
+        StepOutcome {
+            time_reached,
+            early_return: false,
+            substeps,
+            note: String::new(),
+        }
     }
 }
 
@@ -92,11 +97,15 @@ pub trait Model: Send {
 
     /// Serialize the whole state, byte-exact (FMI SerializeFMUState).
     fn get_state(&self) -> Result<Vec<u8>, ModelError> {
-        Err(ModelError::Other("this component cannot save its state".into()))
+        Err(ModelError::Other(
+            "this component cannot save its state".into(),
+        ))
     }
 
     fn set_state(&mut self, _state: &[u8]) -> Result<(), ModelError> {
-        Err(ModelError::Other("this component cannot restore a state".into()))
+        Err(ModelError::Other(
+            "this component cannot restore a state".into(),
+        ))
     }
 
     fn terminate(&mut self) -> Result<(), ModelError> {

@@ -56,11 +56,21 @@ pub struct Field {
 
 impl Field {
     pub fn scalar(location: Location, mesh_version: u64, data: Vec<f64>) -> Self {
-        Field { location, mesh_version, components: 1, data }
+        Field {
+            location,
+            mesh_version,
+            components: 1,
+            data,
+        }
     }
 
     pub fn vector(location: Location, mesh_version: u64, components: u32, data: Vec<f64>) -> Self {
-        Field { location, mesh_version, components, data }
+        Field {
+            location,
+            mesh_version,
+            components,
+            data,
+        }
     }
 
     /// Number of location entries (data length divided by the components).
@@ -111,7 +121,9 @@ impl Value {
         Value::Bool { value }
     }
     pub fn text(value: impl Into<String>) -> Self {
-        Value::Text { value: value.into() }
+        Value::Text {
+            value: value.into(),
+        }
     }
 
     /// The kind as documented on the wire.

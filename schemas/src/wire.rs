@@ -67,7 +67,9 @@ pub enum ReplyData {
     /// Acknowledgement of a call that returns nothing.
     Done,
     Info(ComponentInfo),
-    Values { values: BTreeMap<String, Value> },
+    Values {
+        values: BTreeMap<String, Value>,
+    },
     Step(StepOutcome),
     State {
         #[serde(with = "serde_bytes")]
@@ -100,16 +102,28 @@ pub struct Reply {
 
 impl Reply {
     pub fn ok(seq: u64, data: ReplyData) -> Self {
-        Reply { v: PROTOCOL_VERSION, seq, ok: Some(data), error: None }
+        Reply {
+            v: PROTOCOL_VERSION,
+            seq,
+            ok: Some(data),
+            error: None,
+        }
     }
     pub fn error(seq: u64, error: ModelError) -> Self {
-        Reply { v: PROTOCOL_VERSION, seq, ok: None, error: Some(error) }
+        Reply {
+            v: PROTOCOL_VERSION,
+            seq,
+            ok: None,
+            error: Some(error),
+        }
     }
     pub fn into_result(self) -> Result<ReplyData, ModelError> {
         match (self.ok, self.error) {
             (_, Some(e)) => Err(e),
             (Some(d), None) => Ok(d),
-            (None, None) => Err(ModelError::Protocol("reply has neither ok nor error".into())),
+            (None, None) => Err(ModelError::Protocol(
+                "reply has neither ok nor error".into(),
+            )),
         }
     }
 }
@@ -146,13 +160,17 @@ struct VersionOnly {
 pub fn decode<T: serde::de::DeserializeOwned + HasVersion>(bytes: &[u8]) -> Result<T, WireError> {
     match ciborium::from_reader::<T, _>(bytes) {
         Ok(m) if m.version() == PROTOCOL_VERSION => Ok(m),
-        Ok(m) => Err(WireError::Version { found: m.version(), expected: PROTOCOL_VERSION }),
+        Ok(m) => Err(WireError::Version {
+            found: m.version(),
+            expected: PROTOCOL_VERSION,
+        }),
         Err(e) => {
             // A message of another version may not parse at all; say which it is.
             match ciborium::from_reader::<VersionOnly, _>(bytes) {
-                Ok(vo) if vo.v != PROTOCOL_VERSION => {
-                    Err(WireError::Version { found: vo.v, expected: PROTOCOL_VERSION })
-                }
+                Ok(vo) if vo.v != PROTOCOL_VERSION => Err(WireError::Version {
+                    found: vo.v,
+                    expected: PROTOCOL_VERSION,
+                }),
                 _ => Err(WireError::Malformed(e.to_string())),
             }
         }
@@ -165,7 +183,9 @@ pub fn peek_seq(bytes: &[u8]) -> Option<u64> {
     struct SeqOnly {
         seq: u64,
     }
-    ciborium::from_reader::<SeqOnly, _>(bytes).ok().map(|s| s.seq)
+    ciborium::from_reader::<SeqOnly, _>(bytes)
+        .ok()
+        .map(|s| s.seq)
 }
 
 pub trait HasVersion {
@@ -249,8 +269,16 @@ mod tests {
     fn field_round_trips_bit_exact() {
         let data = vec![1.5, -0.0, f64::MIN_POSITIVE, 1e300, std::f64::consts::PI];
         let mut values = BTreeMap::new();
-        values.insert("p".to_string(), Value::Field(Field::scalar(Location::GridCells, 7, data)));
-        let req = Request { v: PROTOCOL_VERSION, seq: 3, sim_time: 0.25, call: Call::Set { values } };
+        values.insert(
+            "p".to_string(),
+            Value::Field(Field::scalar(Location::GridCells, 7, data)),
+        );
+        let req = Request {
+            v: PROTOCOL_VERSION,
+            seq: 3,
+            sim_time: 0.25,
+            call: Call::Set { values },
+        };
         let bytes = encode(&req).unwrap();
         let back: Request = decode(&bytes).unwrap();
         assert_eq!(back, req);
@@ -262,21 +290,35 @@ mod tests {
         let bytes = encode(&f).unwrap();
         // CBOR byte string of length 8 (0x48) followed by 1.0 in little-endian.
         let needle = [0x48, 0, 0, 0, 0, 0, 0, 0xf0, 0x3f];
-        assert!(bytes.windows(needle.len()).any(|w| w == needle), "{bytes:x?}");
+        assert!(
+            bytes.windows(needle.len()).any(|w| w == needle),
+            "{bytes:x?}"
+        );
     }
 
     #[test]
     fn other_version_is_refused_not_misread() {
-        let req = Request { v: 99, seq: 1, sim_time: 0.0, call: Call::Describe };
+        let req = Request {
+            v: 99,
+            seq: 1,
+            sim_time: 0.0,
+            call: Call::Describe,
+        };
         let bytes = encode(&req).unwrap();
         match decode::<Request>(&bytes) {
-            Err(WireError::Version { found: 99, expected: PROTOCOL_VERSION }) => {}
+            Err(WireError::Version {
+                found: 99,
+                expected: PROTOCOL_VERSION,
+            }) => {}
             other => panic!("expected a version error, got {other:?}"),
         }
     }
 
     #[test]
     fn garbage_is_malformed() {
-        assert!(matches!(decode::<Request>(&[0xff, 0x00, 0x13]), Err(WireError::Malformed(_))));
+        assert!(matches!(
+            decode::<Request>(&[0xff, 0x00, 0x13]),
+            Err(WireError::Malformed(_))
+        ));
     }
 }

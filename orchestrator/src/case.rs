@@ -1,0 +1,514 @@
+//! Case files: parsing, `--set` overrides, validation with errors that name the key.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum CaseError {
+    #[error("cannot read case file {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("--set {arg}: {message}")]
+    Override { arg: String, message: String },
+    #[error("case key `{key}`: {message}")]
+    Invalid { key: String, message: String },
+}
+
+/// The roles the staggered loop knows: the fluid steps R times per coupling step, the solid
+/// once, the mapper only transfers.
+pub const ROLES: [&str; 3] = ["fluid", "mapper", "solid"];
+
+/// A case file. Sections `fluid`, `solid`, `mapper` are passed to the components as their
+/// parameters (with `grid`, `obstacles`, `sensors` added where the case has them); the
+/// components validate them.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Case {
+    pub case: CaseInfo,
+    #[serde(default)]
+    pub coupling: Coupling,
+    #[serde(default)]
+    pub steady: Steady,
+    #[serde(default)]
+    pub output: Output,
+    #[serde(default)]
+    pub grid: Option<toml::Value>,
+    #[serde(default)]
+    pub obstacles: Option<toml::Value>,
+    #[serde(default)]
+    pub sensors: Vec<Sensor>,
+    #[serde(default)]
+    pub fluid: Option<toml::Table>,
+    #[serde(default)]
+    pub solid: Option<toml::Table>,
+    #[serde(default)]
+    pub mapper: Option<toml::Table>,
+    /// How each role's component is started (default: the sibling binary).
+    #[serde(default)]
+    pub components: BTreeMap<String, Launch>,
+    /// The data moved between components. Default: the loop of MODEL.md section 3.
+    #[serde(default)]
+    pub connections: Option<Vec<Connection>>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseInfo {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// [s]
+    #[serde(default)]
+    pub start_time: f64,
+    /// [s]
+    pub end_time: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Coupling {
+    /// Solid (coupling) step dt_s [s].
+    pub solid_dt: f64,
+    /// Fluid steps per solid step R; dt_f = dt_s / R.
+    pub ratio: u32,
+    /// Longest wait for one `do_step` reply [s].
+    pub step_timeout_s: f64,
+    /// Longest wait for any other reply [s].
+    pub call_timeout_s: f64,
+    /// Longest wait for a component to appear on the bus [s].
+    pub start_timeout_s: f64,
+}
+
+impl Default for Coupling {
+    fn default() -> Self {
+        Coupling {
+            solid_dt: 0.1,
+            ratio: 10,
+            step_timeout_s: 600.0,
+            call_timeout_s: 60.0,
+            start_timeout_s: 30.0,
+        }
+    }
+}
+
+/// When a run may stop before its end time.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Steady {
+    pub enabled: bool,
+    /// Earliest time a run may be declared steady [s].
+    pub min_time_s: f64,
+    /// The sensor heads, water balance and kinetic energy are compared over this window [s].
+    pub window_s: f64,
+    /// Largest change of any sensor head over the window [m].
+    pub head_tolerance_m: f64,
+    /// Largest |inflow rate - outflow rate| / inflow rate over the window.
+    pub flow_tolerance: f64,
+    /// Largest kinetic energy of the solid [J/m].
+    pub kinetic_energy_j: f64,
+}
+
+impl Default for Steady {
+    fn default() -> Self {
+        Steady {
+            enabled: true,
+            min_time_s: 0.0,
+            window_s: 10.0,
+            head_tolerance_m: 2e-3,
+            flow_tolerance: 0.02,
+            kinetic_energy_j: 1e-4,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Output {
+    /// Write VTK fields every this many seconds of simulated time (0: only at the end).
+    pub vtk_every_s: f64,
+    /// Write the derived Foxglove channels (grid, mesh) every this many seconds.
+    pub foxglove_every_s: f64,
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Output {
+            vtk_every_s: 0.0,
+            foxglove_every_s: 1.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sensor {
+    pub name: String,
+    /// [m]
+    pub x: f64,
+    /// Published steady head, drawn in the plots when given [m].
+    #[serde(default)]
+    pub reference_head: Option<f64>,
+}
+
+/// How a role's component comes to the bus.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Launch {
+    /// A command (program and arguments); `--run RUN --role ROLE --connect EP` are appended.
+    #[serde(default)]
+    pub command: Option<Vec<String>>,
+    /// Attach to a component already on the bus under this role (with `run` and `connect`).
+    #[serde(default)]
+    pub attach: bool,
+    /// Run id of the component to attach to.
+    #[serde(default)]
+    pub run: Option<String>,
+    /// Endpoints to connect to for an attached component, e.g. `tcp/127.0.0.1:7447`.
+    #[serde(default)]
+    pub connect: Vec<String>,
+}
+
+/// One transfer of the coupling loop: `from = "role.variable"` to `to = "role.variable"`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Connection {
+    /// "before_fluid" (steps 1 of MODEL.md 3) or "before_solid" (steps 3 and 4).
+    pub phase: Phase,
+    pub from: String,
+    pub to: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    BeforeFluid,
+    BeforeSolid,
+}
+
+impl Connection {
+    pub fn endpoints(&self) -> Result<((&str, &str), (&str, &str)), CaseError> {
+        Ok((
+            split_endpoint(&self.from, "from")?,
+            split_endpoint(&self.to, "to")?,
+        ))
+    }
+}
+
+fn split_endpoint<'a>(s: &'a str, key: &str) -> Result<(&'a str, &'a str), CaseError> {
+    s.split_once('.').ok_or_else(|| CaseError::Invalid {
+        key: format!("connections.{key}"),
+        message: format!("`{s}` must be `role.variable`"),
+    })
+}
+
+/// The loop of MODEL.md section 3, for the fluid, mapper and solid of this project.
+pub fn default_connections() -> Vec<Connection> {
+    let c = |phase, from: &str, to: &str| Connection {
+        phase,
+        from: from.into(),
+        to: to.into(),
+    };
+    use Phase::*;
+    vec![
+        c(BeforeFluid, "solid.nodes", "mapper.solid_nodes"),
+        c(BeforeFluid, "solid.triangles", "mapper.solid_triangles"),
+        c(BeforeFluid, "mapper.porosity", "fluid.porosity"),
+        c(BeforeSolid, "fluid.pressure", "mapper.fluid_pressure"),
+        c(BeforeSolid, "fluid.darcy_force", "mapper.fluid_darcy_force"),
+        c(BeforeSolid, "mapper.node_pressure", "solid.node_pressure"),
+        c(
+            BeforeSolid,
+            "mapper.node_darcy_force",
+            "solid.node_darcy_force",
+        ),
+    ]
+}
+
+impl Case {
+    pub fn roles(&self) -> Vec<&'static str> {
+        ROLES
+            .iter()
+            .copied()
+            .filter(|r| self.section(r).is_some() || self.components.contains_key(*r))
+            .collect()
+    }
+
+    pub fn section(&self, role: &str) -> Option<&toml::Table> {
+        match role {
+            "fluid" => self.fluid.as_ref(),
+            "solid" => self.solid.as_ref(),
+            "mapper" => self.mapper.as_ref(),
+            _ => None,
+        }
+    }
+
+    pub fn connections(&self) -> Vec<Connection> {
+        self.connections.clone().unwrap_or_else(default_connections)
+    }
+
+    /// The parameters sent to a role's `instantiate`: its section plus the shared pieces.
+    pub fn params(&self, role: &str) -> serde_json::Value {
+        let mut table = self.section(role).cloned().unwrap_or_default();
+        if let Some(g) = &self.grid {
+            if role != "solid" {
+                table.insert("grid".into(), g.clone());
+            }
+        }
+        if let Some(o) = &self.obstacles {
+            table.insert("obstacles".into(), o.clone());
+        }
+        if role == "fluid" && !self.sensors.is_empty() {
+            let sensors = self
+                .sensors
+                .iter()
+                .map(|s| {
+                    let mut t = toml::Table::new();
+                    t.insert("name".into(), toml::Value::String(s.name.clone()));
+                    t.insert("x".into(), toml::Value::Float(s.x));
+                    toml::Value::Table(t)
+                })
+                .collect();
+            table.insert("sensors".into(), toml::Value::Array(sensors));
+        }
+        serde_json::to_value(&table).unwrap_or(serde_json::Value::Null)
+    }
+
+    fn validate(&self) -> Result<(), CaseError> {
+        let bad = |key: &str, message: String| {
+            Err(CaseError::Invalid {
+                key: key.into(),
+                message,
+            })
+        };
+        if self.case.name.is_empty() || !schemas::keys::is_valid_chunk(&self.case.name) {
+            return bad("case.name", "must be letters, digits, '-' or '_'".into());
+        }
+        if !(self.case.end_time.is_finite() && self.case.end_time > self.case.start_time) {
+            return bad(
+                "case.end_time",
+                format!(
+                    "{} must be after case.start_time {}",
+                    self.case.end_time, self.case.start_time
+                ),
+            );
+        }
+        let c = &self.coupling;
+        if !(c.solid_dt.is_finite() && c.solid_dt > 0.0) {
+            return bad("coupling.solid_dt", format!("{} s must be > 0", c.solid_dt));
+        }
+        if c.ratio == 0 {
+            return bad("coupling.ratio", "must be at least 1".into());
+        }
+        for (key, v) in [
+            ("coupling.step_timeout_s", c.step_timeout_s),
+            ("coupling.call_timeout_s", c.call_timeout_s),
+            ("coupling.start_timeout_s", c.start_timeout_s),
+            ("steady.window_s", self.steady.window_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(key, format!("{v} must be > 0"));
+            }
+        }
+        for (i, s) in self.sensors.iter().enumerate() {
+            if !s.x.is_finite() {
+                return bad(
+                    &format!("sensors[{i}].x"),
+                    format!("{} is not a number", s.x),
+                );
+            }
+        }
+        for role in self.components.keys() {
+            if !ROLES.contains(&role.as_str()) {
+                let near = schemas::nearest(role, &ROLES);
+                return bad(
+                    &format!("components.{role}"),
+                    format!(
+                        "unknown role{}",
+                        near.map(|n| format!(" (did you mean `{n}`?)"))
+                            .unwrap_or_default()
+                    ),
+                );
+            }
+        }
+        let roles = self.roles();
+        if !roles.contains(&"fluid") {
+            return bad("fluid", "a case needs a fluid component".into());
+        }
+        for (i, conn) in self.connections().iter().enumerate() {
+            let ((fr, _), (tr, _)) = conn.endpoints()?;
+            for r in [fr, tr] {
+                if !roles.contains(&r) {
+                    return bad(
+                        &format!("connections[{i}]"),
+                        format!("role `{r}` has no section and no [components.{r}] in this case"),
+                    );
+                }
+            }
+        }
+        for (role, l) in &self.components {
+            if l.attach && l.command.is_some() {
+                return bad(
+                    &format!("components.{role}"),
+                    "either `command` or `attach`, not both".into(),
+                );
+            }
+            if let Some(cmd) = &l.command {
+                if cmd.is_empty() {
+                    return bad(&format!("components.{role}.command"), "is empty".into());
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Read a case file, apply `--set key=value` overrides, validate.
+pub fn load(path: &Path, overrides: &[String]) -> Result<Case, CaseError> {
+    let text = std::fs::read_to_string(path).map_err(|source| CaseError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse(&text, path, overrides)
+}
+
+pub fn parse(text: &str, path: &Path, overrides: &[String]) -> Result<Case, CaseError> {
+    let mut doc: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| CaseError::Parse {
+            path: path.into(),
+            message: e.to_string(),
+        })?;
+    for arg in overrides {
+        apply_override(&mut doc, arg)?;
+    }
+    let case: Case = toml::Value::Table(doc.clone())
+        .try_into()
+        .map_err(|e: toml::de::Error| CaseError::Parse {
+            path: path.into(),
+            message: with_suggestion(&e.to_string()),
+        })?;
+    case.validate()?;
+    Ok(case)
+}
+
+/// serde says "unknown field `x`, expected one of `a`, `b`": add the nearest one.
+pub fn with_suggestion(message: &str) -> String {
+    let Some(rest) = message.split("unknown field `").nth(1) else {
+        return message.to_string();
+    };
+    let Some((field, tail)) = rest.split_once('`') else {
+        return message.to_string();
+    };
+    let expected: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
+    match schemas::nearest(field, &expected) {
+        Some(n) => format!("{message} (did you mean `{n}`?)"),
+        None => message.to_string(),
+    }
+}
+
+/// `a.b.c=VALUE`, VALUE in TOML (a bare word is taken as a string).
+pub fn apply_override(doc: &mut toml::Table, arg: &str) -> Result<(), CaseError> {
+    let err = |message: String| CaseError::Override {
+        arg: arg.into(),
+        message,
+    };
+    let (key, raw) = arg
+        .split_once('=')
+        .ok_or_else(|| err("expected KEY=VALUE".into()))?;
+    let key = key.trim();
+    let value: toml::Value = match format!("v = {raw}").parse::<toml::Table>() {
+        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.into())),
+        Err(_) => toml::Value::String(raw.trim().into()),
+    };
+    let parts: Vec<&str> = key.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(err(format!("`{key}` is not a dotted key")));
+    }
+    let mut table = doc;
+    for part in &parts[..parts.len() - 1] {
+        let entry = table
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(Default::default()));
+        table = entry
+            .as_table_mut()
+            .ok_or_else(|| err(format!("`{part}` is not a table")))?;
+    }
+    table.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MINIMAL: &str = r#"
+[case]
+name = "t"
+end_time = 1.0
+[fluid]
+a = 1.0
+"#;
+
+    #[test]
+    fn typo_in_a_case_key_names_the_nearest_one() {
+        let text = MINIMAL.replace("[fluid]", "[coupling]\nsolid_dtt = 0.1\n[fluid]");
+        let e = parse(&text, Path::new("t.toml"), &[])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("solid_dtt") && e.contains("did you mean `solid_dt`"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn impossible_value_names_the_key() {
+        let e = parse(MINIMAL, Path::new("t.toml"), &["coupling.ratio=0".into()]).unwrap_err();
+        assert!(e.to_string().contains("coupling.ratio"), "{e}");
+        let e = parse(MINIMAL, Path::new("t.toml"), &["case.end_time=-1".into()]).unwrap_err();
+        assert!(e.to_string().contains("case.end_time"), "{e}");
+    }
+
+    #[test]
+    fn set_overrides_dotted_keys_with_toml_values() {
+        let case = parse(
+            MINIMAL,
+            Path::new("t.toml"),
+            &[
+                "coupling.ratio=4".into(),
+                "fluid.a=2.5".into(),
+                "fluid.law=\"ergun\"".into(),
+                "fluid.b=word".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(case.coupling.ratio, 4);
+        let p = case.params("fluid");
+        assert_eq!(p["a"], 2.5);
+        assert_eq!(p["law"], "ergun");
+        assert_eq!(p["b"], "word");
+    }
+
+    #[test]
+    fn connection_to_a_missing_role_is_an_error() {
+        let e = parse(MINIMAL, Path::new("t.toml"), &[]).unwrap_err();
+        assert!(
+            e.to_string().contains("role `solid`") || e.to_string().contains("mapper"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn unknown_component_role_suggests() {
+        let text = format!("{MINIMAL}\n[components.flud]\nattach = true\n");
+        let e = parse(&text, Path::new("t.toml"), &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("did you mean `fluid`"), "{e}");
+    }
+}

@@ -1,0 +1,141 @@
+//! `orchestrator inspect`: what a log holds.
+
+use crate::recorder::read_log;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+#[derive(Debug, Serialize)]
+pub struct ChannelCount {
+    pub topic: String,
+    pub messages: u64,
+    pub bytes: u64,
+}
+
+#[derive(Debug, Serialize)]
+pub struct Inspection {
+    pub components: Vec<String>,
+    pub channels: Vec<ChannelCount>,
+    pub fluid_steps: u64,
+    pub solid_steps: u64,
+    /// fluid_steps / solid_steps (null without solid steps).
+    pub ratio: Option<f64>,
+    /// Fewest and most fluid steps between two solid steps (they are equal in a sound run).
+    pub ratio_min: Option<u64>,
+    pub ratio_max: Option<u64>,
+    /// Wall-clock span of the log [s].
+    pub time_span_s: f64,
+    pub sim_time_start_s: Option<f64>,
+    pub sim_time_end_s: Option<f64>,
+    /// False when the log was cut short (a killed writer); its complete messages are counted.
+    pub complete: bool,
+}
+
+#[derive(serde::Deserialize)]
+struct CallHeader {
+    sim_time: f64,
+    call: OpOnly,
+}
+
+#[derive(serde::Deserialize)]
+struct OpOnly {
+    op: String,
+}
+
+pub fn inspect(path: &Path) -> Result<Inspection, String> {
+    let (messages, complete) = read_log(path)?;
+    let mut channels: BTreeMap<String, (u64, u64)> = BTreeMap::new();
+    let mut components = Vec::new();
+    let (mut fluid_steps, mut solid_steps) = (0u64, 0u64);
+    let mut since_solid = 0u64;
+    let (mut rmin, mut rmax): (Option<u64>, Option<u64>) = (None, None);
+    let (mut t0, mut t1) = (u64::MAX, 0u64);
+    let (mut s0, mut s1): (Option<f64>, Option<f64>) = (None, None);
+    for m in &messages {
+        let e = channels.entry(m.topic.clone()).or_default();
+        e.0 += 1;
+        e.1 += m.data.len() as u64;
+        t0 = t0.min(m.log_time);
+        t1 = t1.max(m.log_time);
+        let parts: Vec<&str> = m.topic.trim_start_matches('/').split('/').collect();
+        if parts.len() == 2 && parts[1] == "call" {
+            let role = parts[0].to_string();
+            if !components.contains(&role) {
+                components.push(role.clone());
+            }
+            if let Ok(h) = ciborium::from_reader::<CallHeader, _>(m.data.as_slice()) {
+                s0 = Some(s0.map_or(h.sim_time, |s| s.min(h.sim_time)));
+                s1 = Some(s1.map_or(h.sim_time, |s| s.max(h.sim_time)));
+                if h.call.op == "do_step" {
+                    match role.as_str() {
+                        "fluid" => {
+                            fluid_steps += 1;
+                            since_solid += 1;
+                        }
+                        "solid" => {
+                            solid_steps += 1;
+                            rmin = Some(rmin.map_or(since_solid, |r| r.min(since_solid)));
+                            rmax = Some(rmax.map_or(since_solid, |r| r.max(since_solid)));
+                            since_solid = 0;
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
+    }
+    Ok(Inspection {
+        components,
+        channels: channels
+            .into_iter()
+            .map(|(topic, (messages, bytes))| ChannelCount {
+                topic,
+                messages,
+                bytes,
+            })
+            .collect(),
+        fluid_steps,
+        solid_steps,
+        ratio: (solid_steps > 0).then(|| fluid_steps as f64 / solid_steps as f64),
+        ratio_min: rmin,
+        ratio_max: rmax,
+        time_span_s: if t1 >= t0 && t0 != u64::MAX {
+            (t1 - t0) as f64 * 1e-9
+        } else {
+            0.0
+        },
+        sim_time_start_s: s0,
+        sim_time_end_s: s1,
+        complete,
+    })
+}
+
+pub fn print_human(i: &Inspection) {
+    println!("components: {}", i.components.join(", "));
+    println!("channels:");
+    for c in &i.channels {
+        println!(
+            "  {:<28} {:>8} messages {:>12} bytes",
+            c.topic, c.messages, c.bytes
+        );
+    }
+    println!(
+        "fluid steps: {}, solid steps: {}",
+        i.fluid_steps, i.solid_steps
+    );
+    match (i.ratio, i.ratio_min, i.ratio_max) {
+        (Some(r), Some(a), Some(b)) => {
+            println!("fluid steps per solid step: {r:.3} (min {a}, max {b})")
+        }
+        _ => println!("fluid steps per solid step: no solid steps"),
+    }
+    if let (Some(a), Some(b)) = (i.sim_time_start_s, i.sim_time_end_s) {
+        println!("simulated time: {a} .. {b} s");
+    }
+    println!("wall-clock span: {:.3} s", i.time_span_s);
+    if !i.complete {
+        println!(
+            "the log is truncated (its writer stopped mid-run); complete messages are counted"
+        );
+    }
+}

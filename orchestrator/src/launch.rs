@@ -1,0 +1,169 @@
+//! Starting components as child processes, and knowing when one has died.
+
+use crate::case::Launch;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+
+/// A component process started by the orchestrator.
+pub struct ChildComponent {
+    pub role: String,
+    pub command: Vec<String>,
+    pub log_path: PathBuf,
+    child: Arc<Mutex<Child>>,
+}
+
+impl ChildComponent {
+    /// None while the process runs; otherwise why it is gone (exit status and the tail of
+    /// its log, where a panic message or an error would be).
+    pub fn death(&self) -> Option<String> {
+        let mut child = self.child.lock().ok()?;
+        match child.try_wait() {
+            Ok(Some(status)) => {
+                let tail = log_tail(&self.log_path, 6);
+                Some(format!(
+                    "the `{}` process ({}) exited with {status}{}",
+                    self.role,
+                    self.command.first().map(String::as_str).unwrap_or("?"),
+                    if tail.is_empty() {
+                        String::new()
+                    } else {
+                        format!("; its last output:\n{tail}")
+                    }
+                ))
+            }
+            _ => None,
+        }
+    }
+
+    /// A closure that reports the death, for the bus proxy to poll while it waits.
+    pub fn death_probe(&self) -> impl Fn() -> Option<String> + Send + Sync + 'static {
+        let child = self.child.clone();
+        let log_path = self.log_path.clone();
+        let role = self.role.clone();
+        move || {
+            let mut c = child.lock().ok()?;
+            match c.try_wait() {
+                Ok(Some(status)) => {
+                    let tail = log_tail(&log_path, 6);
+                    Some(format!(
+                        "the `{role}` process exited with {status}; its last output:\n{tail}"
+                    ))
+                }
+                _ => None,
+            }
+        }
+    }
+
+    pub fn kill(&self) {
+        if let Ok(mut c) = self.child.lock() {
+            if let Ok(None) = c.try_wait() {
+                let _ = c.kill();
+                let _ = c.wait();
+            }
+        }
+    }
+
+    /// Wait up to `within` for a voluntary exit (after terminate), then kill.
+    pub fn finish(&self, within: std::time::Duration) {
+        let start = std::time::Instant::now();
+        while start.elapsed() < within {
+            if let Ok(mut c) = self.child.lock() {
+                if let Ok(Some(_)) = c.try_wait() {
+                    return;
+                }
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        self.kill();
+    }
+}
+
+impl Drop for ChildComponent {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+/// What a dead component last said: its panic message when it panicked (a backtrace after
+/// it would hide it in a plain tail), else the last lines of its output.
+fn log_tail(path: &Path, lines: usize) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let all: Vec<&str> = text.lines().collect();
+    if let Some(i) = all.iter().rposition(|l| l.contains("panicked at")) {
+        return all[i..(i + 2).min(all.len())].join("\n");
+    }
+    all[all.len().saturating_sub(lines)..].join("\n")
+}
+
+/// The command that runs a role's component by default: the sibling binary
+/// `<role>-node` next to the orchestrator, or the orchestrator itself as
+/// `orchestrator component <role>` when the sibling is not built.
+pub fn default_command(role: &str) -> Vec<String> {
+    let exe = std::env::current_exe().unwrap_or_else(|_| PathBuf::from("orchestrator"));
+    let sibling = exe.with_file_name(format!("{role}-node{}", std::env::consts::EXE_SUFFIX));
+    if sibling.is_file() {
+        vec![sibling.display().to_string()]
+    } else {
+        vec![exe.display().to_string(), "component".into(), role.into()]
+    }
+}
+
+/// Start the component of `role` for run `run`, connecting to `connect`.
+pub fn spawn(
+    role: &str,
+    launch: Option<&Launch>,
+    run: &str,
+    connect: &[String],
+    log_dir: &Path,
+    case_dir: &Path,
+) -> Result<ChildComponent, String> {
+    let mut command = match launch.and_then(|l| l.command.clone()) {
+        Some(c) => c,
+        None => default_command(role),
+    };
+    // A relative program path in a case file is relative to the case file.
+    if let Some(prog) = command.first_mut() {
+        let p = Path::new(prog.as_str());
+        if p.components().count() > 1 && p.is_relative() {
+            let joined = case_dir.join(p);
+            if joined.exists() {
+                *prog = joined.display().to_string();
+            }
+        }
+    }
+    let log_path = log_dir.join(format!("{role}.log"));
+    let log = File::create(&log_path)
+        .map_err(|e| format!("cannot create {}: {e}", log_path.display()))?;
+    let log2 = log.try_clone().map_err(|e| e.to_string())?;
+    let mut cmd = Command::new(&command[0]);
+    cmd.args(&command[1..])
+        .arg("--run")
+        .arg(run)
+        .arg("--role")
+        .arg(role);
+    for ep in connect {
+        cmd.arg("--connect").arg(ep);
+    }
+    cmd.stdin(Stdio::null()).stdout(log).stderr(log2);
+    // Own process group: Ctrl-C reaches only the orchestrator, which then stops the
+    // components in order instead of having them die under it.
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::CommandExt;
+        cmd.process_group(0);
+    }
+    let child = cmd.spawn().map_err(|e| {
+        format!(
+            "cannot start the `{role}` component `{}`: {e}",
+            command.join(" ")
+        )
+    })?;
+    Ok(ChildComponent {
+        role: role.into(),
+        command,
+        log_path,
+        child: Arc::new(Mutex::new(child)),
+    })
+}

@@ -1,0 +1,13 @@
+//! The orchestrator: case files, process launch, the staggered loop (MODEL.md section 3),
+//! the MCAP record, replay, inspection and the outputs of a run.
+
+pub mod case;
+pub mod inspect;
+pub mod launch;
+pub mod master;
+pub mod outputs;
+pub mod plots;
+pub mod progress;
+pub mod recorder;
+pub mod replay;
+pub mod vtk;

@@ -1,0 +1,521 @@
+//! The FMI master: starts the components, drives the staggered loop of MODEL.md section 3,
+//! records the traffic, and collects what is reported.
+
+use crate::case::{Case, Connection, Phase};
+use crate::launch::{self, ChildComponent};
+use crate::outputs::{Report, Row, Summary};
+use crate::recorder::Recorder;
+use schemas::bus::{self, BusError, Endpoints, RemoteComponent, Traffic};
+use schemas::{Call, ComponentInfo, ReplyData, Value};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// A component as the master sees it.
+struct Peer {
+    proxy: RemoteComponent,
+    info: ComponentInfo,
+    child: Option<ChildComponent>,
+}
+
+/// Options of one run that are not in the case.
+pub struct RunOptions {
+    pub out_dir: PathBuf,
+    pub case_dir: PathBuf,
+    /// Extra listen endpoints for the orchestrator's session (a flag or the case).
+    pub listen: Vec<String>,
+    pub compression: Option<mcap::Compression>,
+    pub progress: bool,
+    pub interrupted: Arc<AtomicBool>,
+}
+
+/// Why a run stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("{0}")]
+    Bus(#[from] BusError),
+    #[error("{0}")]
+    Record(#[from] crate::recorder::RecordError),
+    #[error("{0}")]
+    Setup(String),
+    #[error("the coupling contract was broken: {0}")]
+    Contract(String),
+    #[error("interrupted by the user at t = {0} s")]
+    Interrupted(f64),
+}
+
+impl RunError {
+    /// The role at fault, when one is.
+    pub fn role(&self) -> Option<String> {
+        match self {
+            RunError::Bus(
+                BusError::Timeout { role, .. }
+                | BusError::Remote { role, .. }
+                | BusError::BadReply { role, .. }
+                | BusError::Died { role, .. }
+                | BusError::NoReply { role, .. },
+            ) => Some(role.clone()),
+            _ => None,
+        }
+    }
+}
+
+pub struct Master<'c> {
+    case: &'c Case,
+    opts: &'c RunOptions,
+    run_id: String,
+    session: zenoh::Session,
+    _token: zenoh::liveliness::LivelinessToken,
+    peers: BTreeMap<&'static str, Peer>,
+    recorder: Recorder,
+    pub report: Report,
+    sim_time: f64,
+}
+
+impl<'c> Master<'c> {
+    /// Open the bus, start or attach to every component, describe them.
+    pub fn start(case: &'c Case, opts: &'c RunOptions, report: Report) -> Result<Self, RunError> {
+        let run_id = bus::new_run_id();
+        let own = bus::free_loopback_endpoint()?;
+        let mut listen = vec![own.clone()];
+        listen.extend(opts.listen.iter().cloned());
+        let attach_connect: Vec<String> = case
+            .components
+            .values()
+            .filter(|l| l.attach)
+            .flat_map(|l| l.connect.clone())
+            .collect();
+        let session = bus::open(&Endpoints {
+            listen,
+            connect: attach_connect,
+        })?;
+        let token = session
+            .liveliness()
+            .declare_token(schemas::keys::alive(&run_id, "orchestrator"))
+            .wait_token()
+            .map_err(RunError::Setup)?;
+        let connect = vec![own];
+        let recorder = Recorder::create(&opts.out_dir.join("run.mcap"), opts.compression)?;
+        let log_dir = opts.out_dir.join("logs");
+        std::fs::create_dir_all(&log_dir)
+            .map_err(|e| RunError::Setup(format!("{}: {e}", log_dir.display())))?;
+
+        let mut peers = BTreeMap::new();
+        // Start every process first, then wait for all: their start-ups overlap.
+        let mut pending = Vec::new();
+        for role in case.roles() {
+            let launch_cfg = case.components.get(role);
+            let (run, child) = match launch_cfg {
+                Some(l) if l.attach => (l.run.clone().unwrap_or_else(|| run_id.clone()), None),
+                _ => {
+                    let child = launch::spawn(
+                        role,
+                        launch_cfg,
+                        &run_id,
+                        &connect,
+                        &log_dir,
+                        &opts.case_dir,
+                    )
+                    .map_err(RunError::Setup)?;
+                    (run_id.clone(), Some(child))
+                }
+            };
+            let mut proxy = RemoteComponent::new(&session, &run, role);
+            proxy.timeout = Duration::from_secs_f64(case.coupling.call_timeout_s);
+            proxy.step_timeout = Duration::from_secs_f64(case.coupling.step_timeout_s);
+            if let Some(c) = &child {
+                proxy.set_death_probe(Box::new(c.death_probe()));
+            }
+            pending.push((role, proxy, child));
+        }
+        let within = Duration::from_secs_f64(case.coupling.start_timeout_s);
+        for (role, mut proxy, child) in pending {
+            let info = proxy.wait_ready(within).map_err(|e| match (&child, e) {
+                (Some(c), BusError::Timeout { .. } | BusError::NoReply { .. }) => match c.death() {
+                    Some(cause) => RunError::Bus(BusError::Died {
+                        role: role.into(),
+                        op: "start".into(),
+                        cause,
+                    }),
+                    None => RunError::Bus(BusError::Timeout {
+                        role: role.into(),
+                        op: "describe".into(),
+                        timeout: within,
+                    }),
+                },
+                (_, e) => RunError::Bus(e),
+            })?;
+            if info.role != role {
+                tracing::info!(
+                    "the component serving `{role}` describes itself as role `{}`",
+                    info.role
+                );
+            }
+            peers.insert(role, Peer { proxy, info, child });
+        }
+        Ok(Master {
+            case,
+            opts,
+            run_id,
+            session,
+            _token: token,
+            peers,
+            recorder,
+            report,
+            sim_time: case.case.start_time,
+        })
+    }
+
+    pub fn run_id(&self) -> &str {
+        &self.run_id
+    }
+
+    pub fn components(&self) -> Vec<(String, ComponentInfo)> {
+        self.peers
+            .iter()
+            .map(|(r, p)| (r.to_string(), p.info.clone()))
+            .collect()
+    }
+
+    fn call(&mut self, role: &str, call: Call) -> Result<ReplyData, RunError> {
+        let sim_time = self.sim_time;
+        let peer = self
+            .peers
+            .get_mut(role)
+            .ok_or_else(|| RunError::Setup(format!("no component for role `{role}`")))?;
+        let recorder = &mut self.recorder;
+        let reply = peer
+            .proxy
+            .call(call, sim_time, &mut |t: Traffic<'_>| recorder.record(&t))?;
+        Ok(reply)
+    }
+
+    fn get(&mut self, role: &str, names: &[&str]) -> Result<BTreeMap<String, Value>, RunError> {
+        let names = names.iter().map(|s| s.to_string()).collect();
+        match self.call(role, Call::Get { names })? {
+            ReplyData::Values { values } => Ok(values),
+            other => Err(RunError::Contract(format!(
+                "`{role}` answered get with {other:?}"
+            ))),
+        }
+    }
+
+    fn has(&self, role: &str, var: &str) -> bool {
+        self.peers
+            .get(role)
+            .is_some_and(|p| p.info.variable(var).is_some())
+    }
+
+    /// Move the data of one phase of the loop, in the case's order. Consecutive transfers
+    /// from one role are fetched in one `get`, and those to one role set in one `set`.
+    fn transfer(&mut self, connections: &[Connection]) -> Result<(), RunError> {
+        let mut i = 0;
+        while i < connections.len() {
+            let ((from_role, _), _) = connections[i]
+                .endpoints()
+                .map_err(|e| RunError::Setup(e.to_string()))?;
+            let from_role = from_role.to_string();
+            let mut group = Vec::new();
+            while i < connections.len() {
+                let ((fr, fv), (tr, tv)) = connections[i]
+                    .endpoints()
+                    .map_err(|e| RunError::Setup(e.to_string()))?;
+                if fr != from_role {
+                    break;
+                }
+                group.push((fv.to_string(), tr.to_string(), tv.to_string()));
+                i += 1;
+            }
+            let names: Vec<&str> = group.iter().map(|(v, _, _)| v.as_str()).collect();
+            let mut values = self.get(&from_role, &names)?;
+            let mut by_target: BTreeMap<String, BTreeMap<String, Value>> = BTreeMap::new();
+            for (fv, tr, tv) in group {
+                let v = values.remove(&fv).ok_or_else(|| {
+                    RunError::Contract(format!("`{from_role}` did not return `{fv}`"))
+                })?;
+                by_target.entry(tr).or_default().insert(tv, v);
+            }
+            for (target, vals) in by_target {
+                self.call(&target, Call::Set { values: vals })?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The whole run: initialisation, the staggered loop, and the end.
+    pub fn run(&mut self) -> Result<(), RunError> {
+        let case = self.case;
+        let start = case.case.start_time;
+        let stop = case.case.end_time;
+        let roles: Vec<&'static str> = self.peers.keys().copied().collect();
+        for role in &roles {
+            self.call(
+                role,
+                Call::Instantiate {
+                    params: case.params(role),
+                },
+            )?;
+        }
+        for role in &roles {
+            self.call(
+                role,
+                Call::EnterInitialization {
+                    start_time: start,
+                    stop_time: stop,
+                },
+            )?;
+        }
+        let connections = case.connections();
+        let before_fluid: Vec<Connection> = connections
+            .iter()
+            .filter(|c| c.phase == Phase::BeforeFluid)
+            .cloned()
+            .collect();
+        let before_solid: Vec<Connection> = connections
+            .iter()
+            .filter(|c| c.phase == Phase::BeforeSolid)
+            .cloned()
+            .collect();
+        let has_solid = self.peers.contains_key("solid");
+
+        // The solid's initial state (at rest under gravity) first; its shape then gives the
+        // fluid its porosity before the fluid fixes its initial water volume.
+        if has_solid {
+            self.call("solid", Call::ExitInitialization)?;
+        }
+        self.transfer(&before_fluid)?;
+        for role in roles.iter().filter(|r| **r != "solid") {
+            self.call(role, Call::ExitInitialization)?;
+        }
+
+        let ratio = case.coupling.ratio;
+        let dt_s = case.coupling.solid_dt;
+        let dt_f = dt_s / ratio as f64;
+        let n_steps = ((stop - start) / dt_s - 1e-9).ceil().max(1.0) as u64;
+        let progress = crate::progress::Progress::new(self.opts.progress, start, stop);
+        self.record_row(start)?;
+        self.recorder.flush()?;
+
+        for k in 0..n_steps {
+            if self.opts.interrupted.load(Ordering::SeqCst) {
+                return Err(RunError::Interrupted(self.sim_time));
+            }
+            let t0 = start + k as f64 * dt_s;
+            if k > 0 {
+                self.transfer(&before_fluid)?;
+            }
+            // R fluid steps, counted: the solid may step only after exactly R.
+            let mut fluid_steps_since_solid = 0u32;
+            for j in 0..ratio {
+                let t = t0 + j as f64 * dt_f;
+                self.sim_time = t;
+                match self.call("fluid", Call::DoStep { t, dt: dt_f })? {
+                    ReplyData::Step(s) if !s.early_return => {
+                        fluid_steps_since_solid += 1;
+                        self.report.fluid_steps += 1;
+                        self.report.fluid_substeps += s.substeps as u64;
+                    }
+                    ReplyData::Step(s) => {
+                        return Err(RunError::Contract(format!(
+                            "the fluid returned early at t = {} s ({}); the ratio of {ratio} fluid steps per solid step cannot be kept",
+                            s.time_reached, s.note
+                        )))
+                    }
+                    other => return Err(RunError::Contract(format!("fluid answered do_step with {other:?}"))),
+                }
+            }
+            let t1 = start + (k + 1) as f64 * dt_s;
+            self.sim_time = t1;
+            if has_solid {
+                if fluid_steps_since_solid != ratio {
+                    return Err(RunError::Contract(format!(
+                        "the solid would step after {fluid_steps_since_solid} fluid steps instead of {ratio}"
+                    )));
+                }
+                self.transfer(&before_solid)?;
+                self.sim_time = t0;
+                match self.call("solid", Call::DoStep { t: t0, dt: dt_s })? {
+                    ReplyData::Step(s) if !s.early_return => self.report.solid_steps += 1,
+                    other => {
+                        return Err(RunError::Contract(format!(
+                            "solid answered do_step with {other:?}"
+                        )))
+                    }
+                }
+                self.sim_time = t1;
+            }
+            self.record_row(t1)?;
+            self.recorder.flush()?;
+            progress.update(t1, &self.report);
+            if case.steady.enabled && self.report.is_steady(&case.steady, t1 - start) {
+                self.report.steady = true;
+                break;
+            }
+        }
+        progress.finish(self.sim_time);
+        Ok(())
+    }
+
+    /// Read what is reported and append a row to the time series (and derived channels).
+    fn record_row(&mut self, t: f64) -> Result<(), RunError> {
+        let mut row = Row {
+            time: t,
+            ..Default::default()
+        };
+        let fluid_vars = [
+            "sensor_heads",
+            "inflow_volume",
+            "outflow_volume",
+            "stored_volume",
+            "water_balance_error",
+        ];
+        let names: Vec<&str> = fluid_vars
+            .iter()
+            .copied()
+            .filter(|v| self.has("fluid", v))
+            .collect();
+        if !names.is_empty() {
+            let v = self.get("fluid", &names)?;
+            row.heads = v
+                .get("sensor_heads")
+                .and_then(|v| v.as_field())
+                .map(|f| f.data.clone());
+            row.inflow = v.get("inflow_volume").and_then(Value::as_f64);
+            row.outflow = v.get("outflow_volume").and_then(Value::as_f64);
+            row.stored = v.get("stored_volume").and_then(Value::as_f64);
+            row.balance_error = v.get("water_balance_error").and_then(Value::as_f64);
+        }
+        let solid_vars = ["advance_of_failure", "kinetic_energy"];
+        let names: Vec<&str> = solid_vars
+            .iter()
+            .copied()
+            .filter(|v| self.has("solid", v))
+            .collect();
+        if !names.is_empty() {
+            let v = self.get("solid", &names)?;
+            row.advance_of_failure = v.get("advance_of_failure").and_then(Value::as_f64);
+            row.kinetic_energy = v.get("kinetic_energy").and_then(Value::as_f64);
+        }
+        let json = row.to_json(&self.report.sensor_names);
+        self.recorder.json(
+            "/report/timeseries",
+            "dam.Timeseries",
+            r#"{"title":"dam.Timeseries","type":"object"}"#,
+            bus::now_ns(),
+            &json,
+        )?;
+        self.report.push(row);
+        Ok(())
+    }
+
+    /// Fields at the end of the run, for VTK and plots.
+    pub fn final_fields(&mut self, role: &str, names: &[&str]) -> BTreeMap<String, Value> {
+        let names: Vec<&str> = names
+            .iter()
+            .copied()
+            .filter(|v| self.has(role, v))
+            .collect();
+        if names.is_empty() {
+            return BTreeMap::new();
+        }
+        self.get(role, &names).unwrap_or_default()
+    }
+
+    /// Terminate every component that still answers, finish the log.
+    pub fn shutdown(mut self) -> Result<(), RunError> {
+        let roles: Vec<&'static str> = self.peers.keys().copied().collect();
+        for role in roles {
+            let alive = self
+                .peers
+                .get(role)
+                .and_then(|p| p.child.as_ref())
+                .map(|c| c.death().is_none());
+            if alive != Some(false) {
+                if let Some(p) = self.peers.get_mut(role) {
+                    p.proxy.timeout = Duration::from_secs(5);
+                }
+                let _ = self.call(role, Call::Terminate);
+            }
+        }
+        for p in self.peers.values() {
+            if let Some(c) = &p.child {
+                c.finish(Duration::from_secs(3));
+            }
+        }
+        let _ = &self.session;
+        self.recorder.finish()?;
+        Ok(())
+    }
+}
+
+/// Everything a `run` writes, whatever happens: the summary above all.
+pub fn run_case(case: &Case, opts: &RunOptions) -> Summary {
+    let wall = Instant::now();
+    let report = Report::new(case);
+    let mut summary = Summary::new(case);
+    let result = (|| -> Result<Report, (RunError, Option<Report>)> {
+        let mut master = Master::start(case, opts, report).map_err(|e| (e, None))?;
+        summary.run_id = master.run_id().to_string();
+        summary.components = master
+            .components()
+            .into_iter()
+            .map(|(r, i)| (r, i.name))
+            .collect();
+        let outcome = master.run();
+        let fields = crate::outputs::EndFields {
+            grid: case.grid.clone().and_then(|g| g.try_into().ok()),
+            fluid: master.final_fields(
+                "fluid",
+                &["pressure", "velocity", "wet_fraction", "porosity"],
+            ),
+            solid: master.final_fields(
+                "solid",
+                &[
+                    "nodes",
+                    "triangles",
+                    "displacement",
+                    "velocity",
+                    "effective_pressure",
+                    "apparent_viscosity",
+                    "yielded",
+                ],
+            ),
+        };
+        master.report.end_fields = Some(fields);
+        let report = std::mem::replace(&mut master.report, Report::new(case));
+        let shut = master.shutdown();
+        match (outcome, shut) {
+            (Ok(()), Ok(())) => Ok(report),
+            (Err(e), _) => Err((e, Some(report))),
+            (Ok(()), Err(e)) => Err((e, Some(report))),
+        }
+    })();
+    match result {
+        Ok(report) => summary.complete(report),
+        Err((e, report)) => summary.fail(&e, report),
+    }
+    summary.wall_time_s = wall.elapsed().as_secs_f64();
+    summary
+}
+
+/// Extension: a liveliness token builder resolved synchronously with a string error.
+trait WaitToken {
+    fn wait_token(self) -> Result<zenoh::liveliness::LivelinessToken, String>;
+}
+
+impl<T> WaitToken for T
+where
+    T: zenoh::Wait<To = zenoh::Result<zenoh::liveliness::LivelinessToken>>,
+{
+    fn wait_token(self) -> Result<zenoh::liveliness::LivelinessToken, String> {
+        zenoh::Wait::wait(self).map_err(|e| e.to_string())
+    }
+}
+
+pub fn case_dir(path: &Path) -> PathBuf {
+    path.parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."))
+}

@@ -1,0 +1,130 @@
+//! VTK XML files for ParaView: the fluid grid as ImageData (cell data), the solid mesh as an
+//! UnstructuredGrid, each with a `.pvd` collection. The 2D section x-z maps to VTK's x-y.
+
+use crate::outputs::EndFields;
+use schemas::{Location, Value};
+use serde::Deserialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The shared `grid` parameter of a case.
+#[derive(Debug, Clone, Deserialize)]
+pub struct GridSpec {
+    pub x_min: f64,
+    pub x_max: f64,
+    pub z_min: f64,
+    pub z_max: f64,
+    pub nx: usize,
+    pub nz: usize,
+}
+
+fn data_array(out: &mut String, name: &str, comps: usize, data: &[f64]) {
+    // VTK vectors have 3 components: (x, z) -> (x, y, 0).
+    let vtk_comps = if comps == 2 { 3 } else { comps };
+    let _ = write!(out, "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"{vtk_comps}\" format=\"ascii\">\n");
+    for chunk in data.chunks(comps.max(1)) {
+        for v in chunk {
+            let _ = write!(out, "{v:e} ");
+        }
+        if comps == 2 {
+            out.push_str("0 ");
+        }
+    }
+    out.push_str("\n</DataArray>\n");
+}
+
+fn collection(path: &Path, files: &[(f64, String)]) -> std::io::Result<()> {
+    let mut s = String::from(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>\n",
+    );
+    for (t, f) in files {
+        let _ = writeln!(s, "<DataSet timestep=\"{t}\" part=\"0\" file=\"{f}\"/>");
+    }
+    s.push_str("</Collection>\n</VTKFile>\n");
+    std::fs::write(path, s)
+}
+
+pub fn fluid_vti(grid: &GridSpec, fields: &std::collections::BTreeMap<String, Value>) -> String {
+    let dx = (grid.x_max - grid.x_min) / grid.nx as f64;
+    let dz = (grid.z_max - grid.z_min) / grid.nz as f64;
+    let mut s = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"ImageData\" version=\"0.1\" byte_order=\"LittleEndian\">\n");
+    let _ = writeln!(
+        s,
+        "<ImageData WholeExtent=\"0 {nx} 0 {nz} 0 0\" Origin=\"{} {} 0\" Spacing=\"{dx} {dz} 1\">\n<Piece Extent=\"0 {nx} 0 {nz} 0 0\">\n<CellData>",
+        grid.x_min,
+        grid.z_min,
+        nx = grid.nx,
+        nz = grid.nz
+    );
+    for (name, v) in fields {
+        if let Some(f) = v.as_field() {
+            if f.location == Location::GridCells && f.entries() == grid.nx * grid.nz {
+                data_array(&mut s, name, f.components as usize, &f.data);
+            }
+        }
+    }
+    s.push_str("</CellData>\n</Piece>\n</ImageData>\n</VTKFile>\n");
+    s
+}
+
+pub fn solid_vtu(fields: &std::collections::BTreeMap<String, Value>) -> Option<String> {
+    let nodes = fields.get("nodes")?.as_field()?;
+    let tris = fields.get("triangles")?.as_indices()?;
+    let n_nodes = nodes.entries();
+    let n_tris = tris.data.len() / 3;
+    let mut s = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n");
+    let _ = writeln!(
+        s,
+        "<Piece NumberOfPoints=\"{n_nodes}\" NumberOfCells=\"{n_tris}\">\n<Points>"
+    );
+    data_array(&mut s, "Points", 2, &nodes.data);
+    s.push_str(
+        "</Points>\n<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n",
+    );
+    for i in &tris.data {
+        let _ = write!(s, "{i} ");
+    }
+    s.push_str("\n</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n");
+    for k in 1..=n_tris {
+        let _ = write!(s, "{} ", 3 * k);
+    }
+    s.push_str("\n</DataArray>\n<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n");
+    s.push_str(&"5 ".repeat(n_tris));
+    s.push_str("\n</DataArray>\n</Cells>\n<PointData>\n");
+    for (name, v) in fields {
+        if let Some(f) = v.as_field() {
+            if name != "nodes" && f.location == Location::SolidNodes && f.entries() == n_nodes {
+                data_array(&mut s, name, f.components as usize, &f.data);
+            }
+        }
+    }
+    s.push_str("</PointData>\n<CellData>\n");
+    for (name, v) in fields {
+        if let Some(f) = v.as_field() {
+            if f.location == Location::SolidTriangles && f.entries() == n_tris {
+                data_array(&mut s, name, f.components as usize, &f.data);
+            }
+        }
+    }
+    s.push_str("</CellData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
+    Some(s)
+}
+
+/// The fields at the end of a run, as `vtk/fluid_end.vti`, `vtk/solid_end.vtu` and their `.pvd`.
+pub fn write_end_fields(dir: &Path, f: &EndFields, t: f64) -> std::io::Result<()> {
+    if f.fluid.is_empty() && f.solid.is_empty() {
+        return Ok(());
+    }
+    std::fs::create_dir_all(dir)?;
+    if let Some(grid) = &f.grid {
+        if !f.fluid.is_empty() {
+            std::fs::write(dir.join("fluid_end.vti"), fluid_vti(grid, &f.fluid))?;
+            collection(&dir.join("fluid.pvd"), &[(t, "fluid_end.vti".into())])?;
+        }
+    }
+    if let Some(vtu) = solid_vtu(&f.solid) {
+        std::fs::write(dir.join("solid_end.vtu"), vtu)?;
+        collection(&dir.join("solid.pvd"), &[(t, "solid_end.vtu".into())])?;
+    }
+    Ok(())
+}

@@ -1,0 +1,168 @@
+//! The contract over a real bus: a component process answers bad calls with clear errors
+//! and stays usable.
+
+mod common;
+use common::*;
+use schemas::bus::{self, BusError, Endpoints, RemoteComponent};
+use schemas::{Call, Field, Location, ModelError, ReplyData, Request, Value};
+use std::collections::BTreeMap;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+struct Killed(std::process::Child);
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn remote_error(r: Result<ReplyData, BusError>) -> ModelError {
+    match r {
+        Err(BusError::Remote { error, .. }) => error,
+        other => panic!("expected an error reply, got {other:?}"),
+    }
+}
+
+fn set_u(data: Vec<f64>) -> Call {
+    let mut values = BTreeMap::new();
+    values.insert(
+        "u".to_string(),
+        Value::Field(Field::scalar(Location::GridCells, 0, data)),
+    );
+    Call::Set { values }
+}
+
+#[test]
+fn bad_calls_get_clear_errors_and_the_component_stays_usable() {
+    let endpoint = bus::free_loopback_endpoint().unwrap();
+    let session = bus::open(&Endpoints {
+        listen: vec![endpoint.clone()],
+        connect: vec![],
+    })
+    .unwrap();
+    let run = bus::new_run_id();
+    let child = Command::new(ode_bin())
+        .args(["--run", &run, "--role", "solid", "--connect", &endpoint])
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let _guard = Killed(child);
+    let mut c = RemoteComponent::new(&session, &run, "solid");
+    let info = c.wait_ready(Duration::from_secs(20)).unwrap();
+    assert_eq!(info.name, "ode-component");
+    let mut rec = |_: bus::Traffic<'_>| {};
+
+    // Out of order: a step before instantiation.
+    let e = remote_error(c.call(Call::DoStep { t: 0.0, dt: 0.1 }, 0.0, &mut rec));
+    assert!(matches!(e, ModelError::OutOfOrder(_)), "{e}");
+    // Bad parameters name the key.
+    let e = remote_error(c.call(
+        Call::Instantiate {
+            params: serde_json::json!({"a": 1.0, "c": 1.0, "x0": 0.0, "nn": 3}),
+        },
+        0.0,
+        &mut rec,
+    ));
+    assert!(e.to_string().contains("nn"), "{e}");
+    c.call(
+        Call::Instantiate {
+            params: serde_json::json!({"n": 3, "a": 1.0, "c": 2.0, "x0": 0.0}),
+        },
+        0.0,
+        &mut rec,
+    )
+    .unwrap();
+    c.call(
+        Call::EnterInitialization {
+            start_time: 0.0,
+            stop_time: 1.0,
+        },
+        0.0,
+        &mut rec,
+    )
+    .unwrap();
+    c.call(Call::ExitInitialization, 0.0, &mut rec).unwrap();
+    // Unknown variable, wrong length, NaN.
+    let e = remote_error(c.call(
+        Call::Get {
+            names: vec!["y".into()],
+        },
+        0.0,
+        &mut rec,
+    ));
+    assert!(matches!(e, ModelError::UnknownVariable(_)), "{e}");
+    let e = remote_error(c.call(set_u(vec![1.0; 4]), 0.0, &mut rec));
+    assert!(e.to_string().contains("needs 3 values"), "{e}");
+    let e = remote_error(c.call(set_u(vec![1.0, f64::INFINITY, 0.0]), 0.0, &mut rec));
+    assert!(e.to_string().contains("index 1"), "{e}");
+    // Another protocol version: refused, not misread.
+    let req = Request {
+        v: 2,
+        seq: 99,
+        sim_time: 0.0,
+        call: Call::Describe,
+    };
+    let reply_bytes = c
+        .call_bytes(
+            "describe",
+            schemas::wire::encode(&req).unwrap(),
+            0.0,
+            &mut rec,
+        )
+        .unwrap();
+    let reply: schemas::Reply = schemas::wire::decode(&reply_bytes).unwrap();
+    assert!(
+        matches!(reply.error, Some(ModelError::Protocol(ref m)) if m.contains("version 2")),
+        "{reply:?}"
+    );
+    // Garbage bytes.
+    let reply_bytes = c
+        .call_bytes("describe", vec![0xde, 0xad, 0xbe, 0xef], 0.0, &mut rec)
+        .unwrap();
+    let reply: schemas::Reply = schemas::wire::decode(&reply_bytes).unwrap();
+    assert!(
+        matches!(reply.error, Some(ModelError::Protocol(_))),
+        "{reply:?}"
+    );
+
+    // Still usable, and the arithmetic is right: x = 0 + 0.5 * (-1 * 0 + 2 * u).
+    c.call(set_u(vec![1.0, 2.0, 3.0]), 0.0, &mut rec).unwrap();
+    c.call(Call::DoStep { t: 0.0, dt: 0.5 }, 0.0, &mut rec)
+        .unwrap();
+    match c
+        .call(
+            Call::Get {
+                names: vec!["x".into()],
+            },
+            0.5,
+            &mut rec,
+        )
+        .unwrap()
+    {
+        ReplyData::Values { values } => {
+            assert_eq!(values["x"].as_field().unwrap().data, vec![1.0, 2.0, 3.0])
+        }
+        other => panic!("{other:?}"),
+    }
+    // State round trip is byte-exact.
+    let state = match c.call(Call::GetState, 0.5, &mut rec).unwrap() {
+        ReplyData::State { state } => state,
+        other => panic!("{other:?}"),
+    };
+    c.call(Call::DoStep { t: 0.5, dt: 0.5 }, 0.5, &mut rec)
+        .unwrap();
+    c.call(
+        Call::SetState {
+            state: state.clone(),
+        },
+        1.0,
+        &mut rec,
+    )
+    .unwrap();
+    match c.call(Call::GetState, 0.5, &mut rec).unwrap() {
+        ReplyData::State { state: again } => assert_eq!(again, state),
+        other => panic!("{other:?}"),
+    }
+    c.call(Call::Terminate, 0.5, &mut rec).unwrap();
+}
