@@ -191,7 +191,7 @@ pub enum Phase {
 }
 
 impl Connection {
-    pub fn endpoints(&self) -> Result<((&str, &str), (&str, &str)), CaseError> {
+    pub fn endpoints(&self) -> Result<(RoleVar<'_>, RoleVar<'_>), CaseError> {
         Ok((
             split_endpoint(&self.from, "from")?,
             split_endpoint(&self.to, "to")?,
@@ -199,7 +199,10 @@ impl Connection {
     }
 }
 
-fn split_endpoint<'a>(s: &'a str, key: &str) -> Result<(&'a str, &'a str), CaseError> {
+/// `(role, variable)` of one end of a connection.
+pub type RoleVar<'a> = (&'a str, &'a str);
+
+fn split_endpoint<'a>(s: &'a str, key: &str) -> Result<RoleVar<'a>, CaseError> {
     s.split_once('.').ok_or_else(|| CaseError::Invalid {
         key: format!("connections.{key}"),
         message: format!("`{s}` must be `role.variable`"),

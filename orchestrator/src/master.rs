@@ -455,6 +455,8 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Summary {
     let wall = Instant::now();
     let report = Report::new(case);
     let mut summary = Summary::new(case);
+    // The error carries the report gathered so far: a failed run still writes it.
+    #[allow(clippy::result_large_err)]
     let result = (|| -> Result<Report, (RunError, Option<Report>)> {
         let mut master = Master::start(case, opts, report).map_err(|e| (e, None))?;
         summary.run_id = master.run_id().to_string();

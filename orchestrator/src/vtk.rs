@@ -21,7 +21,7 @@ pub struct GridSpec {
 fn data_array(out: &mut String, name: &str, comps: usize, data: &[f64]) {
     // VTK vectors have 3 components: (x, z) -> (x, y, 0).
     let vtk_comps = if comps == 2 { 3 } else { comps };
-    let _ = write!(out, "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"{vtk_comps}\" format=\"ascii\">\n");
+    let _ = writeln!(out, "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"{vtk_comps}\" format=\"ascii\">");
     for chunk in data.chunks(comps.max(1)) {
         for v in chunk {
             let _ = write!(out, "{v:e} ");

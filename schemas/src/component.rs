@@ -128,7 +128,7 @@ impl<M: Model> Component<M> {
             }
             Call::DoStep { t, dt } => {
                 self.require("do_step", &[StepMode])?;
-                if !(dt.is_finite() && dt > 0.0) || !t.is_finite() {
+                if !dt.is_finite() || dt <= 0.0 || !t.is_finite() {
                     return Err(ModelError::BadValue(format!(
                         "do_step needs finite t and dt > 0, got t = {t}, dt = {dt}"
                     )));

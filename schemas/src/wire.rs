@@ -220,7 +220,7 @@ pub mod f64_le_bytes {
 
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
         let bytes: serde_bytes::ByteBuf = serde::Deserialize::deserialize(d)?;
-        if bytes.len() % 8 != 0 {
+        if !bytes.len().is_multiple_of(8) {
             return Err(serde::de::Error::custom(format!(
                 "f64 array of {} bytes is not a multiple of 8",
                 bytes.len()
@@ -247,7 +247,7 @@ pub mod u32_le_bytes {
 
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<u32>, D::Error> {
         let bytes: serde_bytes::ByteBuf = serde::Deserialize::deserialize(d)?;
-        if bytes.len() % 4 != 0 {
+        if !bytes.len().is_multiple_of(4) {
             return Err(serde::de::Error::custom(format!(
                 "u32 array of {} bytes is not a multiple of 4",
                 bytes.len()
