@@ -18,11 +18,17 @@
 //! ```
 //!
 //! The `ode-component` binary is looked up next to this example's target directory
-//! (`target/release/`), or taken from `$ODE_COMPONENT`.
+//! (`target/release/`), or taken from `$ODE_COMPONENT`. `BENCH_SHM=off` opens this side's
+//! session without shared memory, to see what zenoh's shared memory brings.
+//!
+//! The rows `no bus: ...` time the same set and get with the component in this process,
+//! piece by piece: the CPU work of both ends without any transport.
 
 use orchestrator::recorder::Recorder;
 use schemas::bus::{self, Endpoints, RemoteComponent, Traffic};
-use schemas::{Call, Field, Location, ReplyData, Request, Value, PROTOCOL_VERSION};
+use schemas::{
+    Call, Component, Field, Location, Reply, ReplyData, Request, Value, PROTOCOL_VERSION,
+};
 use std::collections::BTreeMap;
 use std::error::Error;
 use std::io::{Read, Write};
@@ -249,10 +255,20 @@ fn take_field(r: ReplyData, name: &str) -> Result<Vec<f64>, BoxError> {
 /// Sections 1 and 2: the component over zenoh. Returns the rows and the median of set+get.
 fn bench_zenoh(field: &[f64]) -> Result<(Vec<Row>, Stats), BoxError> {
     let endpoint = bus::free_loopback_endpoint()?;
-    let session = bus::open(&Endpoints {
+    let endpoints = Endpoints {
         listen: vec![endpoint.clone()],
         connect: vec![],
-    })?;
+    };
+    // BENCH_SHM=off: this side without shared memory (a diagnosis of the transport).
+    let session = if std::env::var("BENCH_SHM").is_ok_and(|v| v == "off") {
+        println!("shared memory OFF on the caller's side (BENCH_SHM=off)");
+        let mut c = bus::config(&endpoints)?;
+        c.insert_json5("transport/shared_memory/enabled", "false")
+            .map_err(|e| format!("config: {e}"))?;
+        zenoh::open(c).wait().map_err(|e| format!("zenoh: {e}"))?
+    } else {
+        bus::open(&endpoints)?
+    };
     let run = bus::new_run_id();
     // The component exits when this token goes away, so a killed bench leaves no orphan.
     let _token = session
@@ -413,28 +429,84 @@ fn bench_zenoh(field: &[f64]) -> Result<(Vec<Row>, Stats), BoxError> {
     Ok((rows, both))
 }
 
-/// In-process CBOR encoding and decoding of the 8 MB set request: the codec's share of
-/// a set (the component decodes it too, and encodes a get reply of the same size).
-fn bench_codec(field: &[f64]) -> Result<Row, BoxError> {
-    let stats = time_reps(1, CODEC_REPS, || -> Result<_, BoxError> {
+/// The same set and get without the bus: the CPU work of both ends of a transfer, timed
+/// piece by piece with the component in this process. What a bus transfer costs beyond
+/// their sum is the transport's share.
+fn bench_path_cpu(field: &[f64]) -> Result<Vec<Row>, BoxError> {
+    let mut component = Component::new(tests::OdeModel::new());
+    let params = serde_json::json!({ "n": N, "a": 1.0, "c": 1.0, "x0": 0.0 });
+    component.call(Call::Instantiate { params })?;
+    component.call(Call::EnterInitialization {
+        start_time: 0.0,
+        stop_time: 1.0,
+    })?;
+    let get_x = schemas::wire::encode(&Request {
+        v: PROTOCOL_VERSION,
+        seq: 2,
+        sim_time: 0.0,
+        call: Call::Get {
+            names: vec!["x".into()],
+        },
+    })?;
+    let (mut enc, mut serve_set, mut serve_get, mut dec, mut sum) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for i in 0..1 + CODEC_REPS {
         let request = Request {
             v: PROTOCOL_VERSION,
             seq: 1,
             sim_time: 0.0,
             call: set_call(field),
         };
-        let t = Instant::now();
+        let t0 = Instant::now();
         let bytes = schemas::wire::encode(&request)?;
-        let back: Request = schemas::wire::decode(&bytes)?;
-        let d = t.elapsed();
-        drop(back);
-        Ok(d)
-    })?;
-    Ok(Row {
-        what: "CBOR encode + decode of the set request (no bus)".into(),
-        stats,
-        bytes: Some((N * 8) as f64),
-    })
+        let t1 = Instant::now();
+        let reply = component.handle_bytes(&bytes);
+        let t2 = Instant::now();
+        let reply: Reply = schemas::wire::decode(&reply)?;
+        expect_done(reply.into_result()?, "set")?;
+        drop(bytes);
+        let t3 = Instant::now();
+        let reply = component.handle_bytes(&get_x);
+        let t4 = Instant::now();
+        let reply: Reply = schemas::wire::decode(&reply)?;
+        let x = take_field(reply.into_result()?, "x")?;
+        let t5 = Instant::now();
+        if x.len() != N {
+            return Err(format!("get x returned {} values, not {N}", x.len()).into());
+        }
+        if i >= 1 {
+            enc.push(t1 - t0);
+            serve_set.push(t2 - t1);
+            serve_get.push(t4 - t3);
+            dec.push(t5 - t4);
+            sum.push((t2 - t0) + (t5 - t3));
+        }
+    }
+    let bytes = Some((N * 8) as f64);
+    let row = |what: &str, samples: &[Duration], bytes: Option<f64>| Row {
+        what: what.into(),
+        stats: Stats::of(samples),
+        bytes,
+    };
+    Ok(vec![
+        row("  no bus: caller encodes the set request", &enc, bytes),
+        row(
+            "  no bus: component decodes, checks, stores u",
+            &serve_set,
+            bytes,
+        ),
+        row(
+            "  no bus: component copies x, checks, encodes",
+            &serve_get,
+            bytes,
+        ),
+        row("  no bus: caller decodes the get reply", &dec, bytes),
+        row(
+            "  no bus: sum, set + get (16 MB)",
+            &sum,
+            Some((2 * N * 8) as f64),
+        ),
+    ])
 }
 
 /// Section 3: 8 MB to an echo thread and 8 MB back over loopback TCP.
@@ -549,7 +621,7 @@ fn main() -> Result<(), BoxError> {
     println!("1 MB = 10^6 bytes; times per repetition after warm-up repetitions\n");
 
     let (mut rows, both) = bench_zenoh(&field)?;
-    rows.push(bench_codec(&field)?);
+    rows.extend(bench_path_cpu(&field)?);
     let tcp = bench_tcp(&field)?;
     let tcp_median = tcp.stats.median;
     rows.push(tcp);
