@@ -72,6 +72,9 @@ pub struct Master<'c> {
     recorder: Recorder,
     pub report: Report,
     sim_time: f64,
+    /// `timeseries.csv`, appended and flushed each coupling step so that a killed run keeps
+    /// its series (rewritten whole at the end).
+    csv: Option<std::io::BufWriter<std::fs::File>>,
 }
 
 impl<'c> Master<'c> {
@@ -163,6 +166,9 @@ impl<'c> Master<'c> {
             _token: token,
             peers,
             recorder,
+            csv: std::fs::File::create(opts.out_dir.join("timeseries.csv"))
+                .ok()
+                .map(std::io::BufWriter::new),
             report,
             sim_time: case.case.start_time,
         })
@@ -406,6 +412,14 @@ impl<'c> Master<'c> {
             bus::now_ns(),
             &json,
         )?;
+        if let Some(f) = &mut self.csv {
+            use std::io::Write;
+            if self.report.rows.is_empty() {
+                let _ = writeln!(f, "{}", crate::outputs::csv_header(&self.report));
+            }
+            let _ = writeln!(f, "{}", crate::outputs::csv_line(&self.report, &row));
+            let _ = f.flush();
+        }
         self.report.push(row);
         Ok(())
     }

@@ -265,6 +265,14 @@ impl Summary {
 
 fn write_timeseries(path: &Path, report: &Report) -> std::io::Result<()> {
     let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(f, "{}", csv_header(report))?;
+    for r in &report.rows {
+        writeln!(f, "{}", csv_line(report, r))?;
+    }
+    f.flush()
+}
+
+pub fn csv_header(report: &Report) -> String {
     let mut header = vec!["time_s".to_string()];
     header.extend(report.sensor_names.iter().map(|n| format!("head_{n}_m")));
     header.extend(
@@ -278,24 +286,24 @@ fn write_timeseries(path: &Path, report: &Report) -> std::io::Result<()> {
         ]
         .map(String::from),
     );
-    writeln!(f, "{}", header.join(","))?;
+    header.join(",")
+}
+
+pub fn csv_line(report: &Report, r: &Row) -> String {
     let fmt = |v: Option<f64>| v.map(|x| format!("{x:.9e}")).unwrap_or_default();
-    for r in &report.rows {
-        let mut cells = vec![format!("{:.6}", r.time)];
-        for i in 0..report.sensor_names.len() {
-            cells.push(fmt(r.heads.as_ref().and_then(|h| h.get(i).copied())));
-        }
-        for v in [
-            r.advance_of_failure,
-            r.inflow,
-            r.outflow,
-            r.stored,
-            r.balance_error,
-            r.kinetic_energy,
-        ] {
-            cells.push(fmt(v));
-        }
-        writeln!(f, "{}", cells.join(","))?;
+    let mut cells = vec![format!("{:.6}", r.time)];
+    for i in 0..report.sensor_names.len() {
+        cells.push(fmt(r.heads.as_ref().and_then(|h| h.get(i).copied())));
     }
-    f.flush()
+    for v in [
+        r.advance_of_failure,
+        r.inflow,
+        r.outflow,
+        r.stored,
+        r.balance_error,
+        r.kinetic_energy,
+    ] {
+        cells.push(fmt(v));
+    }
+    cells.join(",")
 }
