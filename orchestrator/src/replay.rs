@@ -42,21 +42,34 @@ impl ReplayReport {
     }
 }
 
+impl Difference {
+    /// Account one pair of numbers. NaN against NaN is equal (the same bits came back);
+    /// NaN against a number is an infinite difference.
+    fn add(&mut self, a: f64, b: f64) {
+        self.compared += 1;
+        let (abs, rel) = match (a.is_nan(), b.is_nan()) {
+            (true, true) => (0.0, 0.0),
+            (true, false) | (false, true) => (f64::INFINITY, f64::INFINITY),
+            _ => {
+                let abs = (a - b).abs();
+                let scale = a.abs().max(b.abs());
+                let rel = if abs == 0.0 {
+                    0.0
+                } else if scale > 0.0 {
+                    abs / scale
+                } else {
+                    f64::INFINITY
+                };
+                (abs, rel)
+            }
+        };
+        self.max_abs = self.max_abs.max(abs);
+        self.max_rel = self.max_rel.max(rel);
+    }
+}
+
 fn note(diffs: &mut BTreeMap<String, Difference>, name: &str, a: f64, b: f64) {
-    let d = diffs.entry(name.to_string()).or_default();
-    d.compared += 1;
-    let abs = (a - b).abs();
-    let abs = if a.is_nan() && b.is_nan() { 0.0 } else { abs };
-    let scale = a.abs().max(b.abs());
-    let rel = if abs == 0.0 {
-        0.0
-    } else if scale > 0.0 {
-        abs / scale
-    } else {
-        f64::INFINITY
-    };
-    d.max_abs = d.max_abs.max(abs);
-    d.max_rel = d.max_rel.max(rel);
+    diffs.entry(name.to_string()).or_default().add(a, b);
 }
 
 fn compare_value(diffs: &mut BTreeMap<String, Difference>, name: &str, a: &Value, b: &Value) {
@@ -71,19 +84,8 @@ fn compare_value(diffs: &mut BTreeMap<String, Difference>, name: &str, a: &Value
             }
             let d = diffs.entry(name.to_string()).or_default();
             for (p, q) in x.data.iter().zip(&y.data) {
-                let abs = (p - q).abs();
-                let scale = p.abs().max(q.abs());
-                let rel = if abs == 0.0 {
-                    0.0
-                } else if scale > 0.0 {
-                    abs / scale
-                } else {
-                    f64::INFINITY
-                };
-                d.max_abs = d.max_abs.max(abs);
-                d.max_rel = d.max_rel.max(rel);
+                d.add(*p, *q);
             }
-            d.compared += x.data.len() as u64;
         }
         (Value::Indices(x), Value::Indices(y)) => {
             let d = diffs.entry(name.to_string()).or_default();
@@ -283,5 +285,24 @@ pub fn print_report(r: &ReplayReport) {
     }
     for m in &r.outcome_mismatches {
         println!("outcome differs: {m}");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Difference;
+
+    #[test]
+    fn differences_count_nan_against_a_number_as_infinite() {
+        let mut d = Difference::default();
+        d.add(1.0, 1.0);
+        assert_eq!((d.max_abs, d.max_rel), (0.0, 0.0));
+        d.add(2.0, 2.5);
+        assert_eq!((d.max_abs, d.max_rel), (0.5, 0.2));
+        d.add(f64::NAN, f64::NAN);
+        assert_eq!(d.max_abs, 0.5);
+        d.add(f64::NAN, 3.0);
+        assert!(d.max_abs.is_infinite() && d.max_rel.is_infinite());
+        assert_eq!(d.compared, 4);
     }
 }
