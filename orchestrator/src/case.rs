@@ -449,7 +449,9 @@ pub fn apply_override(doc: &mut toml::Table, arg: &str) -> Result<(), CaseError>
 mod tests {
     use super::*;
 
+    /// A fluid alone, with no data moved (the default connections need all three roles).
     const MINIMAL: &str = r#"
+connections = []
 [case]
 name = "t"
 end_time = 1.0
@@ -499,11 +501,9 @@ a = 1.0
 
     #[test]
     fn connection_to_a_missing_role_is_an_error() {
-        let e = parse(MINIMAL, Path::new("t.toml"), &[]).unwrap_err();
-        assert!(
-            e.to_string().contains("role `solid`") || e.to_string().contains("mapper"),
-            "{e}"
-        );
+        let text = MINIMAL.replace("connections = []", "");
+        let e = parse(&text, Path::new("t.toml"), &[]).unwrap_err();
+        assert!(e.to_string().contains("role `solid`"), "{e}");
     }
 
     #[test]
