@@ -18,42 +18,18 @@ impl ChildComponent {
     /// None while the process runs; otherwise why it is gone (exit status and the tail of
     /// its log, where a panic message or an error would be).
     pub fn death(&self) -> Option<String> {
-        let mut child = self.child.lock().ok()?;
-        match child.try_wait() {
-            Ok(Some(status)) => {
-                let tail = log_tail(&self.log_path, 6);
-                Some(format!(
-                    "the `{}` process ({}) exited with {status}{}",
-                    self.role,
-                    self.command.first().map(String::as_str).unwrap_or("?"),
-                    if tail.is_empty() {
-                        String::new()
-                    } else {
-                        format!("; its last output:\n{tail}")
-                    }
-                ))
-            }
-            _ => None,
-        }
+        death_of(&self.child, &self.role, &self.command, &self.log_path)
     }
 
     /// A closure that reports the death, for the bus proxy to poll while it waits.
     pub fn death_probe(&self) -> impl Fn() -> Option<String> + Send + Sync + 'static {
-        let child = self.child.clone();
-        let log_path = self.log_path.clone();
-        let role = self.role.clone();
-        move || {
-            let mut c = child.lock().ok()?;
-            match c.try_wait() {
-                Ok(Some(status)) => {
-                    let tail = log_tail(&log_path, 6);
-                    Some(format!(
-                        "the `{role}` process exited with {status}; its last output:\n{tail}"
-                    ))
-                }
-                _ => None,
-            }
-        }
+        let (child, role, command, log_path) = (
+            self.child.clone(),
+            self.role.clone(),
+            self.command.clone(),
+            self.log_path.clone(),
+        );
+        move || death_of(&child, &role, &command, &log_path)
     }
 
     pub fn kill(&self) {
@@ -88,6 +64,25 @@ impl Drop for ChildComponent {
 
 /// What a dead component last said: its panic message when it panicked (a backtrace after
 /// it would hide it in a plain tail), else the last lines of its output.
+fn death_of(
+    child: &Mutex<Child>,
+    role: &str,
+    command: &[String],
+    log_path: &Path,
+) -> Option<String> {
+    let status = child.lock().ok()?.try_wait().ok()??;
+    let tail = log_tail(log_path, 6);
+    Some(format!(
+        "the `{role}` process ({}) exited with {status}{}",
+        command.first().map(String::as_str).unwrap_or("?"),
+        if tail.is_empty() {
+            String::new()
+        } else {
+            format!("; its last output:\n{tail}")
+        }
+    ))
+}
+
 fn log_tail(path: &Path, lines: usize) -> String {
     let text = std::fs::read_to_string(path).unwrap_or_default();
     let all: Vec<&str> = text.lines().collect();

@@ -66,40 +66,34 @@ pub struct Master<'c> {
     case: &'c Case,
     opts: &'c RunOptions,
     run_id: String,
-    session: zenoh::Session,
+    /// Kept open for the whole run (the proxies share it).
+    _session: zenoh::Session,
     _token: zenoh::liveliness::LivelinessToken,
     peers: BTreeMap<&'static str, Peer>,
     recorder: Recorder,
     pub report: Report,
     sim_time: f64,
     /// `timeseries.csv`, appended and flushed each coupling step so that a killed run keeps
-    /// its series (rewritten whole at the end).
-    csv: Option<std::io::BufWriter<std::fs::File>>,
+    /// its series; this is the only writer of the file.
+    csv: std::io::BufWriter<std::fs::File>,
 }
 
 impl<'c> Master<'c> {
     /// Open the bus, start or attach to every component, describe them.
     pub fn start(case: &'c Case, opts: &'c RunOptions, report: Report) -> Result<Self, RunError> {
         let run_id = bus::new_run_id();
-        let own = bus::free_loopback_endpoint()?;
-        let mut listen = vec![own.clone()];
-        listen.extend(opts.listen.iter().cloned());
         let attach_connect: Vec<String> = case
             .components
             .values()
             .filter(|l| l.attach)
             .flat_map(|l| l.connect.clone())
             .collect();
-        let session = bus::open(&Endpoints {
-            listen,
-            connect: attach_connect,
-        })?;
-        let token = session
-            .liveliness()
-            .declare_token(schemas::keys::alive(&run_id, "orchestrator"))
-            .wait_token()
-            .map_err(RunError::Setup)?;
+        let (session, token, own) = open_run_session(&run_id, &opts.listen, attach_connect)?;
         let connect = vec![own];
+        let csv_path = opts.out_dir.join("timeseries.csv");
+        let csv = std::fs::File::create(&csv_path)
+            .map(std::io::BufWriter::new)
+            .map_err(|e| RunError::Setup(format!("{}: {e}", csv_path.display())))?;
         let recorder = Recorder::create(&opts.out_dir.join("run.mcap"), opts.compression)?;
         let log_dir = opts.out_dir.join("logs");
         std::fs::create_dir_all(&log_dir)
@@ -162,13 +156,11 @@ impl<'c> Master<'c> {
             case,
             opts,
             run_id,
-            session,
+            _session: session,
             _token: token,
             peers,
             recorder,
-            csv: std::fs::File::create(opts.out_dir.join("timeseries.csv"))
-                .ok()
-                .map(std::io::BufWriter::new),
+            csv,
             report,
             sim_time: case.case.start_time,
         })
@@ -412,13 +404,17 @@ impl<'c> Master<'c> {
             bus::now_ns(),
             &json,
         )?;
-        if let Some(f) = &mut self.csv {
+        {
             use std::io::Write;
-            if self.report.rows.is_empty() {
-                let _ = writeln!(f, "{}", crate::outputs::csv_header(&self.report));
-            }
-            let _ = writeln!(f, "{}", crate::outputs::csv_line(&self.report, &row));
-            let _ = f.flush();
+            let f = &mut self.csv;
+            let written = (if self.report.rows.is_empty() {
+                writeln!(f, "{}", crate::outputs::csv_header(&self.report))
+            } else {
+                Ok(())
+            })
+            .and_then(|_| writeln!(f, "{}", crate::outputs::csv_line(&self.report, &row)))
+            .and_then(|_| f.flush());
+            written.map_err(|e| RunError::Setup(format!("writing timeseries.csv: {e}")))?;
         }
         self.report.push(row);
         Ok(())
@@ -458,7 +454,6 @@ impl<'c> Master<'c> {
                 c.finish(Duration::from_secs(3));
             }
         }
-        let _ = &self.session;
         self.recorder.finish()?;
         Ok(())
     }
@@ -516,18 +511,32 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Summary {
     summary
 }
 
-/// Extension: a liveliness token builder resolved synchronously with a string error.
-trait WaitToken {
-    fn wait_token(self) -> Result<zenoh::liveliness::LivelinessToken, String>;
-}
-
-impl<T> WaitToken for T
-where
-    T: zenoh::Wait<To = zenoh::Result<zenoh::liveliness::LivelinessToken>>,
-{
-    fn wait_token(self) -> Result<zenoh::liveliness::LivelinessToken, String> {
-        zenoh::Wait::wait(self).map_err(|e| e.to_string())
-    }
+/// The orchestrator's session of one run: listening on a free loopback port (plus `listen`),
+/// connected to `connect`, holding `dam/<run>/orchestrator/alive` so that its components exit
+/// when it goes. Returns the loopback endpoint its components connect to.
+pub fn open_run_session(
+    run_id: &str,
+    listen: &[String],
+    connect: Vec<String>,
+) -> Result<(zenoh::Session, zenoh::liveliness::LivelinessToken, String), RunError> {
+    let own = bus::free_loopback_endpoint()?;
+    let mut all_listen = vec![own.clone()];
+    all_listen.extend(listen.iter().cloned());
+    let session = bus::open(&Endpoints {
+        listen: all_listen,
+        connect,
+    })?;
+    let token = zenoh::Wait::wait(
+        session
+            .liveliness()
+            .declare_token(schemas::keys::alive(run_id, "orchestrator")),
+    )
+    .map_err(|e| {
+        RunError::Setup(format!(
+            "cannot declare the orchestrator's liveliness token: {e}"
+        ))
+    })?;
+    Ok((session, token, own))
 }
 
 pub fn case_dir(path: &Path) -> PathBuf {

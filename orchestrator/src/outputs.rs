@@ -4,7 +4,6 @@ use crate::case::{Case, Steady};
 use schemas::Value;
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::Path;
 
 /// One row of the time series, read after each coupling step.
@@ -250,8 +249,6 @@ impl Summary {
         std::fs::write(dir.join("summary.json"), text + "\n")
             .map_err(|e| format!("summary.json: {e}"))?;
         if let Some(report) = &self.report {
-            write_timeseries(&dir.join("timeseries.csv"), report)
-                .map_err(|e| format!("timeseries.csv: {e}"))?;
             crate::plots::write_plots(&dir.join("plots"), report, self)
                 .map_err(|e| format!("plots: {e}"))?;
             if let Some(f) = &report.end_fields {
@@ -261,15 +258,6 @@ impl Summary {
         }
         Ok(())
     }
-}
-
-fn write_timeseries(path: &Path, report: &Report) -> std::io::Result<()> {
-    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
-    writeln!(f, "{}", csv_header(report))?;
-    for r in &report.rows {
-        writeln!(f, "{}", csv_line(report, r))?;
-    }
-    f.flush()
 }
 
 pub fn csv_header(report: &Report) -> String {

@@ -3,7 +3,7 @@
 
 use crate::launch;
 use crate::recorder::read_log;
-use schemas::bus::{self, Endpoints, RemoteComponent};
+use schemas::bus::{self, RemoteComponent};
 use schemas::wire::{self, Reply, ReplyData, Request};
 use schemas::Value;
 use std::collections::BTreeMap;
@@ -204,18 +204,8 @@ pub fn replay(
         None => None,
     };
     let run_id = bus::new_run_id();
-    let own = bus::free_loopback_endpoint().map_err(|e| e.to_string())?;
-    let session = bus::open(&Endpoints {
-        listen: vec![own.clone()],
-        connect: vec![],
-    })
-    .map_err(|e| e.to_string())?;
-    let _token = zenoh::Wait::wait(
-        session
-            .liveliness()
-            .declare_token(schemas::keys::alive(&run_id, "orchestrator")),
-    )
-    .map_err(|e| e.to_string())?;
+    let (session, _token, own) =
+        crate::master::open_run_session(&run_id, &[], vec![]).map_err(|e| e.to_string())?;
     let connect = vec![own];
     std::fs::create_dir_all(log_dir).map_err(|e| e.to_string())?;
     let launch_cfg = command.map(|c| crate::case::Launch {

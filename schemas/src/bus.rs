@@ -7,7 +7,6 @@ use crate::model::{Model, ModelError};
 use crate::wire::{self, Call, Reply, ReplyData, Request, PROTOCOL_VERSION};
 use std::io::Read;
 use std::process::ExitCode;
-use std::sync::mpsc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use zenoh::sample::SampleKind;
 use zenoh::{Session, Wait};
@@ -519,36 +518,5 @@ impl RemoteComponent {
             bytes: &out,
         });
         Ok(out)
-    }
-}
-
-/// Watches the liveliness tokens of a run: reports each role whose token disappears.
-pub struct LivelinessWatch {
-    _subscriber: zenoh::pubsub::Subscriber<()>,
-    rx: mpsc::Receiver<(String, bool)>,
-}
-
-impl LivelinessWatch {
-    pub fn new(session: &Session, run: &str) -> Result<Self, BusError> {
-        let (tx, rx) = mpsc::channel();
-        let subscriber = session
-            .liveliness()
-            .declare_subscriber(keys::alive_all(run))
-            .callback(move |sample| {
-                if let Some(role) = keys::role_of_alive(sample.key_expr().as_str()) {
-                    let _ = tx.send((role.to_string(), sample.kind() == SampleKind::Put));
-                }
-            })
-            .wait()
-            .map_err(z)?;
-        Ok(LivelinessWatch {
-            _subscriber: subscriber,
-            rx,
-        })
-    }
-
-    /// Roles whose token appeared (true) or disappeared (false) since the last call.
-    pub fn events(&self) -> Vec<(String, bool)> {
-        self.rx.try_iter().collect()
     }
 }

@@ -11,26 +11,6 @@ pub fn alive(run: &str, role: &str) -> String {
     format!("dam/{run}/{role}/alive")
 }
 
-/// All liveliness tokens of a run.
-pub fn alive_all(run: &str) -> String {
-    format!("dam/{run}/*/alive")
-}
-
-/// The role named in a liveliness key `dam/<run>/<role>/alive`.
-pub fn role_of_alive(key: &str) -> Option<&str> {
-    let mut parts = key.split('/');
-    match (
-        parts.next(),
-        parts.next(),
-        parts.next(),
-        parts.next(),
-        parts.next(),
-    ) {
-        (Some("dam"), Some(_), Some(role), Some("alive"), None) => Some(role),
-        _ => None,
-    }
-}
-
 /// A run id or role must be one chunk of a key expression.
 pub fn is_valid_chunk(s: &str) -> bool {
     !s.is_empty()
