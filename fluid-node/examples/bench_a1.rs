@@ -57,11 +57,12 @@ fn main() -> anyhow::Result<()> {
         1e3 * wall / substeps as f64
     );
     println!(
-        "  time split: predictor {:.0}%, pressure {:.0}%, extrapolation {:.0}%, VOF {:.0}%; symbolic analyses {builds} (reused {reuses}); peak memory {:.0} MB; balance closure {:+.2e}",
+        "  time split: predictor {:.0}%, pressure {:.0}%, extrapolation {:.0}%, VOF {:.0}%; symbolic analyses {builds} (reused {reuses}); rows visited {:.0}% of the cell-updates; peak memory {:.0} MB; balance closure {:+.2e}",
         100.0 * tp / wall,
         100.0 * ts / wall,
         100.0 * te / wall,
         100.0 * tv / wall,
+        100.0 * s.active_cell_updates as f64 / (cells as f64 * substeps as f64),
         peak_memory_mb().unwrap_or(f64::NAN),
         s.balance_error()
     );

@@ -255,6 +255,9 @@ pub struct FluidSolver {
     /// Wall time spent in the predictor, the pressure solve and correction, the
     /// extrapolation and the VOF advection [s] (statistics, not state).
     pub timing: [f64; 4],
+    /// Cells of the active rows summed over the sub-steps: the cell-updates actually done
+    /// (statistic, not state; the rest of the grid is air at rest and skipped).
+    pub active_cell_updates: u64,
     /// Sub-steps taken since the start (also fixes the VOF sweep order).
     pub substeps: u64,
     /// Rows of cells that can hold or receive water in this sub-step: the highest water (or
@@ -387,6 +390,7 @@ impl FluidSolver {
             pressure: vec![0.0; ncell],
             balance: WaterBalance::default(),
             timing: [0.0; 4],
+            active_cell_updates: 0,
             substeps: 0,
             active_rows: nz,
             beta_x: vec![1.0; g.face_count(0)],
@@ -608,6 +612,7 @@ impl FluidSolver {
             self.wet[k] = !self.solid[k] && self.fraction[k] >= WET_THRESHOLD;
         }
         self.update_active_rows();
+        self.active_cell_updates += (nx * self.active_rows) as u64;
         self.set_boundary_velocities(t + 0.5 * h);
         let clock = std::time::Instant::now();
         let (ux_star, uz_star) = self.predictor(h);
