@@ -142,3 +142,16 @@ for r in $REFINES; do
 done
 echo "(us/c-s: wall microseconds per cell-step; wall/sim: wall seconds per simulated second;"
 echo " fluid-node steps are its sub-steps (cfl 0.4 on pore speed + sqrt(g dx)), interFoam's its time steps (maxCo 1))"
+
+# The same flow? The front on the bottom and the column at the left wall before the water
+# reaches the obstacle, both codes (needs python3 for interFoam's fields).
+if [ "$foam_ok" = 1 ] && command -v python3 >/dev/null; then
+  for r in $REFINES; do
+    echo
+    echo "refinement $r, fluid-node:"
+    grep '^t = ' "$work/fluid_r$r.1.log" || true
+    echo "refinement $r, interFoam:"
+    (cd "$work/damBreak_r$r" && postProcess -func writeCellCentres -time 0 >log.cellCentres 2>&1) &&
+      python3 "$here/interfoam_shape.py" "$work/damBreak_r$r" || echo "  (cell centres or fields not available)"
+  done
+fi

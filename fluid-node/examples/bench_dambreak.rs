@@ -95,11 +95,21 @@ fn main() -> anyhow::Result<()> {
     let start = Instant::now();
     let mut substeps = 0u64;
     let mut smallest = f64::INFINITY;
+    // Before the water reaches the obstacle (t <= 0.25 s): the centre of the rightmost
+    // bottom cell and of the highest left-wall cell at least half full, to set against
+    // interFoam's alpha.water >= 0.5 at the same times (its cell centres differ a little).
+    let mut shape = Vec::new();
     for k in 0..steps {
         let t = k as f64 * step;
         let r = s.advance(t, step)?;
         substeps += r.substeps as u64;
         smallest = smallest.min(r.smallest_substep);
+        if (k + 1) as f64 * step <= 0.25 + 1e-9 {
+            let centre = |m: usize| (m as f64 + 0.5) * dx;
+            let front = (0..n).rev().find(|&i| s.fraction[i] >= 0.5).map(centre);
+            let height = (0..n).rev().find(|&j| s.fraction[n * j] >= 0.5).map(centre);
+            shape.push(((k + 1) as f64 * step, front, height));
+        }
     }
     let wall_s = start.elapsed().as_secs_f64();
     let sim = steps as f64 * step;
@@ -130,6 +140,13 @@ fn main() -> anyhow::Result<()> {
         s.balance.clipping,
         s.balance_error()
     );
+    for (t, front, height) in shape {
+        println!(
+            "t = {t:.2} s: front (bottom cell centre, f >= 0.5) x = {:.4} m, column at the left wall z = {:.4} m",
+            front.unwrap_or(f64::NAN),
+            height.unwrap_or(f64::NAN)
+        );
+    }
     println!("RESULT cells={cells} substeps={substeps} sim={sim} wall={wall_s:.6}");
     Ok(())
 }
