@@ -7,7 +7,7 @@
 #   fluid-node/bench/interfoam_compare.sh            # refinements 1 2 4, 3 runs each
 #   REFINES="1 2" REPEAT=5 fluid-node/bench/interfoam_compare.sh
 #   OF_REPEAT=1 ...                                   # interFoam runs per case (default REPEAT)
-#   END_TIME=1 ...                                    # simulated seconds (tutorial: 1)
+#   END_TIME=1 ...                                    # simulated seconds (tutorial: 1; a multiple of 0.05)
 #
 # Refinement r multiplies the tutorial's cell counts by r in each direction (interFoam:
 # 2,268 r^2 cells; fluid-node: its uniform 48 r x 48 r grid, within 1.6%). interFoam keeps
