@@ -363,13 +363,21 @@ impl Body {
             acceleration: &self.acceleration,
             pressure: &self.pressure,
         };
-        let sol = fem::solve_step_cached(
-            &problem,
-            &prev,
-            &self.config.numerics,
-            dt,
-            &mut self.solver_cache,
-        )?;
+        // The first step starts from the rest-state pressure, the least-squares balance of
+        // the loads, not the pressure of the viscoplastic solution (which also carries load
+        // in the deviatoric stress): a yield stress lagged to it is wrong at the free surface
+        // and makes a standing slope creep. So the first step takes the yield stress from the
+        // current iterate (fully implicit); later steps lag it to the solved pressure of the
+        // step before, see `fem::Numerics::lag_yield_pressure`.
+        let numerics = if self.step_count == 0 {
+            fem::Numerics {
+                lag_yield_pressure: false,
+                ..self.config.numerics
+            }
+        } else {
+            self.config.numerics
+        };
+        let sol = fem::solve_step_cached(&problem, &prev, &numerics, dt, &mut self.solver_cache)?;
         let mut stats = StepStats {
             picard_iterations: sol.iterations,
             substeps: 1,

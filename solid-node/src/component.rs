@@ -89,7 +89,7 @@ fn d_quality() -> f64 {
     0.2
 }
 fn d_solver() -> crate::fem::LinearSolver {
-    crate::fem::LinearSolver::Ldlt
+    crate::fem::Numerics::default().linear_solver
 }
 fn d_true() -> bool {
     true
@@ -143,6 +143,31 @@ pub struct NumericsParams {
     /// along its normal (the raw loss is reported as `area_corrected`).
     #[serde(default = "d_true")]
     pub area_correction: bool,
+    /// Velocity accuracy of the nonlinear iteration [m/s]: changes below it (root mean square
+    /// over the nodes) count as converged whatever the relative change.
+    #[serde(default = "d_velocity_floor")]
+    pub velocity_floor: f64,
+    /// Plain Picard iterations before Newton.
+    #[serde(default = "d_picard_before_newton")]
+    pub picard_before_newton: u32,
+    /// Weight of the strain-rate derivative in the Newton tangent (0 Picard, 1 full Newton).
+    #[serde(default = "d_newton_weight")]
+    pub newton_weight: f64,
+    #[serde(default = "d_lag")]
+    pub lag_yield_pressure: bool,
+}
+fn d_lag() -> bool {
+    crate::fem::Numerics::default().lag_yield_pressure
+}
+
+fn d_velocity_floor() -> f64 {
+    crate::fem::Numerics::default().velocity_floor
+}
+fn d_picard_before_newton() -> u32 {
+    crate::fem::Numerics::default().picard_before_newton
+}
+fn d_newton_weight() -> f64 {
+    crate::fem::Numerics::default().newton_weight
 }
 
 fn d_bossak() -> f64 {
@@ -165,8 +190,12 @@ impl Default for NumericsParams {
             alpha_shape: d_alpha(),
             remesh_quality: d_quality(),
             parallel_lu: false,
-            linear_solver: crate::fem::LinearSolver::Ldlt,
+            linear_solver: d_solver(),
             area_correction: true,
+            velocity_floor: d_velocity_floor(),
+            picard_before_newton: d_picard_before_newton(),
+            newton_weight: d_newton_weight(),
+            lag_yield_pressure: d_lag(),
         }
     }
 }
@@ -396,6 +425,10 @@ pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
             picard_tolerance: p.numerics.picard_tolerance,
             picard_max_iterations: p.numerics.picard_max_iterations,
             linear_solver: p.numerics.linear_solver,
+            velocity_floor: p.numerics.velocity_floor,
+            picard_before_newton: p.numerics.picard_before_newton,
+            newton_weight: p.numerics.newton_weight,
+            lag_yield_pressure: p.numerics.lag_yield_pressure,
             ..Numerics::default()
         },
         max_step_halvings: p.numerics.max_step_halvings,
@@ -404,6 +437,14 @@ pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
         area_correction: p.numerics.area_correction,
     };
     Body::new(mesh, config).map_err(|e| ModelError::BadParameter(e.to_string()))
+}
+
+/// Write a debugging dump; a failure is logged, never fatal to the run.
+fn dump(dir: &std::path::Path, name: &str, bytes: &[u8]) {
+    let result = std::fs::create_dir_all(dir).and_then(|()| std::fs::write(dir.join(name), bytes));
+    if let Err(e) = result {
+        tracing::warn!("cannot write {}: {e}", dir.join(name).display());
+    }
 }
 
 fn step_error(t: f64, dt: f64, e: BodyError) -> ModelError {
@@ -550,6 +591,13 @@ impl Model for SolidModel {
 
     fn instantiate(&mut self, params: &Params) -> Result<(), ModelError> {
         let p: SolidParams = schemas::params_into(params)?;
+        if let Some(dir) = std::env::var_os("SOLID_DUMP_DIR") {
+            dump(
+                std::path::Path::new(&dir),
+                "params.json",
+                params.to_string().as_bytes(),
+            );
+        }
         faer::set_global_parallelism(if p.numerics.parallel_lu {
             faer::Par::rayon(0)
         } else {
@@ -690,6 +738,23 @@ impl Model for SolidModel {
 
     fn do_step(&mut self, t: f64, dt: f64) -> Result<StepOutcome, ModelError> {
         let kind = self.kind;
+        // Debugging aid (README, "Reproducing a hard step"): the state before every step from
+        // SOLID_DUMP_FROM seconds on, for `examples/probe_step.rs`.
+        if let (Some(dir), Some(from)) = (
+            std::env::var_os("SOLID_DUMP_DIR"),
+            std::env::var("SOLID_DUMP_FROM")
+                .ok()
+                .and_then(|v| v.parse::<f64>().ok()),
+        ) {
+            if t >= from {
+                let bytes = self.get_state()?;
+                dump(
+                    std::path::Path::new(&dir),
+                    &format!("state_{t:.2}.bin"),
+                    &bytes,
+                );
+            }
+        }
         let body = self.body_mut()?;
         let outcome = match kind {
             ModelKind::Pfem => {

@@ -37,15 +37,21 @@ pub enum FemError {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LinearSolver {
-    /// Sparse LU with partial pivoting: any system.
+    /// Sparse LU with partial pivoting of the full system, with the complete Newton tangent
+    /// (including the derivative of mu_app with respect to p'_s through the yield stress).
+    /// Default: near yield, where the pressure-dependent yield stress couples velocity and
+    /// pressure strongly, only the complete tangent converges in tens of iterations (a
+    /// seepage-loaded Case A step: 32 iterations, against 272 and a fallback with LDLT).
+    #[default]
     Lu,
     /// Sparse LDL^T without pivoting on the symmetric quasi-definite system (velocity block
     /// positive definite, pressure block negative definite). The two non-symmetric terms are
     /// treated so that the matrix is symmetric: the PSPG inertia term goes to the right-hand
     /// side with the current iterate (same converged solution), and the Newton derivative of
     /// mu_app with respect to p'_s is left out (a partial Newton). Falls back to LU if the
-    /// factorisation breaks down. Default: 2 (Case A) to 3 (Case B) times faster than LU.
-    #[default]
+    /// factorisation breaks down. Per iteration 2 (Case A) to 3 (Case B) times faster than
+    /// LU, and as good for a body far from yield; near yield the partial Newton converges
+    /// slowly.
     Ldlt,
 }
 
@@ -90,10 +96,10 @@ impl Default for Numerics {
             picard_max_iterations: 60,
             velocity_floor: 1e-6,
             pressure_floor: 1.0,
-            picard_before_newton: 3,
+            picard_before_newton: 0,
             picard_fallback_factor: 5,
-            newton_weight: 0.5,
-            linear_solver: LinearSolver::Ldlt,
+            newton_weight: 1.0,
+            linear_solver: LinearSolver::Lu,
             lag_yield_pressure: false,
         }
     }
@@ -354,6 +360,7 @@ fn solve_step_attempts(
         *numerics,
         Numerics {
             lag_yield_pressure: true,
+            newton_weight: numerics.newton_weight.min(0.5),
             ..*numerics
         },
         Numerics {
@@ -368,8 +375,8 @@ fn solve_step_attempts(
     let mut spent = 0;
     let mut last_error = None;
     for (k, attempt) in attempts.iter().enumerate() {
-        if k == 1 && numerics.lag_yield_pressure {
-            continue; // already lagged: the second attempt would repeat the first
+        if k == 1 && *attempt == *numerics {
+            continue; // the second attempt would repeat the first
         }
         match solve_step_with(problem, prev, attempt, dt, cache) {
             Ok(mut s) => {

@@ -1,0 +1,83 @@
+//! Re-run one recorded solid step in-process, to study the nonlinear iteration.
+//!
+//!     SOLID_DUMP_DIR=/tmp/dump SOLID_DUMP_FROM=52.0 solid-node ...   # (the component dumps
+//!         its parameters and the state before every step from that time on)
+//!     cargo run --release -p solid-node --no-default-features --example probe_step -- \
+//!         /tmp/dump/params.json /tmp/dump/state_52.80.bin [numerics.key=value ...]
+//!
+//! Prints the iterations, the fallbacks, the wall time and the velocity of the step.
+
+use schemas::Model;
+use solid_node::component::SolidModel;
+use std::time::Instant;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let [params_path, state_path, overrides @ ..] = args.as_slice() else {
+        return Err("usage: probe_step PARAMS.json STATE.bin [numerics.key=value ...]".into());
+    };
+    let mut params: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(params_path)?)?;
+    for o in overrides {
+        let (key, value) = o.split_once('=').ok_or("override must be key=value")?;
+        let value: serde_json::Value =
+            serde_json::from_str(value).unwrap_or(serde_json::Value::String(value.into()));
+        let mut slot = &mut params;
+        for part in key.split('.') {
+            if slot.get(part).is_none() {
+                slot[part] = serde_json::json!({});
+            }
+            slot = &mut slot[part];
+        }
+        *slot = value;
+    }
+    let state = std::fs::read(state_path)?;
+    let mut model = SolidModel::new();
+    model.instantiate(&params)?;
+    model.enter_initialization(0.0, 1e9)?;
+    model.exit_initialization()?;
+    model.set_state(&state)?;
+    let t: f64 = state_path
+        .rsplit_once("state_")
+        .and_then(|(_, s)| s.trim_end_matches(".bin").parse().ok())
+        .unwrap_or(0.0);
+    let steps: usize = std::env::var("PROBE_STEPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
+    for k in 0..steps {
+        let t0 = Instant::now();
+        let tk = t + 0.1 * k as f64;
+        let r = model.do_step(tk, 0.1);
+        let wall = t0.elapsed().as_secs_f64();
+        let b = model.body().ok_or("no body")?;
+        let vmax = b
+            .velocity
+            .iter()
+            .map(|v| v[0].hypot(v[1]))
+            .fold(0.0, f64::max);
+        let vrms = (b
+            .velocity
+            .iter()
+            .map(|v| v[0] * v[0] + v[1] * v[1])
+            .sum::<f64>()
+            / b.velocity.len() as f64)
+            .sqrt();
+        println!(
+            "t = {tk:.2}: {} | iterations {} substeps {} fallbacks {} | wall {wall:.2} s | v max {vmax:.3e} rms {vrms:.3e} | max disp {:.3e} | B {:.3}",
+            match &r {
+                Ok(_) => "ok".to_string(),
+                Err(e) => format!("ERR {e}"),
+            },
+            b.last.picard_iterations,
+            b.last.substeps,
+            b.last.fallbacks,
+            b.max_displacement(),
+            b.advance_of_failure()
+        );
+        if r.is_err() {
+            break;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,70 @@
+//! A hard step: the Case A dam at t = 52.0 s of a coupled A1 run (PFEM rockfill, the fluid's
+//! seepage loads on the nodes), where the surface elements at the seepage face are near
+//! yield and a few nodes creep at mm/s. The state (with the water pressure and drag as the
+//! mapper set them) was recorded with `SOLID_DUMP_DIR` (README, "Reproducing a hard step").
+//! Before the complete Newton tangent was the default, this step took 272 iterations and the
+//! lagged-pressure fallback, and the next ones 16 halvings and 3,000 iterations.
+
+use schemas::Model;
+use solid_node::component::SolidModel;
+
+fn recorded_step(overrides: &[(&str, serde_json::Value)]) -> SolidModel {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
+    let text = std::fs::read_to_string(format!("{dir}/a1_near_yield_params.json")).unwrap();
+    let mut params: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for (key, value) in overrides {
+        params["numerics"][*key] = value.clone();
+    }
+    let state = std::fs::read(format!("{dir}/a1_near_yield_t52.0.bin")).unwrap();
+    let mut model = SolidModel::new();
+    model.instantiate(&params).unwrap();
+    model.enter_initialization(0.0, 300.0).unwrap();
+    model.exit_initialization().unwrap();
+    model.set_state(&state).unwrap();
+    model.do_step(52.0, 0.1).unwrap();
+    model
+}
+
+fn largest_speed(model: &SolidModel) -> f64 {
+    let body = model.body().unwrap();
+    body.velocity
+        .iter()
+        .map(|v| v[0].hypot(v[1]))
+        .fold(0.0, f64::max)
+}
+
+/// The default (fully implicit yield stress, complete Newton tangent, LU) converges in its
+/// first attempt: no fallback, no halving, under the 60-iteration cap (measured: 32).
+#[test]
+fn near_yield_step_converges_without_fallback() {
+    let model = recorded_step(&[]);
+    let last = model.body().unwrap().last;
+    eprintln!(
+        "iterations {}, substeps {}, fallbacks {}, largest speed {:.3e} m/s",
+        last.picard_iterations,
+        last.substeps,
+        last.fallbacks,
+        largest_speed(&model)
+    );
+    assert_eq!(last.fallbacks, 0);
+    assert_eq!(last.substeps, 1);
+    assert!(last.picard_iterations < 60, "{}", last.picard_iterations);
+}
+
+/// Why the yield stress is not lagged by default: taken from the pressure of the step before,
+/// it overestimates the creep of near-yield material (measured: largest speed 3.8e-3 m/s
+/// against 1.07e-3 m/s fully implicit). A factor 2 separates them with room to spare.
+#[test]
+fn lagged_yield_stress_overestimates_near_yield_creep() {
+    let implicit = largest_speed(&recorded_step(&[]));
+    let lagged = largest_speed(&recorded_step(&[(
+        "lag_yield_pressure",
+        serde_json::Value::Bool(true),
+    )]));
+    eprintln!("largest speed: implicit {implicit:.3e} m/s, lagged {lagged:.3e} m/s");
+    assert!(implicit > 1e-4, "the step should creep ({implicit} m/s)");
+    assert!(
+        lagged > 2.0 * implicit,
+        "lagged {lagged}, implicit {implicit}"
+    );
+}
