@@ -121,7 +121,8 @@ fn main() {
         {
             body.config.numerics.linear_solver = match solver.as_str() {
                 "lu" => solid_node::fem::LinearSolver::Lu,
-                _ => solid_node::fem::LinearSolver::Ldlt,
+                "ldlt" => solid_node::fem::LinearSolver::Ldlt,
+                _ => solid_node::fem::LinearSolver::Auto,
             };
         }
         if let Some(w) = std::env::var("NEWTON_WEIGHT")

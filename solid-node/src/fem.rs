@@ -37,21 +37,26 @@ pub enum FemError {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LinearSolver {
+    /// First a few iterations of [`LinearSolver::Ldlt`] (cheap, and enough for a body far
+    /// from yield, which converges in one or two), then, if they have not converged,
+    /// [`LinearSolver::Lu`] with the complete Newton tangent. Default: a resting body costs
+    /// what LDLT costs (Case B: 65 ms a step, against 305 ms with LU), a body near yield or
+    /// failing what LU costs.
+    #[default]
+    Auto,
     /// Sparse LU with partial pivoting of the full system, with the complete Newton tangent
     /// (including the derivative of mu_app with respect to p'_s through the yield stress).
-    /// Default: near yield, where the pressure-dependent yield stress couples velocity and
-    /// pressure strongly, only the complete tangent converges in tens of iterations (a
-    /// seepage-loaded Case A step: 32 iterations, against 272 and a fallback with LDLT).
-    #[default]
+    /// Near yield, where the pressure-dependent yield stress couples velocity and pressure
+    /// strongly, only the complete tangent converges in tens of iterations (a seepage-loaded
+    /// Case A step: 26 iterations, against 272 and a fallback with LDLT).
     Lu,
     /// Sparse LDL^T without pivoting on the symmetric quasi-definite system (velocity block
     /// positive definite, pressure block negative definite). The two non-symmetric terms are
     /// treated so that the matrix is symmetric: the PSPG inertia term goes to the right-hand
     /// side with the current iterate (same converged solution), and the Newton derivative of
     /// mu_app with respect to p'_s is left out (a partial Newton). Falls back to LU if the
-    /// factorisation breaks down. Per iteration 2 (Case A) to 3 (Case B) times faster than
-    /// LU, and as good for a body far from yield; near yield the partial Newton converges
-    /// slowly.
+    /// factorisation breaks down. Per iteration 2 (Case A) to 4 (Case B) times faster than
+    /// LU; near yield the partial Newton converges slowly.
     Ldlt,
 }
 
@@ -86,6 +91,8 @@ pub struct Numerics {
     pub linear_solver: LinearSolver,
     /// The Picard fallback may take this many times `picard_max_iterations`.
     pub picard_fallback_factor: u32,
+    /// Iterations of the LDLT attempt of [`LinearSolver::Auto`] before it hands over to LU.
+    pub auto_ldlt_iterations: u32,
 }
 
 impl Default for Numerics {
@@ -98,8 +105,9 @@ impl Default for Numerics {
             pressure_floor: 1.0,
             picard_before_newton: 0,
             picard_fallback_factor: 5,
+            auto_ldlt_iterations: 4,
             newton_weight: 1.0,
-            linear_solver: LinearSolver::Lu,
+            linear_solver: LinearSolver::Auto,
             lag_yield_pressure: false,
         }
     }
@@ -225,7 +233,7 @@ struct Pattern {
 /// The last pattern built, with the mesh it was built for. Not part of the physical state:
 /// it compares equal to any other cache and clones cheaply.
 #[derive(Clone, Default)]
-pub struct PatternCache(Option<std::sync::Arc<PatternEntry>>);
+pub struct PatternCache([Option<std::sync::Arc<PatternEntry>>; 2]);
 
 /// A pattern with the mesh (triangles, node count) it belongs to.
 pub struct PatternEntry {
@@ -246,7 +254,11 @@ impl std::fmt::Debug for PatternCache {
         write!(
             f,
             "PatternCache({})",
-            if self.0.is_some() { "built" } else { "empty" }
+            if self.0.iter().any(Option::is_some) {
+                "built"
+            } else {
+                "empty"
+            }
         )
     }
 }
@@ -275,7 +287,7 @@ fn pattern(
     let (symbolic, argsort) = SymbolicSparseColMat::try_new_from_indices(n, n, &pairs)
         .map_err(|e| FemError::Linear(format!("{e:?}")))?;
     let (lu, cholesky) = match solver {
-        LinearSolver::Lu => (
+        LinearSolver::Lu | LinearSolver::Auto => (
             Some(
                 SymbolicLu::try_new(symbolic.as_ref())
                     .map_err(|e| FemError::Linear(format!("{e:?}")))?,
@@ -304,17 +316,20 @@ fn pattern(
 }
 
 /// Solve one implicit step of length `dt`. Attempts, in order, until one converges:
-/// 1. Newton (after a few Picard iterations) with the yield stress from the current iterate
-///    of p'_s (fully implicit);
-/// 2. the same with the yield stress lagged to p'_s at the start of the step (the coupling
-///    of the viscosity to the pressure of the same solve can make the iteration oscillate
-///    where material yields fast; lagged, Newton is as robust as for a plain Bingham fluid,
-///    at an O(dt) error in tau_0);
+/// 0. with [`LinearSolver::Auto`] only: `auto_ldlt_iterations` of the LDLT partial Newton,
+///    fully implicit (a body far from yield converges here in one or two);
+/// 1. Newton with the yield stress from the current iterate of p'_s (fully implicit), with
+///    the configured solver (LU for `Auto`);
+/// 2. the same with the yield stress lagged to p'_s at the start of the step and a Newton
+///    weight of at most 0.5 (lagged, the velocity problem is that of a Bingham fluid with a
+///    given yield stress, for which Newton is robust; O(dt) error in tau_0, which
+///    overestimates the creep of near-yield material);
 /// 3. lagged plain Picard (globally convergent, slow) with `picard_fallback_factor` times
 ///    the cap.
 ///
-/// The iteration count reported is the total over the attempts; `fallback` says which one
-/// converged (0, 1, 2).
+/// The iteration count reported is the total over the attempts; `fallback` is 1 when a
+/// lagged attempt (2 or 3) gave the solution where the configuration asked for an implicit
+/// one.
 pub fn solve_step(
     problem: &Problem,
     prev: &Previous,
@@ -324,7 +339,7 @@ pub fn solve_step(
     solve_step_cached(problem, prev, numerics, dt, &mut PatternCache::default())
 }
 
-/// [`solve_step`] reusing the sparsity pattern and symbolic factorisation of the last call
+/// [`solve_step`] reusing the sparsity patterns and symbolic factorisations of the last call
 /// when the mesh is the same (most steps: a body remeshes only when it has distorted). If the
 /// LDLT factorisation (no pivoting) breaks down or gives non-finite values, the step is
 /// redone with the pivoting LU.
@@ -356,32 +371,47 @@ fn solve_step_attempts(
     dt: f64,
     cache: &mut PatternCache,
 ) -> Result<Solution, FemError> {
-    let attempts = [
-        *numerics,
-        Numerics {
-            lag_yield_pressure: true,
-            newton_weight: numerics.newton_weight.min(0.5),
-            ..*numerics
+    let auto = numerics.linear_solver == LinearSolver::Auto;
+    let main = Numerics {
+        linear_solver: if auto {
+            LinearSolver::Lu
+        } else {
+            numerics.linear_solver
         },
-        Numerics {
-            lag_yield_pressure: true,
-            picard_before_newton: u32::MAX,
-            picard_max_iterations: numerics
-                .picard_max_iterations
-                .saturating_mul(numerics.picard_fallback_factor),
-            ..*numerics
-        },
-    ];
+        ..*numerics
+    };
+    let mut attempts = Vec::with_capacity(4);
+    if auto {
+        attempts.push(Numerics {
+            linear_solver: LinearSolver::Ldlt,
+            picard_max_iterations: numerics.auto_ldlt_iterations,
+            ..main
+        });
+    }
+    attempts.push(main);
+    let lagged = Numerics {
+        lag_yield_pressure: true,
+        newton_weight: numerics.newton_weight.min(0.5),
+        ..main
+    };
+    if lagged != main {
+        attempts.push(lagged);
+    }
+    attempts.push(Numerics {
+        lag_yield_pressure: true,
+        picard_before_newton: u32::MAX,
+        picard_max_iterations: numerics
+            .picard_max_iterations
+            .saturating_mul(numerics.picard_fallback_factor),
+        ..main
+    });
     let mut spent = 0;
     let mut last_error = None;
     for (k, attempt) in attempts.iter().enumerate() {
-        if k == 1 && *attempt == *numerics {
-            continue; // the second attempt would repeat the first
-        }
         match solve_step_with(problem, prev, attempt, dt, cache) {
             Ok(mut s) => {
                 s.iterations += spent;
-                s.fallback = k as u32;
+                s.fallback = u32::from(attempt.lag_yield_pressure && !numerics.lag_yield_pressure);
                 return Ok(s);
             }
             Err(FemError::NotConverged {
@@ -396,6 +426,8 @@ fn solve_step_attempts(
                     nodes,
                 });
             }
+            // The cheap LDLT attempt of `Auto` breaking down is no reason to stop.
+            Err(FemError::Linear(_) | FemError::NonFinite { .. }) if auto && k == 0 => {}
             Err(e) => return Err(e),
         }
     }
@@ -423,7 +455,8 @@ fn solve_step_with(
         }
     }
     let t0 = Instant::now();
-    let pat = match &cache.0 {
+    let slot = usize::from(numerics.linear_solver == LinearSolver::Ldlt);
+    let pat = match &cache.0[slot] {
         Some(c)
             if c.triangles == problem.triangles
                 && c.n_nodes == n_nodes
@@ -438,7 +471,7 @@ fn solve_step_with(
                 solver: numerics.linear_solver,
                 pattern: pattern(n_nodes, problem.triangles, numerics.linear_solver)?,
             });
-            cache.0 = Some(p.clone());
+            cache.0[slot] = Some(p.clone());
             p
         }
     };
