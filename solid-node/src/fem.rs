@@ -427,7 +427,11 @@ fn solve_step_attempts(
                 });
             }
             // The cheap LDLT attempt of `Auto` breaking down is no reason to stop.
-            Err(FemError::Linear(_) | FemError::NonFinite { .. }) if auto && k == 0 => {}
+            Err(e @ (FemError::Linear(_) | FemError::NonFinite { .. })) if auto && k == 0 => {
+                if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
+                    eprintln!("LDLT attempt: {e}");
+                }
+            }
             Err(e) => return Err(e),
         }
     }
