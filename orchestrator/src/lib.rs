@@ -10,4 +10,5 @@ pub mod plots;
 pub mod progress;
 pub mod recorder;
 pub mod replay;
+pub mod runner;
 pub mod vtk;

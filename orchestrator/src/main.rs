@@ -2,7 +2,8 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
-use orchestrator::{case, inspect, master, replay};
+use orchestrator::runner::{self, Finished, RunSettings};
+use orchestrator::{inspect, replay};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -169,55 +170,48 @@ fn default_case() -> Result<PathBuf> {
     bail!("the default case {DEFAULT_CASE} is not found; give one: orchestrator run CASE.toml")
 }
 
+/// The Ctrl-C flag shared by every run of this process: the first Ctrl-C stops after the
+/// current coupling step (the outputs are still written), the second at once.
+fn interrupt_flag() -> Arc<AtomicBool> {
+    let interrupted = Arc::new(AtomicBool::new(false));
+    let flag = interrupted.clone();
+    let _ = ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            eprintln!("second Ctrl-C: stopping at once");
+            std::process::exit(130);
+        }
+        eprintln!(
+            "Ctrl-C: finishing the current step, then writing the outputs (Ctrl-C again to abort)"
+        );
+    });
+    interrupted
+}
+
+fn compression(name: &str) -> Option<mcap::Compression> {
+    match name {
+        "none" => None,
+        _ => Some(mcap::Compression::Zstd),
+    }
+}
+
 fn run(
     path: &Path,
     out: Option<PathBuf>,
     set: &[String],
     listen: &[String],
-    compression: &str,
+    log_compression: &str,
     quiet: bool,
 ) -> Result<ExitCode> {
-    let case = case::load(path, set)?;
-    let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&case.case.name));
-    std::fs::create_dir_all(&out_dir)
-        .with_context(|| format!("creating the output folder {}", out_dir.display()))?;
-    let interrupted = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupted.clone();
-        let _ = ctrlc::set_handler(move || {
-            if flag.swap(true, Ordering::SeqCst) {
-                eprintln!("second Ctrl-C: stopping at once");
-                std::process::exit(130);
-            }
-            eprintln!("Ctrl-C: finishing the current step, then writing the outputs (Ctrl-C again to abort)");
-        });
-    }
-    let opts = master::RunOptions {
-        out_dir: out_dir.clone(),
-        case_dir: master::case_dir(path),
+    let settings = RunSettings {
+        overrides: set.to_vec(),
         listen: listen.to_vec(),
-        compression: match compression {
-            "none" => None,
-            _ => Some(mcap::Compression::Zstd),
-        },
-        progress: !quiet,
-        interrupted,
+        compression: compression(log_compression),
+        quiet,
+        interrupted: interrupt_flag(),
     };
-    if !quiet {
-        eprintln!(
-            "case {} ({}): t = {} .. {} s, outputs in {}",
-            case.case.name,
-            path.display(),
-            case.case.start_time,
-            case.case.end_time,
-            out_dir.display()
-        );
-    }
-    let summary = master::run_case(&case, &opts);
-    summary
-        .write_all(&out_dir)
-        .map_err(anyhow::Error::msg)
-        .context("writing the outputs")?;
+    let Finished {
+        out_dir, summary, ..
+    } = runner::run_case_file(path, out.as_deref(), &settings)?;
     if summary.status == "completed" {
         eprintln!(
             "completed at t = {:.3} s{} in {:.1} s; outputs in {}",

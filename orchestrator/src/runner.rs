@@ -1,0 +1,118 @@
+//! One case file, run to its outputs: what `orchestrator run`, `table` and `study` share.
+
+use crate::case::{self, Case, CaseError};
+use crate::master;
+use crate::outputs::Summary;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+/// How to run, beside the case file itself.
+#[derive(Clone)]
+pub struct RunSettings {
+    /// `--set KEY=VALUE` overrides, applied in order.
+    pub overrides: Vec<String>,
+    /// Extra zenoh listen endpoints.
+    pub listen: Vec<String>,
+    pub compression: Option<mcap::Compression>,
+    /// No progress display and no start line.
+    pub quiet: bool,
+    /// Set by Ctrl-C; the run stops after the current coupling step.
+    pub interrupted: Arc<AtomicBool>,
+}
+
+impl RunSettings {
+    pub fn new(interrupted: Arc<AtomicBool>) -> Self {
+        RunSettings {
+            overrides: Vec::new(),
+            listen: Vec::new(),
+            compression: Some(mcap::Compression::Zstd),
+            quiet: false,
+            interrupted,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunFileError {
+    #[error(transparent)]
+    Case(#[from] CaseError),
+    #[error("creating the output folder {path}: {source}")]
+    OutDir {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("writing the outputs into {path}: {message}")]
+    Outputs { path: PathBuf, message: String },
+}
+
+/// A run that reached its outputs (completed or failed: see `summary.status`).
+pub struct Finished {
+    pub case: Case,
+    pub out_dir: PathBuf,
+    pub summary: Summary,
+}
+
+/// `out/<case name>`, the default output folder of a case.
+pub fn default_out_dir(case: &Case) -> PathBuf {
+    PathBuf::from("out").join(&case.case.name)
+}
+
+/// Load `path` with the overrides, run it into `out` (default `out/<case name>`) and write
+/// every output. An error means the case could not be run or its outputs not written; a run
+/// that failed on the bus is an `Ok` with `summary.status == "failed"`.
+pub fn run_case_file(
+    path: &Path,
+    out: Option<&Path>,
+    settings: &RunSettings,
+) -> Result<Finished, RunFileError> {
+    let case = case::load(path, &settings.overrides)?;
+    let out_dir = out
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| default_out_dir(&case));
+    run_loaded_case(case, path, out_dir, settings)
+}
+
+/// [`run_case_file`] for a case already loaded from `path` (its folder resolves relative
+/// component commands).
+pub fn run_loaded_case(
+    case: Case,
+    path: &Path,
+    out_dir: PathBuf,
+    settings: &RunSettings,
+) -> Result<Finished, RunFileError> {
+    std::fs::create_dir_all(&out_dir).map_err(|source| RunFileError::OutDir {
+        path: out_dir.clone(),
+        source,
+    })?;
+    let opts = master::RunOptions {
+        out_dir: out_dir.clone(),
+        case_dir: master::case_dir(path),
+        listen: settings.listen.clone(),
+        compression: settings.compression,
+        progress: !settings.quiet,
+        interrupted: settings.interrupted.clone(),
+    };
+    if !settings.quiet {
+        eprintln!(
+            "case {} ({}): t = {} .. {} s, outputs in {}",
+            case.case.name,
+            path.display(),
+            case.case.start_time,
+            case.case.end_time,
+            out_dir.display()
+        );
+    }
+    let summary = master::run_case(&case, &opts);
+    summary
+        .write_all(&out_dir)
+        .map_err(|message| RunFileError::Outputs {
+            path: out_dir.clone(),
+            message,
+        })?;
+    Ok(Finished {
+        case,
+        out_dir,
+        summary,
+    })
+}
