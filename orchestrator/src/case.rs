@@ -131,7 +131,9 @@ impl Default for Steady {
 pub struct Output {
     /// Write VTK fields every this many seconds of simulated time (0: only at the end).
     pub vtk_every_s: f64,
-    /// Write the derived Foxglove channels (grid, mesh) every this many seconds.
+    /// Write the derived Foxglove channels (`/foxglove/fluid`, `/foxglove/solid`) every this
+    /// many seconds of simulated time [s]; 0: every coupling step. The first and the last
+    /// state of a run are always written.
     pub foxglove_every_s: f64,
 }
 
@@ -139,7 +141,7 @@ impl Default for Output {
     fn default() -> Self {
         Output {
             vtk_every_s: 0.0,
-            foxglove_every_s: 1.0,
+            foxglove_every_s: 0.5,
         }
     }
 }
@@ -153,6 +155,10 @@ pub struct Sensor {
     /// Published steady head, drawn in the plots when given [m].
     #[serde(default)]
     pub reference_head: Option<f64>,
+    /// One of the sensors the publication reports (CASES.md); `orchestrator table` and
+    /// `study` show these, or every sensor of a case that marks none.
+    #[serde(default)]
+    pub published: bool,
 }
 
 /// How a role's component comes to the bus.
@@ -315,6 +321,14 @@ impl Case {
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(key, format!("{v} must be > 0"));
+            }
+        }
+        for (key, v) in [
+            ("output.foxglove_every_s", self.output.foxglove_every_s),
+            ("output.vtk_every_s", self.output.vtk_every_s),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(key, format!("{v} must be >= 0"));
             }
         }
         for (i, s) in self.sensors.iter().enumerate() {

@@ -2,6 +2,7 @@
 //! the MCAP record, replay, inspection and the outputs of a run.
 
 pub mod case;
+pub mod foxglove;
 pub mod inspect;
 pub mod launch;
 pub mod master;

@@ -2,6 +2,7 @@
 //! records the traffic, and collects what is reported.
 
 use crate::case::{Case, Connection, Phase};
+use crate::foxglove;
 use crate::launch::{self, ChildComponent};
 use crate::outputs::{Report, Row, Summary};
 use crate::recorder::Recorder;
@@ -76,6 +77,33 @@ pub struct Master<'c> {
     /// `timeseries.csv`, appended and flushed each coupling step so that a killed run keeps
     /// its series; this is the only writer of the file.
     csv: std::io::BufWriter<std::fs::File>,
+    /// The fluid grid, for the `foxglove.Grid` frames.
+    grid: Option<crate::vtk::GridSpec>,
+    /// The latest value of each Foxglove frame variable that the loop moved, by
+    /// `role.variable`, with whether it is an output of that role (an output goes stale when
+    /// its role steps; an input stays what was set). Frames reuse these instead of fetching.
+    frame_cache: BTreeMap<String, (Value, bool)>,
+    /// Whether the row being recorded also writes a Foxglove frame.
+    frame_due: bool,
+    next_frame_time: f64,
+    last_row_was_frame: bool,
+    /// Displacement at which a solid node counts as failed [m] (the solid's parameter).
+    failure_threshold: f64,
+    timeseries_schema: String,
+    /// Bytes of the derived Foxglove messages written so far (uncompressed).
+    pub foxglove_bytes: u64,
+}
+
+/// The solid's `failure_threshold` when the case does not set it [m] (solid-node's default).
+const DEFAULT_FAILURE_THRESHOLD: f64 = 0.03;
+
+/// Whether `role.var` is one of the variables a Foxglove frame is built from.
+fn frame_variable(role: &str, var: &str) -> bool {
+    match role {
+        "fluid" => foxglove::FLUID_VARIABLES.contains(&var),
+        "solid" => foxglove::SOLID_VARIABLES.contains(&var),
+        _ => false,
+    }
 }
 
 impl<'c> Master<'c> {
@@ -152,6 +180,13 @@ impl<'c> Master<'c> {
             }
             peers.insert(role, Peer { proxy, info, child });
         }
+        let failure_threshold = case
+            .solid
+            .as_ref()
+            .and_then(|s| s.get("failure_threshold"))
+            .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
+            .unwrap_or(DEFAULT_FAILURE_THRESHOLD);
+        let timeseries_schema = foxglove::timeseries_schema(&report.sensor_names);
         Ok(Master {
             case,
             opts,
@@ -163,6 +198,14 @@ impl<'c> Master<'c> {
             csv,
             report,
             sim_time: case.case.start_time,
+            grid: case.grid.clone().and_then(|g| g.try_into().ok()),
+            frame_cache: BTreeMap::new(),
+            frame_due: false,
+            next_frame_time: case.case.start_time,
+            last_row_was_frame: false,
+            failure_threshold,
+            timeseries_schema,
+            foxglove_bytes: 0,
         })
     }
 
@@ -178,6 +221,12 @@ impl<'c> Master<'c> {
     }
 
     fn call(&mut self, role: &str, call: Call) -> Result<ReplyData, RunError> {
+        if matches!(call, Call::DoStep { .. }) {
+            // The role's outputs moved so far describe the state before this step.
+            let prefix = format!("{role}.");
+            self.frame_cache
+                .retain(|k, (_, output)| !(*output && k.starts_with(&prefix)));
+        }
         let sim_time = self.sim_time;
         let peer = self
             .peers
@@ -233,6 +282,14 @@ impl<'c> Master<'c> {
                 let v = values.remove(&fv).ok_or_else(|| {
                     RunError::Contract(format!("`{from_role}` did not return `{fv}`"))
                 })?;
+                if frame_variable(&from_role, &fv) {
+                    self.frame_cache
+                        .insert(format!("{from_role}.{fv}"), (v.clone(), true));
+                }
+                if frame_variable(&tr, &tv) {
+                    self.frame_cache
+                        .insert(format!("{tr}.{tv}"), (v.clone(), false));
+                }
                 by_target.entry(tr).or_default().insert(tv, v);
             }
             for (target, vals) in by_target {
@@ -293,7 +350,12 @@ impl<'c> Master<'c> {
         let dt_f = dt_s / ratio as f64;
         let n_steps = ((stop - start) / dt_s - 1e-9).ceil().max(1.0) as u64;
         let progress = crate::progress::Progress::new(self.opts.progress, start, stop);
+        let frame_every = case.output.foxglove_every_s;
+        // Within this of a frame time, a coupling step's end counts as reaching it.
+        let frame_slack = 1e-6 * dt_s;
+        self.frame_due = true;
         self.record_row(start)?;
+        self.next_frame_time = start + frame_every;
         self.recorder.flush()?;
 
         for k in 0..n_steps {
@@ -301,6 +363,8 @@ impl<'c> Master<'c> {
                 return Err(RunError::Interrupted(self.sim_time));
             }
             let t0 = start + k as f64 * dt_s;
+            let t1 = start + (k + 1) as f64 * dt_s;
+            self.frame_due = frame_every <= 0.0 || t1 >= self.next_frame_time - frame_slack;
             if k > 0 {
                 self.transfer(&before_fluid)?;
             }
@@ -324,7 +388,6 @@ impl<'c> Master<'c> {
                     other => return Err(RunError::Contract(format!("fluid answered do_step with {other:?}"))),
                 }
             }
-            let t1 = start + (k + 1) as f64 * dt_s;
             self.sim_time = t1;
             if has_solid {
                 if fluid_steps_since_solid != ratio {
@@ -345,6 +408,11 @@ impl<'c> Master<'c> {
                 self.sim_time = t1;
             }
             self.record_row(t1)?;
+            if self.frame_due && frame_every > 0.0 {
+                while self.next_frame_time <= t1 + frame_slack {
+                    self.next_frame_time += frame_every;
+                }
+            }
             self.recorder.flush()?;
             progress.update(t1, &self.report);
             if case.steady.enabled && self.report.is_steady(&case.steady, t1 - start) {
@@ -369,13 +437,16 @@ impl<'c> Master<'c> {
             "stored_volume",
             "water_balance_error",
         ];
-        let names: Vec<&str> = fluid_vars
+        let frame = self.frame_due;
+        let mut names: Vec<&str> = fluid_vars
             .iter()
             .copied()
             .filter(|v| self.has("fluid", v))
             .collect();
+        names.extend(self.frame_names("fluid", &foxglove::FLUID_VARIABLES, frame));
+        let mut frame_fluid = BTreeMap::new();
         if !names.is_empty() {
-            let v = self.get("fluid", &names)?;
+            let mut v = self.get("fluid", &names)?;
             row.heads = v
                 .get("sensor_heads")
                 .and_then(|v| v.as_field())
@@ -384,26 +455,38 @@ impl<'c> Master<'c> {
             row.outflow = v.get("outflow_volume").and_then(Value::as_f64);
             row.stored = v.get("stored_volume").and_then(Value::as_f64);
             row.balance_error = v.get("water_balance_error").and_then(Value::as_f64);
+            if frame {
+                frame_fluid = self.frame_values("fluid", &foxglove::FLUID_VARIABLES, &mut v);
+            }
         }
         let solid_vars = ["advance_of_failure", "kinetic_energy"];
-        let names: Vec<&str> = solid_vars
+        let mut names: Vec<&str> = solid_vars
             .iter()
             .copied()
             .filter(|v| self.has("solid", v))
             .collect();
+        names.extend(self.frame_names("solid", &foxglove::SOLID_VARIABLES, frame));
+        let mut frame_solid = BTreeMap::new();
         if !names.is_empty() {
-            let v = self.get("solid", &names)?;
+            let mut v = self.get("solid", &names)?;
             row.advance_of_failure = v.get("advance_of_failure").and_then(Value::as_f64);
             row.kinetic_energy = v.get("kinetic_energy").and_then(Value::as_f64);
+            if frame {
+                frame_solid = self.frame_values("solid", &foxglove::SOLID_VARIABLES, &mut v);
+            }
         }
         let json = row.to_json(&self.report.sensor_names);
         self.recorder.json(
             "/report/timeseries",
             "dam.Timeseries",
-            r#"{"title":"dam.Timeseries","type":"object"}"#,
+            &self.timeseries_schema,
             bus::now_ns(),
             &json,
         )?;
+        if frame {
+            self.write_frame(t, &frame_fluid, &frame_solid)?;
+        }
+        self.last_row_was_frame = frame;
         {
             use std::io::Write;
             let f = &mut self.csv;
@@ -417,6 +500,84 @@ impl<'c> Master<'c> {
             written.map_err(|e| RunError::Setup(format!("writing timeseries.csv: {e}")))?;
         }
         self.report.push(row);
+        Ok(())
+    }
+
+    /// The frame variables of `role` that this row must fetch: those the role has and the
+    /// loop has not just moved.
+    fn frame_names(&self, role: &str, vars: &[&'static str], frame: bool) -> Vec<&'static str> {
+        if !frame {
+            return Vec::new();
+        }
+        vars.iter()
+            .copied()
+            .filter(|v| self.has(role, v) && !self.frame_cache.contains_key(&format!("{role}.{v}")))
+            .collect()
+    }
+
+    /// The frame variables of `role`: fetched in this row's `got`, else moved by the loop.
+    fn frame_values(
+        &self,
+        role: &str,
+        vars: &[&'static str],
+        got: &mut BTreeMap<String, Value>,
+    ) -> BTreeMap<String, Value> {
+        let mut out = BTreeMap::new();
+        for v in vars {
+            let value = got.remove(*v).or_else(|| {
+                self.frame_cache
+                    .get(&format!("{role}.{v}"))
+                    .map(|(value, _)| value.clone())
+            });
+            if let Some(value) = value {
+                out.insert(v.to_string(), value);
+            }
+        }
+        out
+    }
+
+    /// `/foxglove/fluid` and `/foxglove/solid` at simulated time `t`.
+    fn write_frame(
+        &mut self,
+        t: f64,
+        fluid: &BTreeMap<String, Value>,
+        solid: &BTreeMap<String, Value>,
+    ) -> Result<(), RunError> {
+        let now = bus::now_ns();
+        if let Some(grid) = &self.grid {
+            if let Some(msg) = foxglove::fluid_grid(grid, t, fluid) {
+                self.foxglove_bytes += self.recorder.json(
+                    foxglove::FLUID_TOPIC,
+                    "foxglove.Grid",
+                    &foxglove::grid_schema(),
+                    now,
+                    &msg,
+                )?;
+            }
+        }
+        if let Some(msg) = foxglove::solid_scene(t, solid, self.failure_threshold) {
+            self.foxglove_bytes += self.recorder.json(
+                foxglove::SOLID_TOPIC,
+                "foxglove.SceneUpdate",
+                &foxglove::scene_schema(),
+                now,
+                &msg,
+            )?;
+        }
+        Ok(())
+    }
+
+    /// The last Foxglove frame from the fields read at the end, unless the last row wrote
+    /// one already.
+    pub fn write_final_frame(
+        &mut self,
+        fields: &crate::outputs::EndFields,
+    ) -> Result<(), RunError> {
+        if self.last_row_was_frame {
+            return Ok(());
+        }
+        self.write_frame(self.sim_time, &fields.fluid, &fields.solid)?;
+        self.last_row_was_frame = true;
         Ok(())
     }
 
@@ -494,13 +655,14 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Summary {
                 ],
             ),
         };
+        let framed = master.write_final_frame(&fields);
         master.report.end_fields = Some(fields);
         let report = std::mem::replace(&mut master.report, Report::new(case));
         let shut = master.shutdown();
-        match (outcome, shut) {
-            (Ok(()), Ok(())) => Ok(report),
-            (Err(e), _) => Err((e, Some(report))),
-            (Ok(()), Err(e)) => Err((e, Some(report))),
+        match (outcome, framed, shut) {
+            (Ok(()), Ok(()), Ok(())) => Ok(report),
+            (Err(e), _, _) => Err((e, Some(report))),
+            (Ok(()), Err(e), _) | (Ok(()), Ok(()), Err(e)) => Err((e, Some(report))),
         }
     })();
     match result {

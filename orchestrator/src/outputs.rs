@@ -20,6 +20,7 @@ pub struct Row {
 }
 
 impl Row {
+    /// The `/report/timeseries` message of this row (keys of [`crate::foxglove::timeseries_schema`]).
     pub fn to_json(&self, sensor_names: &[String]) -> serde_json::Value {
         let mut m = serde_json::Map::new();
         m.insert("time_s".into(), self.time.into());
@@ -28,16 +29,19 @@ impl Row {
                 m.insert(format!("head_{name}_m"), (*v).into());
             }
         }
-        let opt = |v: Option<f64>| {
-            v.map(serde_json::Value::from)
-                .unwrap_or(serde_json::Value::Null)
-        };
-        m.insert("advance_of_failure_m".into(), opt(self.advance_of_failure));
-        m.insert("inflow_m3".into(), opt(self.inflow));
-        m.insert("outflow_m3".into(), opt(self.outflow));
-        m.insert("stored_m3".into(), opt(self.stored));
-        m.insert("water_balance_error".into(), opt(self.balance_error));
-        m.insert("solid_kinetic_energy_j".into(), opt(self.kinetic_energy));
+        // A quantity the run does not report is left out (a null is no point on a plot).
+        for (key, v) in [
+            ("advance_of_failure_m", self.advance_of_failure),
+            ("inflow_m3", self.inflow),
+            ("outflow_m3", self.outflow),
+            ("stored_m3", self.stored),
+            ("water_balance_error", self.balance_error),
+            ("solid_kinetic_energy_j", self.kinetic_energy),
+        ] {
+            if let Some(v) = v {
+                m.insert(key.into(), v.into());
+            }
+        }
         serde_json::Value::Object(m)
     }
 }

@@ -111,7 +111,8 @@ impl Recorder {
         Ok(())
     }
 
-    /// A derived channel of JSON messages (time series, Foxglove messages).
+    /// A derived channel of JSON messages (time series, Foxglove messages); returns the
+    /// bytes of the message. The schema is registered with the channel's first message.
     pub fn json(
         &mut self,
         topic: &str,
@@ -119,7 +120,7 @@ impl Recorder {
         schema: &str,
         log_time: u64,
         value: &serde_json::Value,
-    ) -> Result<(), RecordError> {
+    ) -> Result<u64, RecordError> {
         let id = match self.json_channels.get(topic) {
             Some(id) => *id,
             None => {
@@ -143,7 +144,7 @@ impl Recorder {
         };
         self.writer.write_to_known_channel(&header, &data)?;
         self.bytes_written += data.len() as u64;
-        Ok(())
+        Ok(data.len() as u64)
     }
 
     /// End the current chunk and write it out, so that a crash loses no completed step.
@@ -169,6 +170,10 @@ pub struct LoggedMessage {
     pub topic: String,
     pub log_time: u64,
     pub data: Vec<u8>,
+    /// The channel's message encoding (`cbor`, `json`).
+    pub message_encoding: String,
+    /// The channel's schema name and encoding (`foxglove.Grid`, `jsonschema`), if it has one.
+    pub schema: Option<(String, String)>,
 }
 
 /// Every complete message of a log, also of a log whose writer was killed mid-run.
@@ -186,6 +191,12 @@ pub fn read_log(path: &Path) -> Result<(Vec<LoggedMessage>, bool), String> {
             Ok(m) => out.push(LoggedMessage {
                 topic: m.channel.topic.clone(),
                 log_time: m.log_time,
+                message_encoding: m.channel.message_encoding.clone(),
+                schema: m
+                    .channel
+                    .schema
+                    .as_ref()
+                    .map(|s| (s.name.clone(), s.encoding.clone())),
                 data: m.data.into_owned(),
             }),
             Err(_) => {

@@ -1,0 +1,394 @@
+//! The derived channels of `run.mcap` that let Foxglove show a run: the fluid fields on the
+//! grid as `foxglove.Grid` (`/foxglove/fluid`), the rockfill mesh as `foxglove.SceneUpdate`
+//! with one `TriangleListPrimitive` (`/foxglove/solid`). JSON-encoded (message encoding
+//! `json`, schema encoding `jsonschema`); `bytes` fields are base64 strings, Foxglove's JSON
+//! convention, declared with `"contentEncoding": "base64"` in the schema.
+//!
+//! Both live in the frame `flume`, the 2D section standing in the x-z plane of the 3D view:
+//! a point (x, z) of the model is (x, 0, z) in Foxglove, z up. The grid's own x-y plane is
+//! turned into x-z by its pose (+90 degrees about x).
+
+use crate::vtk::GridSpec;
+use base64::Engine as _;
+use schemas::{Location, Value};
+use serde_json::json;
+use std::collections::BTreeMap;
+
+pub const FLUID_TOPIC: &str = "/foxglove/fluid";
+pub const SOLID_TOPIC: &str = "/foxglove/solid";
+/// The frame both channels are drawn in.
+pub const FRAME_ID: &str = "flume";
+
+/// The fluid fields a frame carries, in this order, as 32-bit floats: water pressure [Pa],
+/// porosity n [1], wet fraction f [1], magnitude of the (Darcy) velocity [m/s]. A field the
+/// run does not have is left out of `fields`.
+pub const GRID_LAYERS: [&str; 4] = ["pressure", "porosity", "wet_fraction", "velocity_magnitude"];
+
+/// The fluid variables a frame is built from.
+pub const FLUID_VARIABLES: [&str; 4] = ["pressure", "porosity", "wet_fraction", "velocity"];
+/// The solid variables a frame is built from.
+pub const SOLID_VARIABLES: [&str; 3] = ["nodes", "triangles", "displacement"];
+
+/// `foxglove.NumericType` FLOAT32.
+const FLOAT32: u32 = 7;
+
+const TIME: &str = r#"{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}}"#;
+const VECTOR3: &str = r#"{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}}"#;
+const QUATERNION: &str = r#"{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}"#;
+const COLOR: &str = r#"{"type":"object","properties":{"r":{"type":"number"},"g":{"type":"number"},"b":{"type":"number"},"a":{"type":"number"}}}"#;
+
+/// JSON Schema of `foxglove.Grid` (the fields of Foxglove's message schema).
+pub fn grid_schema() -> String {
+    format!(
+        r#"{{"title":"foxglove.Grid","description":"A 2D grid of data","type":"object","properties":{{"timestamp":{TIME},"frame_id":{{"type":"string"}},"pose":{{"type":"object","properties":{{"position":{VECTOR3},"orientation":{QUATERNION}}}}},"column_count":{{"type":"integer","minimum":0}},"cell_size":{{"type":"object","properties":{{"x":{{"type":"number"}},"y":{{"type":"number"}}}}}},"row_stride":{{"type":"integer","minimum":0}},"cell_stride":{{"type":"integer","minimum":0}},"fields":{{"type":"array","items":{{"type":"object","properties":{{"name":{{"type":"string"}},"offset":{{"type":"integer","minimum":0}},"type":{{"type":"integer"}}}}}}}},"data":{{"type":"string","contentEncoding":"base64"}}}}}}"#
+    )
+}
+
+/// JSON Schema of `foxglove.SceneUpdate`, with the primitives this log uses (triangles).
+pub fn scene_schema() -> String {
+    let pose = format!(
+        r#"{{"type":"object","properties":{{"position":{VECTOR3},"orientation":{QUATERNION}}}}}"#
+    );
+    let empty = r#"{"type":"array","items":{"type":"object"}}"#;
+    format!(
+        r#"{{"title":"foxglove.SceneUpdate","description":"An update to the entities displayed in a 3D scene","type":"object","properties":{{"deletions":{{"type":"array","items":{{"type":"object","properties":{{"timestamp":{TIME},"type":{{"type":"integer"}},"id":{{"type":"string"}}}}}}}},"entities":{{"type":"array","items":{{"type":"object","properties":{{"timestamp":{TIME},"frame_id":{{"type":"string"}},"id":{{"type":"string"}},"lifetime":{TIME},"frame_locked":{{"type":"boolean"}},"metadata":{{"type":"array","items":{{"type":"object","properties":{{"key":{{"type":"string"}},"value":{{"type":"string"}}}}}}}},"arrows":{empty},"cubes":{empty},"spheres":{empty},"cylinders":{empty},"lines":{empty},"triangles":{{"type":"array","items":{{"type":"object","properties":{{"pose":{pose},"points":{{"type":"array","items":{VECTOR3}}},"color":{COLOR},"colors":{{"type":"array","items":{COLOR}}},"indices":{{"type":"array","items":{{"type":"integer","minimum":0}}}}}}}}}},"texts":{empty},"models":{empty}}}}}}}}}}}"#
+    )
+}
+
+/// `{sec, nsec}` of a simulated time [s] (the messages carry simulated time; the log time
+/// of a message is the wall-clock moment it was written, as for every channel).
+pub fn timestamp(t: f64) -> serde_json::Value {
+    let t = if t.is_finite() { t.max(0.0) } else { 0.0 };
+    let mut sec = t.floor() as u64;
+    let mut nsec = ((t - t.floor()) * 1e9).round() as u64;
+    if nsec >= 1_000_000_000 {
+        sec += 1;
+        nsec -= 1_000_000_000;
+    }
+    json!({"sec": sec, "nsec": nsec})
+}
+
+/// The pose turning the grid's x-y plane into the section's x-z plane, corner at
+/// (x_min, 0, z_min).
+fn grid_pose(grid: &GridSpec) -> serde_json::Value {
+    let h = std::f64::consts::FRAC_1_SQRT_2;
+    json!({
+        "position": {"x": grid.x_min, "y": 0.0, "z": grid.z_min},
+        "orientation": {"x": h, "y": 0.0, "z": 0.0, "w": h},
+    })
+}
+
+fn cell_field<'a>(
+    fields: &'a BTreeMap<String, Value>,
+    name: &str,
+    cells: usize,
+    components: u32,
+) -> Option<&'a [f64]> {
+    let f = fields.get(name)?.as_field()?;
+    (f.location == Location::GridCells && f.components == components && f.entries() == cells)
+        .then_some(f.data.as_slice())
+}
+
+/// A `foxglove.Grid` of the fluid at simulated time `t` from the fluid variables of
+/// [`FLUID_VARIABLES`] (cell fields, index i + nx j, bottom row first, which is the Grid's
+/// row order). None when none of them is there.
+pub fn fluid_grid(
+    grid: &GridSpec,
+    t: f64,
+    fields: &BTreeMap<String, Value>,
+) -> Option<serde_json::Value> {
+    let cells = grid.nx * grid.nz;
+    let mut layers: Vec<(&str, Vec<f32>)> = Vec::new();
+    for name in ["pressure", "porosity", "wet_fraction"] {
+        if let Some(d) = cell_field(fields, name, cells, 1) {
+            layers.push((name, d.iter().map(|v| *v as f32).collect()));
+        }
+    }
+    if let Some(d) = cell_field(fields, "velocity", cells, 2) {
+        let speed = d.chunks_exact(2).map(|u| u[0].hypot(u[1]) as f32).collect();
+        layers.push(("velocity_magnitude", speed));
+    }
+    if layers.is_empty() {
+        return None;
+    }
+    let cell_stride = 4 * layers.len();
+    let mut data = Vec::with_capacity(cells * cell_stride);
+    for c in 0..cells {
+        for (_, v) in &layers {
+            data.extend_from_slice(&v[c].to_le_bytes());
+        }
+    }
+    let fields_json: Vec<serde_json::Value> = layers
+        .iter()
+        .enumerate()
+        .map(|(k, (name, _))| json!({"name": name, "offset": 4 * k, "type": FLOAT32}))
+        .collect();
+    Some(json!({
+        "timestamp": timestamp(t),
+        "frame_id": FRAME_ID,
+        "pose": grid_pose(grid),
+        "column_count": grid.nx,
+        "cell_size": {
+            "x": (grid.x_max - grid.x_min) / grid.nx as f64,
+            "y": (grid.z_max - grid.z_min) / grid.nz as f64,
+        },
+        "row_stride": cell_stride * grid.nx,
+        "cell_stride": cell_stride,
+        "fields": fields_json,
+        "data": base64::engine::general_purpose::STANDARD.encode(&data),
+    }))
+}
+
+/// Colour of a node displaced by `d` [m]: rock grey-brown at rest, red at and beyond the
+/// failure threshold (a node counts as failed there, MODEL.md section 4), linear between.
+pub fn displacement_colour(d: f64, failure_threshold: f64) -> [f64; 4] {
+    let s = if failure_threshold > 0.0 {
+        (d / failure_threshold).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let mix = |a: f64, b: f64| ((a + (b - a) * s) * 1000.0).round() / 1000.0;
+    [mix(0.62, 0.85), mix(0.56, 0.10), mix(0.48, 0.10), 1.0]
+}
+
+/// A `foxglove.SceneUpdate` with the rockfill mesh at simulated time `t`: one entity
+/// `rockfill`, one indexed triangle list, vertices coloured by the magnitude of their
+/// displacement against `failure_threshold` [m]. None without nodes and triangles.
+pub fn solid_scene(
+    t: f64,
+    fields: &BTreeMap<String, Value>,
+    failure_threshold: f64,
+) -> Option<serde_json::Value> {
+    let nodes = fields.get("nodes")?.as_field()?;
+    let triangles = fields.get("triangles")?.as_indices()?;
+    if nodes.components != 2 || triangles.components != 3 {
+        return None;
+    }
+    let n = nodes.entries();
+    if triangles.data.iter().any(|i| *i as usize >= n) {
+        return None;
+    }
+    let displacement = fields
+        .get("displacement")
+        .and_then(Value::as_field)
+        .filter(|d| d.components == 2 && d.entries() == n);
+    // Positions to 0.1 mm and colours to 1/1000 keep the JSON short; a viewer needs no more.
+    let mm10 = |v: f64| (v * 1e4).round() / 1e4;
+    let points: Vec<serde_json::Value> = nodes
+        .data
+        .chunks_exact(2)
+        .map(|p| json!({"x": mm10(p[0]), "y": 0.0, "z": mm10(p[1])}))
+        .collect();
+    let rest = displacement_colour(0.0, failure_threshold);
+    let node_colours: Vec<[f64; 4]> = (0..n)
+        .map(|k| {
+            let d = displacement.map_or(0.0, |d| d.data[2 * k].hypot(d.data[2 * k + 1]));
+            displacement_colour(d, failure_threshold)
+        })
+        .collect();
+    // Per-vertex colours only when some node has moved; otherwise the one colour.
+    let colors: Vec<serde_json::Value> = if node_colours.iter().all(|c| *c == rest) {
+        Vec::new()
+    } else {
+        node_colours
+            .iter()
+            .map(|[r, g, b, a]| json!({"r": r, "g": g, "b": b, "a": a}))
+            .collect()
+    };
+    let [r, g, b, a] = rest;
+    let identity = json!({
+        "position": {"x": 0.0, "y": 0.0, "z": 0.0},
+        "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+    });
+    Some(json!({
+        "deletions": [],
+        "entities": [{
+            "timestamp": timestamp(t),
+            "frame_id": FRAME_ID,
+            "id": "rockfill",
+            "lifetime": {"sec": 0, "nsec": 0},
+            "frame_locked": false,
+            "metadata": [
+                {"key": "time_s", "value": format!("{t}")},
+                {"key": "colour", "value": format!("displacement magnitude, red at the failure threshold {failure_threshold} m")},
+            ],
+            "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "lines": [],
+            "triangles": [{
+                "pose": identity,
+                "points": points,
+                "color": {"r": r, "g": g, "b": b, "a": a},
+                "colors": colors,
+                "indices": triangles.data,
+            }],
+            "texts": [], "models": [],
+        }],
+    }))
+}
+
+/// JSON Schema of `/report/timeseries` with one number property per quantity, so that
+/// Foxglove's Plot panel offers them (a head `head_x2.20_m` is the path
+/// `/report/timeseries."head_x2.20_m"`, quoted because of its dot).
+pub fn timeseries_schema(sensor_names: &[String]) -> String {
+    let mut props = serde_json::Map::new();
+    let number = || json!({"type": "number"});
+    props.insert("time_s".into(), number());
+    for n in sensor_names {
+        props.insert(format!("head_{n}_m"), number());
+    }
+    for k in [
+        "advance_of_failure_m",
+        "inflow_m3",
+        "outflow_m3",
+        "stored_m3",
+        "water_balance_error",
+        "solid_kinetic_energy_j",
+    ] {
+        props.insert(k.into(), number());
+    }
+    json!({
+        "title": "dam.Timeseries",
+        "description": "bottom pressure heads [m], advance of failure B [m], water balance [m3/m], solid kinetic energy [J/m] after each coupling step, at simulated time time_s [s]; a quantity the run does not report is absent",
+        "type": "object",
+        "properties": props,
+    })
+    .to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use schemas::{Field, IndexField};
+
+    fn grid() -> GridSpec {
+        GridSpec {
+            x_min: -1.0,
+            x_max: 1.0,
+            z_min: 0.0,
+            z_max: 0.5,
+            nx: 4,
+            nz: 2,
+        }
+    }
+
+    #[test]
+    fn grid_carries_the_fields_as_little_endian_floats_in_the_model_cell_order() {
+        let cells = |d: Vec<f64>| Value::Field(Field::scalar(Location::GridCells, 0, d));
+        let mut f = BTreeMap::new();
+        f.insert(
+            "pressure".to_string(),
+            cells((0..8).map(|i| 100.0 * i as f64).collect()),
+        );
+        f.insert("wet_fraction".to_string(), cells(vec![0.5; 8]));
+        let mut vel = vec![0.0; 16];
+        vel[2 * 5] = 3.0;
+        vel[2 * 5 + 1] = -4.0;
+        f.insert(
+            "velocity".to_string(),
+            Value::Field(Field::vector(Location::GridCells, 0, 2, vel)),
+        );
+        // A field of the wrong length is left out, not misread.
+        f.insert("porosity".to_string(), cells(vec![1.0; 7]));
+        let g = fluid_grid(&grid(), 12.25, &f).unwrap();
+        assert_eq!(g["timestamp"], json!({"sec": 12, "nsec": 250000000}));
+        assert_eq!(g["frame_id"], "flume");
+        assert_eq!(g["column_count"], 4);
+        assert_eq!(g["cell_size"], json!({"x": 0.5, "y": 0.25}));
+        assert_eq!(g["cell_stride"], 12);
+        assert_eq!(g["row_stride"], 48);
+        assert_eq!(
+            g["fields"],
+            json!([
+                {"name": "pressure", "offset": 0, "type": 7},
+                {"name": "wet_fraction", "offset": 4, "type": 7},
+                {"name": "velocity_magnitude", "offset": 8, "type": 7},
+            ])
+        );
+        assert_eq!(
+            g["pose"]["position"],
+            json!({"x": -1.0, "y": 0.0, "z": 0.0})
+        );
+        let data = base64::engine::general_purpose::STANDARD
+            .decode(g["data"].as_str().unwrap())
+            .unwrap();
+        assert_eq!(data.len(), 8 * 12);
+        let at = |cell: usize, off: usize| {
+            f32::from_le_bytes(
+                data[cell * 12 + off..cell * 12 + off + 4]
+                    .try_into()
+                    .unwrap(),
+            )
+        };
+        // Cell (i = 1, j = 1) is index 5: second row (z from 0.25 m), second column.
+        assert_eq!(at(5, 0), 500.0);
+        assert_eq!(at(5, 4), 0.5);
+        assert_eq!(at(5, 8), 5.0);
+        assert_eq!(at(4, 8), 0.0);
+    }
+
+    #[test]
+    fn scene_indexes_the_nodes_and_colours_failed_ones_red() {
+        let mut f = BTreeMap::new();
+        f.insert(
+            "nodes".to_string(),
+            Value::Field(Field::vector(
+                Location::SolidNodes,
+                3,
+                2,
+                vec![0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0],
+            )),
+        );
+        f.insert(
+            "triangles".to_string(),
+            Value::Indices(IndexField {
+                location: Location::SolidTriangles,
+                mesh_version: 3,
+                components: 3,
+                data: vec![0, 1, 2, 1, 3, 2],
+            }),
+        );
+        f.insert(
+            "displacement".to_string(),
+            Value::Field(Field::vector(
+                Location::SolidNodes,
+                3,
+                2,
+                vec![0.0, 0.0, 0.0, 0.0, 0.03, 0.04, 0.0, 0.015],
+            )),
+        );
+        let s = solid_scene(2.0, &f, 0.03).unwrap();
+        let tri = &s["entities"][0]["triangles"][0];
+        assert_eq!(tri["indices"], json!([0, 1, 2, 1, 3, 2]));
+        assert_eq!(tri["points"][3], json!({"x": 1.0, "y": 0.0, "z": 1.0}));
+        // |d| = 0.05 m > 0.03 m: red; node 3 half way.
+        assert_eq!(
+            tri["colors"][2],
+            json!({"r": 0.85, "g": 0.1, "b": 0.1, "a": 1.0})
+        );
+        assert_eq!(
+            tri["colors"][3],
+            json!({"r": 0.735, "g": 0.33, "b": 0.29, "a": 1.0})
+        );
+        assert_eq!(tri["colors"][0], tri["color"]);
+        // Nothing moved: the one colour, no per-vertex list.
+        f.remove("displacement");
+        let s = solid_scene(2.0, &f, 0.03).unwrap();
+        assert_eq!(s["entities"][0]["triangles"][0]["colors"], json!([]));
+        // A triangle naming a node that does not exist gives no scene.
+        if let Some(Value::Indices(t)) = f.get_mut("triangles") {
+            t.data[5] = 4;
+        }
+        assert!(solid_scene(2.0, &f, 0.03).is_none());
+    }
+
+    #[test]
+    fn schemas_are_json_and_declare_the_grid_data_base64() {
+        let g: serde_json::Value = serde_json::from_str(&grid_schema()).unwrap();
+        assert_eq!(g["title"], "foxglove.Grid");
+        assert_eq!(g["properties"]["data"]["contentEncoding"], "base64");
+        let s: serde_json::Value = serde_json::from_str(&scene_schema()).unwrap();
+        assert_eq!(s["title"], "foxglove.SceneUpdate");
+        let t: serde_json::Value =
+            serde_json::from_str(&timeseries_schema(&["x2.20".to_string()])).unwrap();
+        assert_eq!(t["properties"]["head_x2.20_m"]["type"], "number");
+    }
+}
