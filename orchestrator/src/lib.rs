@@ -12,4 +12,6 @@ pub mod progress;
 pub mod recorder;
 pub mod replay;
 pub mod runner;
+pub mod study;
+pub mod table;
 pub mod vtk;

@@ -3,7 +3,7 @@
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use orchestrator::runner::{self, Finished, RunSettings};
-use orchestrator::{inspect, replay};
+use orchestrator::{inspect, replay, study, table};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -42,6 +42,47 @@ enum Command {
         #[arg(long, default_value = "zstd", value_parser = ["zstd", "none"])]
         log_compression: String,
         /// No progress display.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Run a list of cases (default: every cases/*.toml) and print one table of the results;
+    /// writes ROOT/table.csv and ROOT/table.md. Exits 1 if any case failed.
+    Table {
+        /// Case files, in the order of the table (default: every cases/*.toml, sorted).
+        cases: Vec<PathBuf>,
+        /// Output root: each case runs into ROOT/<case name>/.
+        #[arg(long, value_name = "ROOT", default_value = "out")]
+        out: PathBuf,
+        /// Override a key of every case, e.g. --set case.end_time=20.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Build the table from the existing ROOT/<case name>/summary.json, without running.
+        #[arg(long)]
+        from_existing: bool,
+        #[arg(long, default_value = "zstd", value_parser = ["zstd", "none"])]
+        log_compression: String,
+        /// No progress display inside each run (the line per case stays).
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Run one case for each value of one parameter; writes study.csv, study.md, study.svg
+    /// into ROOT/study_<case>_<param>/. Exits 1 if any run failed.
+    Study {
+        case: PathBuf,
+        /// porosity, d50, phi, m, resolution (cell size in m), or a dotted case key.
+        #[arg(long, value_name = "NAME")]
+        param: String,
+        /// The values, comma-separated, e.g. --values 0.38,0.41,0.44.
+        #[arg(long, value_name = "V1,V2,...")]
+        values: String,
+        #[arg(long, value_name = "ROOT", default_value = "out")]
+        out: PathBuf,
+        /// Override a key of the case for every run (before the parameter's keys).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        #[arg(long, default_value = "zstd", value_parser = ["zstd", "none"])]
+        log_compression: String,
+        /// No progress display inside each run (the line per run stays).
         #[arg(long)]
         quiet: bool,
     },
@@ -111,6 +152,41 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             log_compression,
             quiet,
         }) => run(&case, out, &set, &listen, &log_compression, quiet),
+        Some(Command::Table {
+            cases,
+            out,
+            set,
+            from_existing,
+            log_compression,
+            quiet,
+        }) => {
+            let settings = RunSettings {
+                overrides: set,
+                listen: Vec::new(),
+                compression: compression(&log_compression),
+                quiet,
+                interrupted: interrupt_flag(),
+            };
+            table_command(cases, &out, &settings, from_existing)
+        }
+        Some(Command::Study {
+            case,
+            param,
+            values,
+            out,
+            set,
+            log_compression,
+            quiet,
+        }) => {
+            let settings = RunSettings {
+                overrides: set,
+                listen: Vec::new(),
+                compression: compression(&log_compression),
+                quiet,
+                interrupted: interrupt_flag(),
+            };
+            study_command(&case, &param, &values, &out, &settings)
+        }
         Some(Command::Inspect { log, json }) => {
             let i = inspect::inspect(&log).map_err(anyhow::Error::msg)?;
             if json {
@@ -154,6 +230,104 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         }
         Some(Command::Component { role, args }) => Ok(serve_builtin(&role, args)),
     }
+}
+
+/// `cases/` here, or beside the workspace (as for the default case).
+fn cases_dir() -> PathBuf {
+    let here = PathBuf::from("cases");
+    if here.is_dir() {
+        return here;
+    }
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join("cases")
+}
+
+fn table_command(
+    cases: Vec<PathBuf>,
+    root: &Path,
+    settings: &RunSettings,
+    from_existing: bool,
+) -> Result<ExitCode> {
+    let paths = if cases.is_empty() {
+        table::case_files_in(&cases_dir())?
+    } else {
+        cases
+    };
+    let rows = table::run_cases(&paths, root, settings, from_existing);
+    let t = table::runs_table(&rows, None);
+    print!("{}", table::render_text(&t));
+    table::write_table(root, "table", &t)?;
+    eprintln!(
+        "table: {} and {}",
+        root.join("table.csv").display(),
+        root.join("table.md").display()
+    );
+    let failed = rows.iter().filter(|r| !r.completed()).count();
+    if failed > 0 {
+        eprintln!("{failed} of {} cases did not complete", rows.len());
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn study_command(
+    path: &Path,
+    param: &str,
+    values: &str,
+    root: &Path,
+    settings: &RunSettings,
+) -> Result<ExitCode> {
+    let param = study::Parameter::parse(param)?;
+    let values = study::split_values(values)?;
+    let (dir, runs) = study::plan(path, &param, &values, &settings.overrides, root)?;
+    let label = param.label();
+    let n = runs.len();
+    let mut rows = Vec::new();
+    let case_name = runs
+        .first()
+        .map(|r| r.case.case.name.clone())
+        .unwrap_or_default();
+    for (i, run) in runs.into_iter().enumerate() {
+        let facts = table::CaseFacts::of(&run.case);
+        if settings.interrupted.load(Ordering::SeqCst) {
+            rows.push(table::RunRow::without_result(
+                &facts,
+                "failed",
+                "not run: interrupted by the user".into(),
+            ));
+            continue;
+        }
+        eprintln!(
+            "[{}/{n}] {label} = {}: --set {} -> {}",
+            i + 1,
+            run.value,
+            run.sets.join(" --set "),
+            run.out_dir.display()
+        );
+        let row = match runner::run_loaded_case(run.case, path, run.out_dir.clone(), settings) {
+            Ok(done) => table::row_from_summary_file(&facts, &done.out_dir.join("summary.json")),
+            Err(e) => table::RunRow::without_result(&facts, "failed", e.to_string()),
+        };
+        eprintln!(
+            "[{}/{n}] {label} = {}: {}",
+            i + 1,
+            run.value,
+            table::row_line(&row)
+        );
+        rows.push(row);
+    }
+    let t = table::runs_table(&rows, Some((label.as_str(), values.as_slice())));
+    print!("{}", table::render_text(&t));
+    table::write_table(&dir, "study", &t)?;
+    study::write_plot(&dir.join("study.svg"), &case_name, &label, &values, &rows)?;
+    eprintln!("study: {}/study.csv, study.md, study.svg", dir.display());
+    let failed = rows.iter().filter(|r| !r.completed()).count();
+    if failed > 0 {
+        eprintln!("{failed} of {} runs did not complete", rows.len());
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn default_case() -> Result<PathBuf> {

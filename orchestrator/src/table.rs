@@ -1,0 +1,785 @@
+//! `orchestrator table`: many cases, one table. Each row is read from a run's `summary.json`
+//! (just written, or already there with `--from-existing`), with the case's discharge and
+//! its published sensors taken from the case file. Printed aligned, and written as CSV and
+//! markdown.
+
+use crate::case::Case;
+use crate::runner::{self, RunSettings};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
+
+#[derive(Debug, thiserror::Error)]
+pub enum TableError {
+    #[error("no case files in {0} (give them: orchestrator table CASE.toml ...)")]
+    NoCases(PathBuf),
+    #[error("listing {path}: {source}")]
+    List {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("writing {path}: {source}")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+/// The part of `summary.json` a table row shows.
+#[derive(Debug, Clone, Deserialize)]
+pub struct SummaryRecord {
+    pub case: String,
+    pub status: String,
+    #[serde(default)]
+    pub error: Option<String>,
+    pub sim_time_s: f64,
+    pub wall_time_s: f64,
+    pub coupling: CouplingRecord,
+    pub water_balance: WaterBalanceRecord,
+    #[serde(default)]
+    pub advance_of_failure_m: Option<f64>,
+    #[serde(default)]
+    pub sensors: Vec<SensorRecord>,
+    #[serde(default)]
+    pub steady: bool,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+pub struct CouplingRecord {
+    pub fluid_steps: u64,
+    pub solid_steps: u64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+pub struct WaterBalanceRecord {
+    #[serde(default)]
+    pub relative_error: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+pub struct SensorRecord {
+    pub name: String,
+    #[serde(default)]
+    pub head_m: Option<f64>,
+}
+
+/// What the table takes from a case file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaseFacts {
+    pub name: String,
+    /// The largest discharge of the hydrograph, whole flume [L/s].
+    pub discharge_l_s: Option<f64>,
+    /// The sensors shown: the published ones, or all of the case's when it marks none.
+    pub sensors: Vec<String>,
+    /// True when the case marks no sensor `published` and all are shown.
+    pub all_sensors: bool,
+}
+
+impl CaseFacts {
+    pub fn of(case: &Case) -> Self {
+        let published: Vec<String> = case
+            .sensors
+            .iter()
+            .filter(|s| s.published)
+            .map(|s| s.name.clone())
+            .collect();
+        let all_sensors = published.is_empty();
+        CaseFacts {
+            name: case.case.name.clone(),
+            discharge_l_s: peak_discharge_l_s(case),
+            sensors: if all_sensors {
+                case.sensors.iter().map(|s| s.name.clone()).collect()
+            } else {
+                published
+            },
+            all_sensors,
+        }
+    }
+}
+
+/// The largest Q of `fluid.hydrograph` (rows `[t s, Q m3/s]`, whole flume), in L/s rounded
+/// to 1e-6 L/s (so that 0.00593 m3/s reads 5.93); None when the fluid section has no
+/// hydrograph.
+pub fn peak_discharge_l_s(case: &Case) -> Option<f64> {
+    let rows = case.fluid.as_ref()?.get("hydrograph")?.as_array()?;
+    rows.iter()
+        .filter_map(|r| r.as_array()?.get(1).and_then(toml_number))
+        .fold(None, |m: Option<f64>, q| Some(m.map_or(q, |m| m.max(q))))
+        .map(|q| (q * 1e9).round() / 1e6)
+}
+
+pub fn toml_number(v: &toml::Value) -> Option<f64> {
+    v.as_float().or_else(|| v.as_integer().map(|i| i as f64))
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stop {
+    /// Stopped at the steady state of `[steady]`.
+    Steady,
+    /// Ran to `case.end_time`.
+    EndTime,
+}
+
+impl Stop {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Stop::Steady => "steady",
+            Stop::EndTime => "end_time",
+        }
+    }
+}
+
+/// One row: one run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunRow {
+    pub case: String,
+    pub discharge_l_s: Option<f64>,
+    /// "completed", "failed", or "missing" (`--from-existing` without a summary).
+    pub status: String,
+    pub stop: Option<Stop>,
+    pub sim_time_s: Option<f64>,
+    /// B [m]; None for a run without a solid that reports it.
+    pub advance_of_failure_m: Option<f64>,
+    /// The case's table sensors and their last head [m].
+    pub heads: Vec<(String, Option<f64>)>,
+    pub water_balance_error: Option<f64>,
+    pub fluid_steps: Option<u64>,
+    pub solid_steps: Option<u64>,
+    pub wall_time_s: Option<f64>,
+    pub error: Option<String>,
+    /// See [`CaseFacts::all_sensors`].
+    pub all_sensors: bool,
+}
+
+impl RunRow {
+    pub fn from_summary(facts: &CaseFacts, s: &SummaryRecord) -> Self {
+        let completed = s.status == "completed";
+        RunRow {
+            case: facts.name.clone(),
+            discharge_l_s: facts.discharge_l_s,
+            status: s.status.clone(),
+            stop: completed.then_some(if s.steady {
+                Stop::Steady
+            } else {
+                Stop::EndTime
+            }),
+            sim_time_s: Some(s.sim_time_s),
+            advance_of_failure_m: s.advance_of_failure_m,
+            heads: facts
+                .sensors
+                .iter()
+                .map(|n| {
+                    let h = s
+                        .sensors
+                        .iter()
+                        .find(|r| &r.name == n)
+                        .and_then(|r| r.head_m);
+                    (n.clone(), h)
+                })
+                .collect(),
+            water_balance_error: s.water_balance.relative_error,
+            fluid_steps: Some(s.coupling.fluid_steps),
+            solid_steps: Some(s.coupling.solid_steps),
+            wall_time_s: Some(s.wall_time_s),
+            error: s.error.clone(),
+            all_sensors: facts.all_sensors,
+        }
+    }
+
+    /// A row for a case that has no result: `status` with the reason.
+    pub fn without_result(facts: &CaseFacts, status: &str, error: String) -> Self {
+        RunRow {
+            case: facts.name.clone(),
+            discharge_l_s: facts.discharge_l_s,
+            status: status.into(),
+            stop: None,
+            sim_time_s: None,
+            advance_of_failure_m: None,
+            heads: facts.sensors.iter().map(|n| (n.clone(), None)).collect(),
+            water_balance_error: None,
+            fluid_steps: None,
+            solid_steps: None,
+            wall_time_s: None,
+            error: Some(error),
+            all_sensors: facts.all_sensors,
+        }
+    }
+
+    pub fn completed(&self) -> bool {
+        self.status == "completed"
+    }
+
+    /// Fluid steps per solid step.
+    pub fn step_ratio(&self) -> Option<f64> {
+        match (self.fluid_steps, self.solid_steps) {
+            (Some(f), Some(s)) if s > 0 => Some(f as f64 / s as f64),
+            _ => None,
+        }
+    }
+
+    pub fn head(&self, sensor: &str) -> Option<Option<f64>> {
+        self.heads
+            .iter()
+            .find(|(n, _)| n == sensor)
+            .map(|(_, h)| *h)
+    }
+}
+
+/// A column: its title in the printed and markdown tables, its CSV header, and whether it
+/// holds numbers (right-aligned).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Column {
+    pub title: String,
+    pub csv: String,
+    pub numeric: bool,
+}
+
+/// A cell: as printed (rounded, "-" for a missing value) and in the CSV (full precision,
+/// empty when missing).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cell {
+    pub text: String,
+    pub csv: String,
+}
+
+impl Cell {
+    fn text(s: &str) -> Self {
+        Cell {
+            text: s.into(),
+            csv: s.into(),
+        }
+    }
+
+    fn number(v: Option<f64>, shown: impl Fn(f64) -> String) -> Self {
+        match v {
+            Some(v) => Cell {
+                text: shown(v),
+                csv: csv_number(v),
+            },
+            None => Cell {
+                text: "-".into(),
+                csv: String::new(),
+            },
+        }
+    }
+
+    fn count(v: Option<u64>) -> Self {
+        Cell::number(v.map(|v| v as f64), |v| format!("{v}"))
+    }
+
+    /// Not a quantity of this row (a sensor another case has).
+    fn blank() -> Self {
+        Cell::text("")
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Table {
+    pub columns: Vec<Column>,
+    pub rows: Vec<Vec<Cell>>,
+    /// Said under the table (the printed and markdown ones).
+    pub notes: Vec<String>,
+}
+
+/// The sensor columns of a set of rows: each row's table sensors, in order of first
+/// appearance.
+pub fn sensor_columns(rows: &[RunRow]) -> Vec<String> {
+    let mut names: Vec<String> = Vec::new();
+    for r in rows {
+        for (n, _) in &r.heads {
+            if !names.contains(n) {
+                names.push(n.clone());
+            }
+        }
+    }
+    names
+}
+
+/// The table of runs; `lead` adds a first column (the study's parameter values).
+pub fn runs_table(rows: &[RunRow], lead: Option<(&str, &[String])>) -> Table {
+    let col = |title: &str, csv: &str, numeric: bool| Column {
+        title: title.into(),
+        csv: csv.into(),
+        numeric,
+    };
+    let sensors = sensor_columns(rows);
+    let mut columns = Vec::new();
+    if let Some((name, _)) = lead {
+        columns.push(col(name, name, false));
+    }
+    columns.extend([
+        col("case", "case", false),
+        col("Q [L/s]", "Q_L_per_s", true),
+        col("status", "status", false),
+        col("stop", "stop", false),
+        col("t [s]", "sim_time_s", true),
+        col("B [m]", "B_m", true),
+    ]);
+    for s in &sensors {
+        columns.push(col(&format!("h {s} [m]"), &format!("head_{s}_m"), true));
+    }
+    columns.extend([
+        col("water balance error", "water_balance_error", true),
+        col("fluid steps", "fluid_steps", true),
+        col("solid steps", "solid_steps", true),
+        col("fluid/solid", "fluid_per_solid_step", true),
+        col("wall [s]", "wall_time_s", true),
+        col("error", "error", false),
+    ]);
+    let table_rows = rows
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let mut cells = Vec::new();
+            if let Some((_, values)) = lead {
+                cells.push(Cell::text(values.get(i).map(String::as_str).unwrap_or("")));
+            }
+            cells.push(Cell::text(&r.case));
+            cells.push(Cell::number(r.discharge_l_s, |v| format!("{v:.2}")));
+            cells.push(Cell::text(&r.status));
+            cells.push(Cell::text(r.stop.map(Stop::as_str).unwrap_or("")));
+            cells.push(Cell::number(r.sim_time_s, |v| format!("{v:.1}")));
+            cells.push(Cell::number(r.advance_of_failure_m, |v| format!("{v:.3}")));
+            for s in &sensors {
+                cells.push(match r.head(s) {
+                    Some(h) => Cell::number(h, |v| format!("{v:.3}")),
+                    None => Cell::blank(),
+                });
+            }
+            cells.push(Cell::number(r.water_balance_error, |v| format!("{v:.2e}")));
+            cells.push(Cell::count(r.fluid_steps));
+            cells.push(Cell::count(r.solid_steps));
+            cells.push(Cell::number(r.step_ratio(), |v| format!("{v:.1}")));
+            cells.push(Cell::number(r.wall_time_s, |v| format!("{v:.1}")));
+            cells.push(Cell::text(&one_line(r.error.as_deref().unwrap_or(""))));
+            cells
+        })
+        .collect();
+    let mut notes = Vec::new();
+    let mut seen = Vec::new();
+    for r in rows.iter().filter(|r| r.all_sensors && !r.heads.is_empty()) {
+        if seen.contains(&r.case) {
+            continue;
+        }
+        seen.push(r.case.clone());
+        notes.push(format!(
+            "{}: the case file marks no sensor `published` (CASES.md publishes none for this dam), so all {} of its sensors are shown",
+            r.case,
+            r.heads.len()
+        ));
+    }
+    Table {
+        columns,
+        rows: table_rows,
+        notes,
+    }
+}
+
+/// Full precision (the shortest text that reads back to the same f64), in exponent form for
+/// the very small and very large.
+pub fn csv_number(v: f64) -> String {
+    if v != 0.0 && (v.abs() < 1e-4 || v.abs() >= 1e15) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// Aligned columns, two spaces apart; numbers right-aligned; the last column unpadded.
+pub fn render_text(t: &Table) -> String {
+    let n = t.columns.len();
+    let widths: Vec<usize> = (0..n)
+        .map(|c| {
+            t.rows
+                .iter()
+                .map(|r| r[c].text.chars().count())
+                .chain([t.columns[c].title.chars().count()])
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    let line = |cells: Vec<&str>| -> String {
+        let mut parts = Vec::new();
+        for (c, text) in cells.iter().enumerate() {
+            let pad = widths[c].saturating_sub(text.chars().count());
+            let last = c + 1 == n;
+            parts.push(if t.columns[c].numeric {
+                format!("{}{text}", " ".repeat(pad))
+            } else if last {
+                text.to_string()
+            } else {
+                format!("{text}{}", " ".repeat(pad))
+            });
+        }
+        parts.join("  ").trim_end().to_string()
+    };
+    let mut out = String::new();
+    out.push_str(&line(t.columns.iter().map(|c| c.title.as_str()).collect()));
+    out.push('\n');
+    out.push_str(&line(
+        widths
+            .iter()
+            .map(|w| "-".repeat(*w))
+            .collect::<Vec<_>>()
+            .iter()
+            .map(String::as_str)
+            .collect(),
+    ));
+    out.push('\n');
+    for r in &t.rows {
+        out.push_str(&line(r.iter().map(|c| c.text.as_str()).collect()));
+        out.push('\n');
+    }
+    for note in &t.notes {
+        out.push_str(&format!("note: {note}\n"));
+    }
+    out
+}
+
+pub fn render_markdown(t: &Table) -> String {
+    let esc = |s: &str| s.replace('|', "\\|");
+    let mut out = String::new();
+    let titles: Vec<String> = t.columns.iter().map(|c| esc(&c.title)).collect();
+    out.push_str(&format!("| {} |\n", titles.join(" | ")));
+    let rule: Vec<&str> = t
+        .columns
+        .iter()
+        .map(|c| if c.numeric { "---:" } else { "---" })
+        .collect();
+    out.push_str(&format!("|{}|\n", rule.join("|")));
+    for r in &t.rows {
+        let cells: Vec<String> = r.iter().map(|c| esc(&c.text)).collect();
+        out.push_str(&format!("| {} |\n", cells.join(" | ")));
+    }
+    if !t.notes.is_empty() {
+        out.push('\n');
+        for note in &t.notes {
+            out.push_str(&format!("- {note}\n"));
+        }
+    }
+    out
+}
+
+/// RFC 4180: a field with a comma, quote or line break is quoted, quotes doubled.
+pub fn render_csv(t: &Table) -> String {
+    let field = |s: &str| {
+        if s.contains([',', '"', '\n', '\r']) {
+            format!("\"{}\"", s.replace('"', "\"\""))
+        } else {
+            s.to_string()
+        }
+    };
+    let mut out = String::new();
+    let header: Vec<String> = t.columns.iter().map(|c| field(&c.csv)).collect();
+    out.push_str(&header.join(","));
+    out.push('\n');
+    for r in &t.rows {
+        let cells: Vec<String> = r.iter().map(|c| field(&c.csv)).collect();
+        out.push_str(&cells.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+/// Write `stem.csv` and `stem.md` into `dir`.
+pub fn write_table(dir: &Path, stem: &str, t: &Table) -> Result<(), TableError> {
+    std::fs::create_dir_all(dir).map_err(|source| TableError::Write {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    for (ext, text) in [("csv", render_csv(t)), ("md", render_markdown(t))] {
+        let path = dir.join(format!("{stem}.{ext}"));
+        std::fs::write(&path, text).map_err(|source| TableError::Write { path, source })?;
+    }
+    Ok(())
+}
+
+/// Every `*.toml` of `dir`, sorted.
+pub fn case_files_in(dir: &Path) -> Result<Vec<PathBuf>, TableError> {
+    let entries = std::fs::read_dir(dir).map_err(|source| TableError::List {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut files: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_file() && p.extension().and_then(|e| e.to_str()) == Some("toml"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(TableError::NoCases(dir.to_path_buf()));
+    }
+    Ok(files)
+}
+
+/// The facts of a case file that did not load: its file stem for a name.
+fn facts_of_unloadable(path: &Path) -> CaseFacts {
+    CaseFacts {
+        name: path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| path.display().to_string()),
+        discharge_l_s: None,
+        sensors: Vec::new(),
+        all_sensors: false,
+    }
+}
+
+/// One row from a summary file.
+pub fn row_from_summary_file(facts: &CaseFacts, path: &Path) -> RunRow {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) => {
+            return RunRow::without_result(
+                facts,
+                "missing",
+                format!("no {} ({e}): run the case first", path.display()),
+            )
+        }
+    };
+    match serde_json::from_str::<SummaryRecord>(&text) {
+        Ok(s) => RunRow::from_summary(facts, &s),
+        Err(e) => RunRow::without_result(
+            facts,
+            "failed",
+            format!("{} is not a run summary: {e}", path.display()),
+        ),
+    }
+}
+
+/// Run (or, `from_existing`, read) one case into `out_dir`; whatever happens, a row.
+pub fn case_row(
+    case: Result<Case, String>,
+    path: &Path,
+    out_dir: impl FnOnce(&Case) -> PathBuf,
+    settings: &RunSettings,
+    from_existing: bool,
+) -> RunRow {
+    let case = match case {
+        Ok(c) => c,
+        Err(e) => return RunRow::without_result(&facts_of_unloadable(path), "failed", e),
+    };
+    let facts = CaseFacts::of(&case);
+    let dir = out_dir(&case);
+    if from_existing {
+        return row_from_summary_file(&facts, &dir.join("summary.json"));
+    }
+    match runner::run_loaded_case(case, path, dir, settings) {
+        Ok(done) => match serde_json::to_value(&done.summary)
+            .and_then(serde_json::from_value::<SummaryRecord>)
+        {
+            Ok(s) => RunRow::from_summary(&facts, &s),
+            Err(e) => RunRow::without_result(&facts, "failed", format!("reading the summary: {e}")),
+        },
+        Err(e) => RunRow::without_result(&facts, "failed", e.to_string()),
+    }
+}
+
+/// The progress line of a finished row.
+pub fn row_line(r: &RunRow) -> String {
+    let mut s = format!("{}: {}", r.case, r.status);
+    if let Some(stop) = r.stop {
+        s.push_str(&format!(" ({})", stop.as_str()));
+    }
+    if let Some(t) = r.sim_time_s {
+        s.push_str(&format!(" at t = {t:.1} s"));
+    }
+    if let Some(w) = r.wall_time_s {
+        s.push_str(&format!(", {w:.1} s wall"));
+    }
+    if let Some(e) = &r.error {
+        s.push_str(&format!(": {}", one_line(e)));
+    }
+    s
+}
+
+/// `orchestrator table`: every case into `root/<case name>/`, one row each, in order.
+/// Cases not reached because the user interrupted get a failed row.
+pub fn run_cases(
+    paths: &[PathBuf],
+    root: &Path,
+    settings: &RunSettings,
+    from_existing: bool,
+) -> Vec<RunRow> {
+    let n = paths.len();
+    let mut rows = Vec::new();
+    for (i, path) in paths.iter().enumerate() {
+        let case = crate::case::load(path, &settings.overrides).map_err(|e| e.to_string());
+        if settings.interrupted.load(Ordering::SeqCst) {
+            let facts = match &case {
+                Ok(c) => CaseFacts::of(c),
+                Err(_) => facts_of_unloadable(path),
+            };
+            rows.push(RunRow::without_result(
+                &facts,
+                "failed",
+                "not run: interrupted by the user".into(),
+            ));
+            continue;
+        }
+        let name = case
+            .as_ref()
+            .map(|c| c.case.name.clone())
+            .unwrap_or_else(|_| facts_of_unloadable(path).name);
+        eprintln!(
+            "[{}/{n}] {name}: {} {}",
+            i + 1,
+            if from_existing { "reading" } else { "running" },
+            path.display()
+        );
+        let row = case_row(
+            case,
+            path,
+            |c| root.join(&c.case.name),
+            settings,
+            from_existing,
+        );
+        eprintln!("[{}/{n}] {}", i + 1, row_line(&row));
+        rows.push(row);
+    }
+    rows
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn summary(json: &str) -> SummaryRecord {
+        serde_json::from_str(json).unwrap()
+    }
+
+    const A1: &str = r#"{"case":"a1","status":"completed","error":null,"failed_role":null,
+        "sim_time_s":112.375,"wall_time_s":245.678,
+        "coupling":{"ratio":10,"fluid_steps":11230,"solid_steps":1123,"fluid_substeps":20000},
+        "water_balance":{"inflow_m3":1.0,"outflow_m3":0.9,"stored_m3":0.1,"relative_error":1.234e-7},
+        "advance_of_failure_m":0.0,
+        "sensors":[{"name":"x1.90","x_m":1.9,"head_m":0.41},{"name":"x2.20","x_m":2.2,"head_m":0.31234},
+                   {"name":"x2.70","x_m":2.7,"head_m":0.1}],
+        "steady":true,"run_id":"r","components":{}}"#;
+
+    const B1A_FAILED: &str = r#"{"case":"b1a","status":"failed","error":"the `fluid` process exited\nwith code 1, at x, z","failed_role":"fluid",
+        "sim_time_s":3.5,"wall_time_s":2.0,
+        "coupling":{"ratio":10,"fluid_steps":35,"solid_steps":0,"fluid_substeps":35},
+        "water_balance":{"inflow_m3":null,"outflow_m3":null,"stored_m3":null,"relative_error":null},
+        "advance_of_failure_m":null,
+        "sensors":[{"name":"x0.00","x_m":0.0,"head_m":null},{"name":"x0.10","x_m":0.1,"head_m":0.02}],
+        "steady":false,"run_id":"r","components":{}}"#;
+
+    fn a1_facts() -> CaseFacts {
+        CaseFacts {
+            name: "a1".into(),
+            discharge_l_s: Some(25.46),
+            sensors: vec!["x2.20".into(), "x2.70".into()],
+            all_sensors: false,
+        }
+    }
+
+    fn b1a_facts() -> CaseFacts {
+        CaseFacts {
+            name: "b1a".into(),
+            discharge_l_s: Some(5.93),
+            sensors: vec!["x0.00".into(), "x0.10".into()],
+            all_sensors: true,
+        }
+    }
+
+    fn rows() -> Vec<RunRow> {
+        vec![
+            RunRow::from_summary(&a1_facts(), &summary(A1)),
+            RunRow::from_summary(&b1a_facts(), &summary(B1A_FAILED)),
+        ]
+    }
+
+    #[test]
+    fn csv_has_full_precision_and_empty_cells_for_missing_values() {
+        let csv = render_csv(&runs_table(&rows(), None));
+        assert_eq!(
+            csv,
+            "case,Q_L_per_s,status,stop,sim_time_s,B_m,head_x2.20_m,head_x2.70_m,head_x0.00_m,head_x0.10_m,water_balance_error,fluid_steps,solid_steps,fluid_per_solid_step,wall_time_s,error\n\
+             a1,25.46,completed,steady,112.375,0,0.31234,0.1,,,1.234e-7,11230,1123,10,245.678,\n\
+             b1a,5.93,failed,,3.5,,,,,0.02,,35,0,,2,\"the `fluid` process exited with code 1, at x, z\"\n"
+        );
+    }
+
+    #[test]
+    fn printed_table_is_aligned_rounded_and_notes_cases_without_published_sensors() {
+        let text = render_text(&runs_table(&rows(), None));
+        let expected = "\
+case  Q [L/s]  status     stop    t [s]  B [m]  h x2.20 [m]  h x2.70 [m]  h x0.00 [m]  h x0.10 [m]  water balance error  fluid steps  solid steps  fluid/solid  wall [s]  error
+----  -------  ---------  ------  -----  -----  -----------  -----------  -----------  -----------  -------------------  -----------  -----------  -----------  --------  -----------------------------------------------
+a1      25.46  completed  steady  112.4  0.000        0.312        0.100                                        1.23e-7        11230         1123         10.0     245.7
+b1a      5.93  failed               3.5      -                                      -        0.020                    -           35            0            -       2.0  the `fluid` process exited with code 1, at x, z
+note: b1a: the case file marks no sensor `published` (CASES.md publishes none for this dam), so all 2 of its sensors are shown
+";
+        assert_eq!(text, expected);
+    }
+
+    #[test]
+    fn markdown_table_right_aligns_numbers_and_escapes_pipes() {
+        let mut r = rows();
+        r[1].error = Some("a | b".into());
+        let md = render_markdown(&runs_table(&r[1..], Some(("phi", &["38".to_string()]))));
+        assert_eq!(
+            md,
+            "| phi | case | Q [L/s] | status | stop | t [s] | B [m] | h x0.00 [m] | h x0.10 [m] | water balance error | fluid steps | solid steps | fluid/solid | wall [s] | error |\n\
+             |---|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n\
+             | 38 | b1a | 5.93 | failed |  | 3.5 | - | - | 0.020 | - | 35 | 0 | - | 2.0 | a \\| b |\n\
+             \n\
+             - b1a: the case file marks no sensor `published` (CASES.md publishes none for this dam), so all 2 of its sensors are shown\n"
+        );
+    }
+
+    #[test]
+    fn a_missing_summary_gives_a_missing_row_naming_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let r = row_from_summary_file(&a1_facts(), &dir.path().join("summary.json"));
+        assert_eq!(r.status, "missing");
+        assert!(r.error.as_deref().unwrap().contains("summary.json"));
+        assert_eq!(
+            r.heads,
+            vec![("x2.20".into(), None), ("x2.70".into(), None)]
+        );
+        std::fs::write(dir.path().join("summary.json"), A1).unwrap();
+        let r = row_from_summary_file(&a1_facts(), &dir.path().join("summary.json"));
+        assert_eq!(r.head("x2.20"), Some(Some(0.31234)));
+        assert_eq!(r.stop, Some(Stop::Steady));
+        assert_eq!(r.step_ratio(), Some(10.0));
+    }
+
+    #[test]
+    fn discharge_is_the_largest_of_the_hydrograph_in_litres_per_second() {
+        let text = r#"
+connections = []
+[case]
+name = "h"
+end_time = 1.0
+[fluid]
+hydrograph = [[0.0, 0.02546], [200.0, 0.05175], [400.0, 0.03]]
+[[sensors]]
+name = "s1"
+x = 1.0
+[[sensors]]
+name = "s2"
+x = 2.0
+published = true
+"#;
+        let case = crate::case::parse(text, Path::new("h.toml"), &[]).unwrap();
+        let f = CaseFacts::of(&case);
+        assert_eq!(f.discharge_l_s, Some(51.75));
+        assert_eq!(f.sensors, vec!["s2".to_string()]);
+        assert!(!f.all_sensors);
+        let case = crate::case::parse(
+            &text.replace("published = true", ""),
+            Path::new("h.toml"),
+            &[],
+        )
+        .unwrap();
+        let f = CaseFacts::of(&case);
+        assert_eq!(f.sensors, vec!["s1".to_string(), "s2".to_string()]);
+        assert!(f.all_sensors);
+    }
+}
