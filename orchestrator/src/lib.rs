@@ -2,6 +2,7 @@
 //! the MCAP record, replay, inspection and the outputs of a run.
 
 pub mod case;
+pub mod foxglove;
 pub mod inspect;
 pub mod launch;
 pub mod master;
@@ -10,4 +11,7 @@ pub mod plots;
 pub mod progress;
 pub mod recorder;
 pub mod replay;
+pub mod runner;
+pub mod study;
+pub mod table;
 pub mod vtk;
