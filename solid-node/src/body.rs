@@ -121,6 +121,9 @@ pub struct Body {
     pub mesh_size: f64,
     pub remesh_count: u64,
     pub step_count: u64,
+    /// Steps still to start from the lagged yield stress (see `advance_once`): set after a
+    /// step in which the implicit iteration failed and the lagged one converged.
+    pub lagged_steps_left: u32,
     pub last: StepStats,
     /// The area the body must keep [m2] (its initial area, less what left the bounding box).
     pub target_area: f64,
@@ -141,6 +144,9 @@ pub enum BodyError {
 }
 
 const GEOMETRY_TOL: f64 = 1e-9;
+
+/// Steps that start from the lagged yield stress after an implicit failure.
+const LAGGED_STEPS: u32 = 10;
 
 impl Body {
     pub fn new(mesh: Mesh, config: BodyConfig) -> Result<Self, BodyError> {
@@ -169,6 +175,7 @@ impl Body {
             mesh_size,
             remesh_count: 0,
             step_count: 0,
+            lagged_steps_left: 0,
             last: StepStats::default(),
             target_area: 0.0,
             area_corrected: 0.0,
@@ -377,7 +384,24 @@ impl Body {
         } else {
             self.config.numerics
         };
-        let sol = fem::solve_step_cached(&problem, &prev, &numerics, dt, &mut self.solver_cache)?;
+        // A failing body (flowing material) defeats the implicit iteration step after step,
+        // while the lagged one converges in a few iterations with nearly the same answer
+        // (0.3 % of the speed on a failing A2.1 step): after an implicit failure the next
+        // LAGGED_STEPS steps start lagged, then the implicit one is tried again.
+        let start_lagged = self.lagged_steps_left > 0 && !numerics.lag_yield_pressure;
+        let sol = fem::solve_step_cached(
+            &problem,
+            &prev,
+            &numerics,
+            dt,
+            start_lagged,
+            &mut self.solver_cache,
+        )?;
+        self.lagged_steps_left = if sol.fallback > 0 && !start_lagged {
+            LAGGED_STEPS
+        } else {
+            self.lagged_steps_left.saturating_sub(1)
+        };
         let mut stats = StepStats {
             picard_iterations: sol.iterations,
             substeps: 1,

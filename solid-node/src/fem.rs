@@ -336,21 +336,30 @@ pub fn solve_step(
     numerics: &Numerics,
     dt: f64,
 ) -> Result<Solution, FemError> {
-    solve_step_cached(problem, prev, numerics, dt, &mut PatternCache::default())
+    solve_step_cached(
+        problem,
+        prev,
+        numerics,
+        dt,
+        false,
+        &mut PatternCache::default(),
+    )
 }
 
 /// [`solve_step`] reusing the sparsity patterns and symbolic factorisations of the last call
 /// when the mesh is the same (most steps: a body remeshes only when it has distorted). If the
 /// LDLT factorisation (no pivoting) breaks down or gives non-finite values, the step is
-/// redone with the pivoting LU.
+/// redone with the pivoting LU. `start_lagged` puts the lagged attempt before the implicit
+/// one (a body that is failing: the implicit iteration failed on a step before).
 pub fn solve_step_cached(
     problem: &Problem,
     prev: &Previous,
     numerics: &Numerics,
     dt: f64,
+    start_lagged: bool,
     cache: &mut PatternCache,
 ) -> Result<Solution, FemError> {
-    match solve_step_attempts(problem, prev, numerics, dt, cache) {
+    match solve_step_attempts(problem, prev, numerics, dt, start_lagged, cache) {
         Err(FemError::Linear(_) | FemError::NonFinite { .. })
             if numerics.linear_solver == LinearSolver::Ldlt =>
         {
@@ -358,7 +367,7 @@ pub fn solve_step_cached(
                 linear_solver: LinearSolver::Lu,
                 ..*numerics
             };
-            solve_step_attempts(problem, prev, &lu, dt, cache)
+            solve_step_attempts(problem, prev, &lu, dt, start_lagged, cache)
         }
         other => other,
     }
@@ -369,10 +378,11 @@ fn solve_step_attempts(
     prev: &Previous,
     numerics: &Numerics,
     dt: f64,
+    start_lagged: bool,
     cache: &mut PatternCache,
 ) -> Result<Solution, FemError> {
     let auto = numerics.linear_solver == LinearSolver::Auto;
-    let main = Numerics {
+    let implicit = Numerics {
         linear_solver: if auto {
             LinearSolver::Lu
         } else {
@@ -380,22 +390,24 @@ fn solve_step_attempts(
         },
         ..*numerics
     };
-    let mut attempts = Vec::with_capacity(4);
+    let lagged = Numerics {
+        lag_yield_pressure: true,
+        ..implicit
+    };
+    let first = if start_lagged { lagged } else { implicit };
+    let mut attempts = Vec::with_capacity(5);
     if auto {
         attempts.push(Numerics {
             linear_solver: LinearSolver::Ldlt,
             picard_max_iterations: numerics.auto_ldlt_iterations,
-            ..main
+            ..first
         });
     }
-    attempts.push(main);
-    let lagged = Numerics {
-        lag_yield_pressure: true,
-        newton_weight: numerics.newton_weight.min(0.5),
-        ..main
-    };
-    if lagged != main {
-        attempts.push(lagged);
+    attempts.push(first);
+    for a in [implicit, lagged] {
+        if !attempts.contains(&a) {
+            attempts.push(a);
+        }
     }
     attempts.push(Numerics {
         lag_yield_pressure: true,
@@ -403,7 +415,7 @@ fn solve_step_attempts(
         picard_max_iterations: numerics
             .picard_max_iterations
             .saturating_mul(numerics.picard_fallback_factor),
-        ..main
+        ..implicit
     });
     let mut spent = 0;
     let mut last_error = None;

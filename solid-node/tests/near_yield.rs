@@ -68,3 +68,49 @@ fn lagged_yield_stress_overestimates_near_yield_creep() {
         "lagged {lagged}, implicit {implicit}"
     );
 }
+
+/// A failing step: the A2.1 dam at t = 57.0 s, the downstream slope sliding (B = 0.67 m).
+/// The implicit iteration does not converge; the lagged one does, and the next steps start
+/// lagged (a few iterations each instead of a failed implicit attempt first). The countdown
+/// is part of the state, so a restored run continues identically.
+#[test]
+fn a_failing_body_starts_its_next_steps_lagged() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
+    let text = std::fs::read_to_string(format!("{dir}/a1_near_yield_params.json")).unwrap();
+    let params: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let state = std::fs::read(format!("{dir}/a2_1_failing_t57.0.bin")).unwrap();
+    let fresh = |state: &[u8]| {
+        let mut model = SolidModel::new();
+        model.instantiate(&params).unwrap();
+        model.enter_initialization(0.0, 300.0).unwrap();
+        model.exit_initialization().unwrap();
+        model.set_state(state).unwrap();
+        model
+    };
+    let mut model = fresh(&state);
+    model.do_step(57.0, 0.1).unwrap();
+    let first = model.body().unwrap().last;
+    assert_eq!(
+        first.fallbacks, 1,
+        "the implicit attempt should have failed"
+    );
+    assert_eq!(model.body().unwrap().lagged_steps_left, 10);
+    let saved = model.get_state().unwrap();
+    let mut restored = fresh(&saved);
+    assert_eq!(restored.body().unwrap().lagged_steps_left, 10);
+    model.do_step(57.1, 0.1).unwrap();
+    restored.do_step(57.1, 0.1).unwrap();
+    assert_eq!(model.get_state().unwrap(), restored.get_state().unwrap());
+    let second = model.body().unwrap().last;
+    eprintln!(
+        "iterations: first step {} (implicit failed, then lagged), next {} (lagged first)",
+        first.picard_iterations, second.picard_iterations
+    );
+    assert_eq!(model.body().unwrap().lagged_steps_left, 9);
+    assert!(
+        second.picard_iterations < 30,
+        "{}",
+        second.picard_iterations
+    );
+    assert!(first.picard_iterations > 60, "{}", first.picard_iterations);
+}
