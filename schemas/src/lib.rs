@@ -7,6 +7,7 @@
 //! - [`keys`]: zenoh key expressions `dam/<run>/<role>/...`;
 //! - `bus` (feature `bus`): serve a component over zenoh, call a remote one.
 
+mod cbor;
 pub mod component;
 pub mod keys;
 pub mod model;

@@ -157,8 +157,31 @@ struct VersionOnly {
 }
 
 /// Decode an envelope (request or reply), refusing another protocol version.
+///
+/// The message is first read by [`crate::cbor`], which borrows byte strings from `bytes`
+/// (one copy per field instead of three); a message it does not take (or cannot read) is
+/// decoded again by ciborium, so errors and unusual encodings are ciborium's.
 pub fn decode<T: serde::de::DeserializeOwned + HasVersion>(bytes: &[u8]) -> Result<T, WireError> {
-    match ciborium::from_reader::<T, _>(bytes) {
+    let m = match crate::cbor::from_slice::<T>(bytes) {
+        Ok(m) => Ok(m),
+        Err(_) => ciborium::from_reader::<T, _>(bytes),
+    };
+    check_version(m, bytes)
+}
+
+/// [`decode`] with ciborium only (the reference the fast path is tested against).
+#[cfg(test)]
+pub(crate) fn decode_with_ciborium<T: serde::de::DeserializeOwned + HasVersion>(
+    bytes: &[u8],
+) -> Result<T, WireError> {
+    check_version(ciborium::from_reader::<T, _>(bytes), bytes)
+}
+
+fn check_version<T: HasVersion>(
+    decoded: Result<T, ciborium::de::Error<std::io::Error>>,
+    bytes: &[u8],
+) -> Result<T, WireError> {
+    match decoded {
         Ok(m) if m.version() == PROTOCOL_VERSION => Ok(m),
         Ok(m) => Err(WireError::Version {
             found: m.version(),
@@ -219,20 +242,7 @@ pub mod f64_le_bytes {
     }
 
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
-        let bytes: serde_bytes::ByteBuf = serde::Deserialize::deserialize(d)?;
-        if !bytes.len().is_multiple_of(8) {
-            return Err(serde::de::Error::custom(format!(
-                "f64 array of {} bytes is not a multiple of 8",
-                bytes.len()
-            )));
-        }
-        let mut out = vec![0.0f64; bytes.len() / 8];
-        for (v, chunk) in out.iter_mut().zip(bytes.chunks_exact(8)) {
-            let mut b = [0u8; 8];
-            b.copy_from_slice(chunk);
-            *v = f64::from_le_bytes(b);
-        }
-        Ok(out)
+        d.deserialize_byte_buf(super::LeBytes::<8, f64>(f64::from_le_bytes, "f64"))
     }
 }
 
@@ -241,22 +251,62 @@ pub mod u32_le_bytes {
     use serde::{Deserializer, Serializer};
 
     pub fn serialize<S: Serializer>(data: &[u32], s: S) -> Result<S::Ok, S::Error> {
-        let bytes: Vec<u8> = data.iter().flat_map(|v| v.to_le_bytes()).collect();
-        s.serialize_bytes(&bytes)
+        #[cfg(target_endian = "little")]
+        {
+            s.serialize_bytes(bytemuck::cast_slice(data))
+        }
+        #[cfg(not(target_endian = "little"))]
+        {
+            let bytes: Vec<u8> = data.iter().flat_map(|v| v.to_le_bytes()).collect();
+            s.serialize_bytes(&bytes)
+        }
     }
 
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<u32>, D::Error> {
-        let bytes: serde_bytes::ByteBuf = serde::Deserialize::deserialize(d)?;
-        if !bytes.len().is_multiple_of(4) {
-            return Err(serde::de::Error::custom(format!(
-                "u32 array of {} bytes is not a multiple of 4",
+        d.deserialize_byte_buf(super::LeBytes::<4, u32>(u32::from_le_bytes, "u32"))
+    }
+}
+
+/// Reads a byte string of little-endian numbers straight into their `Vec` (one copy). It
+/// takes what `serde_bytes::ByteBuf` takes (bytes, a text, a sequence of u8), with the same
+/// `expecting` text, so that the errors of a bad message stay as they were.
+struct LeBytes<const N: usize, T>(fn([u8; N]) -> T, &'static str);
+
+impl<'de, const N: usize, T> serde::de::Visitor<'de> for LeBytes<N, T> {
+    type Value = Vec<T>;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("byte array")
+    }
+
+    fn visit_bytes<E: serde::de::Error>(self, bytes: &[u8]) -> Result<Vec<T>, E> {
+        if !bytes.len().is_multiple_of(N) {
+            return Err(E::custom(format!(
+                "{} array of {} bytes is not a multiple of {N}",
+                self.1,
                 bytes.len()
             )));
         }
-        Ok(bytes
-            .chunks_exact(4)
-            .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect())
+        let mut out = Vec::with_capacity(bytes.len() / N);
+        // As fast as a memcpy once optimised (measured), and right on any byte order.
+        out.extend(
+            bytes
+                .chunks_exact(N)
+                .map(|c| (self.0)(<[u8; N]>::try_from(c).unwrap_or([0; N]))),
+        );
+        Ok(out)
+    }
+
+    fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Vec<T>, E> {
+        self.visit_bytes(v.as_bytes())
+    }
+
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<T>, A::Error> {
+        let mut bytes = Vec::with_capacity(seq.size_hint().unwrap_or(0).min(4096));
+        while let Some(b) = seq.next_element::<u8>()? {
+            bytes.push(b);
+        }
+        self.visit_bytes(&bytes)
     }
 }
 
