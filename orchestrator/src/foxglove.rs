@@ -235,14 +235,7 @@ pub fn timeseries_schema(sensor_names: &[String]) -> String {
     for n in sensor_names {
         props.insert(format!("head_{n}_m"), number());
     }
-    for k in [
-        "advance_of_failure_m",
-        "inflow_m3",
-        "outflow_m3",
-        "stored_m3",
-        "water_balance_error",
-        "solid_kinetic_energy_j",
-    ] {
+    for k in crate::outputs::SERIES_QUANTITIES {
         props.insert(k.into(), number());
     }
     json!({

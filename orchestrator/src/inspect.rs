@@ -29,6 +29,18 @@ pub struct Inspection {
     pub sim_time_end_s: Option<f64>,
     /// False when the log was cut short (a killed writer); its complete messages are counted.
     pub complete: bool,
+    /// Wall time from each call to its reply, summed per role and operation: the
+    /// component's work plus the transport of the call and the reply. Calls are one at a
+    /// time, so the rest of `time_span_s` is the orchestrator's own (recording, outputs).
+    pub time_in_calls: Vec<CallTime>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct CallTime {
+    pub role: String,
+    pub op: String,
+    pub calls: u64,
+    pub seconds: f64,
 }
 
 #[derive(serde::Deserialize)]
@@ -51,6 +63,8 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
     let (mut rmin, mut rmax): (Option<u64>, Option<u64>) = (None, None);
     let (mut t0, mut t1) = (u64::MAX, 0u64);
     let (mut s0, mut s1): (Option<f64>, Option<f64>) = (None, None);
+    let mut pending: BTreeMap<String, (String, u64)> = BTreeMap::new();
+    let mut call_time: BTreeMap<(String, String), (u64, u64)> = BTreeMap::new();
     for m in &messages {
         let e = channels.entry(m.topic.clone()).or_default();
         e.0 += 1;
@@ -58,6 +72,13 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
         t0 = t0.min(m.log_time);
         t1 = t1.max(m.log_time);
         let parts: Vec<&str> = m.topic.trim_start_matches('/').split('/').collect();
+        if parts.len() == 2 && parts[1] == "reply" {
+            if let Some((op, sent)) = pending.remove(parts[0]) {
+                let e = call_time.entry((parts[0].to_string(), op)).or_default();
+                e.0 += 1;
+                e.1 += m.log_time.saturating_sub(sent);
+            }
+        }
         if parts.len() == 2 && parts[1] == "call" {
             let role = parts[0].to_string();
             if !components.contains(&role) {
@@ -66,6 +87,7 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
             if let Ok(h) = ciborium::from_reader::<CallHeader, _>(m.data.as_slice()) {
                 s0 = Some(s0.map_or(h.sim_time, |s| s.min(h.sim_time)));
                 s1 = Some(s1.map_or(h.sim_time, |s| s.max(h.sim_time)));
+                pending.insert(role.clone(), (h.call.op.clone(), m.log_time));
                 if h.call.op == "do_step" {
                     match role.as_str() {
                         "fluid" => {
@@ -107,6 +129,15 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
         sim_time_start_s: s0,
         sim_time_end_s: s1,
         complete,
+        time_in_calls: call_time
+            .into_iter()
+            .map(|((role, op), (calls, ns))| CallTime {
+                role,
+                op,
+                calls,
+                seconds: ns as f64 * 1e-9,
+            })
+            .collect(),
     })
 }
 
@@ -133,6 +164,26 @@ pub fn print_human(i: &Inspection) {
         println!("simulated time: {a} .. {b} s");
     }
     println!("wall-clock span: {:.3} s", i.time_span_s);
+    if !i.time_in_calls.is_empty() {
+        println!("wall time from call to reply (component work + transport):");
+        let mut total = 0.0;
+        for c in &i.time_in_calls {
+            total += c.seconds;
+            println!(
+                "  {:<8} {:<22} {:>8} calls {:>10.3} s {:>6.1} %",
+                c.role,
+                c.op,
+                c.calls,
+                c.seconds,
+                100.0 * c.seconds / i.time_span_s.max(1e-300)
+            );
+        }
+        println!(
+            "  outside calls (orchestrator: recording, outputs): {:.3} s {:.1} %",
+            i.time_span_s - total,
+            100.0 * (i.time_span_s - total) / i.time_span_s.max(1e-300)
+        );
+    }
     if !i.complete {
         println!(
             "the log is truncated (its writer stopped mid-run); complete messages are counted"

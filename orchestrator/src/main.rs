@@ -160,13 +160,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             log_compression,
             quiet,
         }) => {
-            let settings = RunSettings {
-                overrides: set,
-                listen: Vec::new(),
-                compression: compression(&log_compression),
-                quiet,
-                interrupted: interrupt_flag(),
-            };
+            let settings = settings(&set, &[], &log_compression, quiet);
             table_command(cases, &out, &settings, from_existing)
         }
         Some(Command::Study {
@@ -178,13 +172,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             log_compression,
             quiet,
         }) => {
-            let settings = RunSettings {
-                overrides: set,
-                listen: Vec::new(),
-                compression: compression(&log_compression),
-                quiet,
-                interrupted: interrupt_flag(),
-            };
+            let settings = settings(&set, &[], &log_compression, quiet);
             study_command(&case, &param, &values, &out, &settings)
         }
         Some(Command::Inspect { log, json }) => {
@@ -361,6 +349,17 @@ fn interrupt_flag() -> Arc<AtomicBool> {
     interrupted
 }
 
+/// The settings of `run`, `table` and `study` from their shared options.
+fn settings(set: &[String], listen: &[String], log_compression: &str, quiet: bool) -> RunSettings {
+    RunSettings {
+        overrides: set.to_vec(),
+        listen: listen.to_vec(),
+        compression: compression(log_compression),
+        quiet,
+        interrupted: interrupt_flag(),
+    }
+}
+
 fn compression(name: &str) -> Option<mcap::Compression> {
     match name {
         "none" => None,
@@ -376,13 +375,7 @@ fn run(
     log_compression: &str,
     quiet: bool,
 ) -> Result<ExitCode> {
-    let settings = RunSettings {
-        overrides: set.to_vec(),
-        listen: listen.to_vec(),
-        compression: compression(log_compression),
-        quiet,
-        interrupted: interrupt_flag(),
-    };
+    let settings = settings(set, listen, log_compression, quiet);
     let Finished {
         out_dir, summary, ..
     } = runner::run_case_file(path, out.as_deref(), &settings)?;

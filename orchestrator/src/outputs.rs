@@ -264,20 +264,20 @@ impl Summary {
     }
 }
 
+/// The quantities of a time-series row after the sensor heads, in their order.
+pub const SERIES_QUANTITIES: [&str; 6] = [
+    "advance_of_failure_m",
+    "inflow_m3",
+    "outflow_m3",
+    "stored_m3",
+    "water_balance_error",
+    "solid_kinetic_energy_j",
+];
+
 pub fn csv_header(report: &Report) -> String {
     let mut header = vec!["time_s".to_string()];
     header.extend(report.sensor_names.iter().map(|n| format!("head_{n}_m")));
-    header.extend(
-        [
-            "advance_of_failure_m",
-            "inflow_m3",
-            "outflow_m3",
-            "stored_m3",
-            "water_balance_error",
-            "solid_kinetic_energy_j",
-        ]
-        .map(String::from),
-    );
+    header.extend(SERIES_QUANTITIES.map(String::from));
     header.join(",")
 }
 

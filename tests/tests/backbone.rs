@@ -66,6 +66,19 @@ fn staggered_loop_moves_million_entry_fields_in_the_right_order() {
     assert_eq!(i["ratio"], 10.0);
     assert_eq!(i["ratio_min"], 10);
     assert_eq!(i["ratio_max"], 10);
+    // Every call is paired with its reply: 30 fluid and 3 solid steps, and the time in calls
+    // fits in the log's span.
+    let calls = i["time_in_calls"].as_array().unwrap();
+    let steps = |role: &str| {
+        calls
+            .iter()
+            .find(|c| c["role"] == role && c["op"] == "do_step")
+            .map(|c| c["calls"].as_u64().unwrap())
+    };
+    assert_eq!(steps("fluid"), Some(30));
+    assert_eq!(steps("solid"), Some(3));
+    let in_calls: f64 = calls.iter().map(|c| c["seconds"].as_f64().unwrap()).sum();
+    assert!(in_calls > 0.0 && in_calls <= i["time_span_s"].as_f64().unwrap());
     let comps: Vec<&str> = i["components"]
         .as_array()
         .unwrap()
