@@ -145,9 +145,6 @@ pub enum BodyError {
 
 const GEOMETRY_TOL: f64 = 1e-9;
 
-/// Steps that start from the lagged yield stress after an implicit failure.
-const LAGGED_STEPS: u32 = 10;
-
 impl Body {
     pub fn new(mesh: Mesh, config: BodyConfig) -> Result<Self, BodyError> {
         let n = mesh.nodes.len();
@@ -387,7 +384,8 @@ impl Body {
         // A failing body (flowing material) defeats the implicit iteration step after step,
         // while the lagged one converges in a few iterations with nearly the same answer
         // (0.3 % of the speed on a failing A2.1 step): after an implicit failure the next
-        // LAGGED_STEPS steps start lagged, then the implicit one is tried again.
+        // `lagged_steps_after_failure` steps start lagged, then the implicit one is tried
+        // again.
         let start_lagged = self.lagged_steps_left > 0 && !numerics.lag_yield_pressure;
         let sol = fem::solve_step_cached(
             &problem,
@@ -398,7 +396,7 @@ impl Body {
             &mut self.solver_cache,
         )?;
         self.lagged_steps_left = if sol.fallback > 0 && !start_lagged {
-            LAGGED_STEPS
+            numerics.lagged_steps_after_failure
         } else {
             self.lagged_steps_left.saturating_sub(1)
         };

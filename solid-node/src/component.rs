@@ -155,6 +155,12 @@ pub struct NumericsParams {
     pub newton_weight: f64,
     #[serde(default = "d_lag")]
     pub lag_yield_pressure: bool,
+    /// Steps that start from the lagged yield stress after an implicit failure.
+    #[serde(default = "d_lagged_steps")]
+    pub lagged_steps_after_failure: u32,
+}
+fn d_lagged_steps() -> u32 {
+    crate::fem::Numerics::default().lagged_steps_after_failure
 }
 fn d_lag() -> bool {
     crate::fem::Numerics::default().lag_yield_pressure
@@ -196,6 +202,7 @@ impl Default for NumericsParams {
             picard_before_newton: d_picard_before_newton(),
             newton_weight: d_newton_weight(),
             lag_yield_pressure: d_lag(),
+            lagged_steps_after_failure: d_lagged_steps(),
         }
     }
 }
@@ -429,6 +436,7 @@ pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
             picard_before_newton: p.numerics.picard_before_newton,
             newton_weight: p.numerics.newton_weight,
             lag_yield_pressure: p.numerics.lag_yield_pressure,
+            lagged_steps_after_failure: p.numerics.lagged_steps_after_failure,
             ..Numerics::default()
         },
         max_step_halvings: p.numerics.max_step_halvings,

@@ -93,6 +93,9 @@ pub struct Numerics {
     pub picard_fallback_factor: u32,
     /// Iterations of the LDLT attempt of [`LinearSolver::Auto`] before it hands over to LU.
     pub auto_ldlt_iterations: u32,
+    /// After a step whose implicit iteration failed and whose lagged one converged, this many
+    /// steps put the lagged attempt first (0: always implicit first).
+    pub lagged_steps_after_failure: u32,
 }
 
 impl Default for Numerics {
@@ -106,6 +109,7 @@ impl Default for Numerics {
             picard_before_newton: 0,
             picard_fallback_factor: 5,
             auto_ldlt_iterations: 4,
+            lagged_steps_after_failure: 10,
             newton_weight: 1.0,
             linear_solver: LinearSolver::Auto,
             lag_yield_pressure: false,
