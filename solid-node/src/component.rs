@@ -82,23 +82,8 @@ fn d_gravity() -> f64 {
 fn d_threshold() -> f64 {
     0.03
 }
-fn d_alpha() -> f64 {
-    1.4
-}
-fn d_quality() -> f64 {
-    0.2
-}
-fn d_solver() -> crate::fem::LinearSolver {
-    crate::fem::Numerics::default().linear_solver
-}
-fn d_true() -> bool {
-    true
-}
 fn d_vtk_every() -> u64 {
     10
-}
-fn d_halvings() -> u32 {
-    4
 }
 
 impl Default for MaterialParams {
@@ -115,94 +100,56 @@ impl Default for MaterialParams {
 }
 
 /// Numerical settings (all optional).
+/// The `numerics` section; a missing key takes its value from [`NumericsParams::default`],
+/// whose values for the nonlinear solve are those of [`crate::fem::Numerics::default`].
 #[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct NumericsParams {
-    #[serde(default = "d_bossak")]
     pub bossak_alpha: f64,
-    #[serde(default = "d_picard_tol")]
     pub picard_tolerance: f64,
-    #[serde(default = "d_picard_max")]
     pub picard_max_iterations: u32,
-    #[serde(default = "d_halvings")]
     pub max_step_halvings: u32,
-    #[serde(default = "d_alpha")]
     pub alpha_shape: f64,
-    #[serde(default = "d_quality")]
     pub remesh_quality: f64,
     /// Let faer factorise with rayon threads. Off by default: on the 2-core machine shared
     /// by four processes a sequential LU was 2.4 times faster per iteration (29 ms against
     /// 70 ms at 3,400 triangles). The setting is process-wide, as the component is a process.
-    #[serde(default)]
     pub parallel_lu: bool,
-    /// `"ldlt"` (default: symmetric quasi-definite, 2 to 3 times faster, falls back to LU if
-    /// it breaks down) or `"lu"` (pivoting LU); see `fem::LinearSolver`.
-    #[serde(default = "d_solver")]
+    /// `"auto"` (default), `"lu"` or `"ldlt"`; see `fem::LinearSolver`.
     pub linear_solver: crate::fem::LinearSolver,
     /// Restore the body's area after every step that moved it by moving the free surface
     /// along its normal (the raw loss is reported as `area_corrected`).
-    #[serde(default = "d_true")]
     pub area_correction: bool,
     /// Velocity accuracy of the nonlinear iteration [m/s]: changes below it (root mean square
     /// over the nodes) count as converged whatever the relative change.
-    #[serde(default = "d_velocity_floor")]
     pub velocity_floor: f64,
     /// Plain Picard iterations before Newton.
-    #[serde(default = "d_picard_before_newton")]
     pub picard_before_newton: u32,
     /// Weight of the strain-rate derivative in the Newton tangent (0 Picard, 1 full Newton).
-    #[serde(default = "d_newton_weight")]
     pub newton_weight: f64,
-    #[serde(default = "d_lag")]
     pub lag_yield_pressure: bool,
     /// Steps that start from the lagged yield stress after an implicit failure.
-    #[serde(default = "d_lagged_steps")]
     pub lagged_steps_after_failure: u32,
-}
-fn d_lagged_steps() -> u32 {
-    crate::fem::Numerics::default().lagged_steps_after_failure
-}
-fn d_lag() -> bool {
-    crate::fem::Numerics::default().lag_yield_pressure
-}
-
-fn d_velocity_floor() -> f64 {
-    crate::fem::Numerics::default().velocity_floor
-}
-fn d_picard_before_newton() -> u32 {
-    crate::fem::Numerics::default().picard_before_newton
-}
-fn d_newton_weight() -> f64 {
-    crate::fem::Numerics::default().newton_weight
-}
-
-fn d_bossak() -> f64 {
-    -0.3
-}
-fn d_picard_tol() -> f64 {
-    1e-4
-}
-fn d_picard_max() -> u32 {
-    60
 }
 
 impl Default for NumericsParams {
     fn default() -> Self {
+        let n = crate::fem::Numerics::default();
         NumericsParams {
-            bossak_alpha: d_bossak(),
-            picard_tolerance: d_picard_tol(),
-            picard_max_iterations: d_picard_max(),
-            max_step_halvings: d_halvings(),
-            alpha_shape: d_alpha(),
-            remesh_quality: d_quality(),
+            bossak_alpha: n.bossak_alpha,
+            picard_tolerance: n.picard_tolerance,
+            picard_max_iterations: n.picard_max_iterations,
+            max_step_halvings: 4,
+            alpha_shape: 1.4,
+            remesh_quality: 0.2,
             parallel_lu: false,
-            linear_solver: d_solver(),
+            linear_solver: n.linear_solver,
             area_correction: true,
-            velocity_floor: d_velocity_floor(),
-            picard_before_newton: d_picard_before_newton(),
-            newton_weight: d_newton_weight(),
-            lag_yield_pressure: d_lag(),
-            lagged_steps_after_failure: d_lagged_steps(),
+            velocity_floor: n.velocity_floor,
+            picard_before_newton: n.picard_before_newton,
+            newton_weight: n.newton_weight,
+            lag_yield_pressure: n.lag_yield_pressure,
+            lagged_steps_after_failure: n.lagged_steps_after_failure,
         }
     }
 }

@@ -8,19 +8,27 @@
 use schemas::Model;
 use solid_node::component::SolidModel;
 
-fn recorded_step(overrides: &[(&str, serde_json::Value)]) -> SolidModel {
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
-    let text = std::fs::read_to_string(format!("{dir}/a1_near_yield_params.json")).unwrap();
+const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
+
+/// A solid instance of the recorded case (numerics overridden), restored to `state`.
+fn restored(overrides: &[(&str, serde_json::Value)], state: &[u8]) -> SolidModel {
+    let text = std::fs::read_to_string(format!("{DATA}/a1_near_yield_params.json")).unwrap();
     let mut params: serde_json::Value = serde_json::from_str(&text).unwrap();
     for (key, value) in overrides {
         params["numerics"][*key] = value.clone();
     }
-    let state = std::fs::read(format!("{dir}/a1_near_yield_t52.0.bin")).unwrap();
     let mut model = SolidModel::new();
     model.instantiate(&params).unwrap();
     model.enter_initialization(0.0, 300.0).unwrap();
     model.exit_initialization().unwrap();
-    model.set_state(&state).unwrap();
+    model.set_state(state).unwrap();
+    model
+}
+
+/// The recorded near-yield A1 step at t = 52.0 s, taken once.
+fn recorded_step(overrides: &[(&str, serde_json::Value)]) -> SolidModel {
+    let state = std::fs::read(format!("{DATA}/a1_near_yield_t52.0.bin")).unwrap();
+    let mut model = restored(overrides, &state);
     model.do_step(52.0, 0.1).unwrap();
     model
 }
@@ -75,18 +83,8 @@ fn lagged_yield_stress_overestimates_near_yield_creep() {
 /// is part of the state, so a restored run continues identically.
 #[test]
 fn a_failing_body_starts_its_next_steps_lagged() {
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
-    let text = std::fs::read_to_string(format!("{dir}/a1_near_yield_params.json")).unwrap();
-    let params: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let state = std::fs::read(format!("{dir}/a2_1_failing_t57.0.bin")).unwrap();
-    let fresh = |state: &[u8]| {
-        let mut model = SolidModel::new();
-        model.instantiate(&params).unwrap();
-        model.enter_initialization(0.0, 300.0).unwrap();
-        model.exit_initialization().unwrap();
-        model.set_state(state).unwrap();
-        model
-    };
+    let state = std::fs::read(format!("{DATA}/a2_1_failing_t57.0.bin")).unwrap();
+    let fresh = |state: &[u8]| restored(&[], state);
     let mut model = fresh(&state);
     model.do_step(57.0, 0.1).unwrap();
     let first = model.body().unwrap().last;
