@@ -124,6 +124,10 @@ pub struct Body {
     /// Steps still to start from the lagged yield stress (see `advance_once`): set after a
     /// step in which the implicit iteration failed and the lagged one converged.
     pub lagged_steps_left: u32,
+    /// Length of the current lagged period: `lagged_steps_after_failure` after a first
+    /// implicit failure, doubled (up to 8 times that) each time the implicit retry at its end
+    /// fails again; 0 once an implicit step converges.
+    pub lagged_period: u32,
     pub last: StepStats,
     /// The area the body must keep [m2] (its initial area, less what left the bounding box).
     pub target_area: f64,
@@ -173,6 +177,7 @@ impl Body {
             remesh_count: 0,
             step_count: 0,
             lagged_steps_left: 0,
+            lagged_period: 0,
             last: StepStats::default(),
             target_area: 0.0,
             area_corrected: 0.0,
@@ -395,11 +400,13 @@ impl Body {
             start_lagged,
             &mut self.solver_cache,
         )?;
-        self.lagged_steps_left = if sol.fallback > 0 && !start_lagged {
-            numerics.lagged_steps_after_failure
-        } else {
-            self.lagged_steps_left.saturating_sub(1)
-        };
+        (self.lagged_period, self.lagged_steps_left) = next_lagged_countdown(
+            self.lagged_period,
+            self.lagged_steps_left,
+            start_lagged,
+            sol.fallback > 0,
+            numerics.lagged_steps_after_failure,
+        );
         let mut stats = StepStats {
             picard_iterations: sol.iterations,
             substeps: 1,
@@ -724,5 +731,53 @@ impl BodyConfig {
             x_toe: 0.0,
             area_correction: true,
         }
+    }
+}
+
+/// The lagged countdown after a step: returns (period, steps left). A step that started
+/// lagged counts down; an implicit failure starts a period of `base` steps, and a retry of
+/// the implicit iteration that fails again (it costs its whole iteration cap, ~60 LU
+/// iterations, as much as ten lagged steps) doubles it, up to 8 `base`; an implicit success
+/// ends it.
+fn next_lagged_countdown(
+    period: u32,
+    left: u32,
+    started_lagged: bool,
+    fell_back: bool,
+    base: u32,
+) -> (u32, u32) {
+    if started_lagged {
+        (period, left.saturating_sub(1))
+    } else if fell_back {
+        let period = if period == 0 {
+            base
+        } else {
+            period.saturating_mul(2).min(base.saturating_mul(8))
+        };
+        (period, period)
+    } else {
+        (0, 0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::next_lagged_countdown;
+
+    #[test]
+    fn lagged_period_backs_off_and_ends_on_an_implicit_success() {
+        // First implicit failure: 10 lagged steps.
+        assert_eq!(next_lagged_countdown(0, 0, false, true, 10), (10, 10));
+        // Lagged steps count down and keep the period.
+        assert_eq!(next_lagged_countdown(10, 10, true, true, 10), (10, 9));
+        assert_eq!(next_lagged_countdown(10, 1, true, true, 10), (10, 0));
+        // The retry fails again: 20, then 40, 80, and no more than 80.
+        assert_eq!(next_lagged_countdown(10, 0, false, true, 10), (20, 20));
+        assert_eq!(next_lagged_countdown(40, 0, false, true, 10), (80, 80));
+        assert_eq!(next_lagged_countdown(80, 0, false, true, 10), (80, 80));
+        // The retry converges implicitly: back to implicit steps, period forgotten.
+        assert_eq!(next_lagged_countdown(80, 0, false, false, 10), (0, 0));
+        // Base 0 (always implicit first) never starts a period.
+        assert_eq!(next_lagged_countdown(0, 0, false, true, 0), (0, 0));
     }
 }

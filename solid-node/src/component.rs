@@ -128,7 +128,8 @@ pub struct NumericsParams {
     /// Weight of the strain-rate derivative in the Newton tangent (0 Picard, 1 full Newton).
     pub newton_weight: f64,
     pub lag_yield_pressure: bool,
-    /// Steps that start from the lagged yield stress after an implicit failure.
+    /// Steps that start from the lagged yield stress after an implicit failure (doubled,
+    /// up to 8 times, while the implicit retries keep failing).
     pub lagged_steps_after_failure: u32,
 }
 

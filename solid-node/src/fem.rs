@@ -93,9 +93,21 @@ pub struct Numerics {
     pub picard_fallback_factor: u32,
     /// Iterations of the LDLT attempt of [`LinearSolver::Auto`] before it hands over to LU.
     pub auto_ldlt_iterations: u32,
+    /// The LDLT attempt of [`LinearSolver::Auto`] goes on past `auto_ldlt_iterations` (up
+    /// to `picard_max_iterations`) while each iteration shrinks the change by at least this
+    /// factor: a lagged (symmetric) problem converges there at a twelfth of LU's price per
+    /// iteration, instead of being restarted from scratch on LU.
+    pub auto_ldlt_contraction: f64,
     /// After a step whose implicit iteration failed and whose lagged one converged, this many
     /// steps put the lagged attempt first (0: always implicit first).
     pub lagged_steps_after_failure: u32,
+    /// Each time the change grows, multiply the Newton weight by 0.8 (down to half of
+    /// `newton_weight`); restore it once the change is below 0.01. Full Newton diverges on a
+    /// flowing body where many elements sit at m gamma_dot ~ 1; the reduced weight converges
+    /// there (in 25-60 iterations on recorded A2.1 steps where the plain one diverged), but
+    /// slows the near-yield creep step of A1 from 30 iterations to a failure. So
+    /// [`solve_step`] sets it only on the attempts after the plain implicit one.
+    pub adaptive_newton_weight: bool,
 }
 
 impl Default for Numerics {
@@ -109,7 +121,9 @@ impl Default for Numerics {
             picard_before_newton: 0,
             picard_fallback_factor: 5,
             auto_ldlt_iterations: 4,
+            auto_ldlt_contraction: 0.7,
             lagged_steps_after_failure: 10,
+            adaptive_newton_weight: false,
             newton_weight: 1.0,
             linear_solver: LinearSolver::Auto,
             lag_yield_pressure: false,
@@ -321,18 +335,21 @@ fn pattern(
 
 /// Solve one implicit step of length `dt`. Attempts, in order, until one converges:
 /// 0. with [`LinearSolver::Auto`] only: `auto_ldlt_iterations` of the LDLT partial Newton,
-///    fully implicit (a body far from yield converges here in one or two);
+///    more while each shrinks the change by `auto_ldlt_contraction` (a body far from yield
+///    converges here in one or two, a lagged failing body in about eight);
 /// 1. Newton with the yield stress from the current iterate of p'_s (fully implicit), with
 ///    the configured solver (LU for `Auto`);
-/// 2. the same with the yield stress lagged to p'_s at the start of the step and a Newton
-///    weight of at most 0.5 (lagged, the velocity problem is that of a Bingham fluid with a
-///    given yield stress, for which Newton is robust; O(dt) error in tau_0, which
-///    overestimates the creep of near-yield material);
-/// 3. lagged plain Picard (globally convergent, slow) with `picard_fallback_factor` times
+/// 2. the same with the adaptive Newton weight ([`Numerics::adaptive_newton_weight`]);
+/// 3. the same with the yield stress lagged to p'_s at the start of the step (lagged, the
+///    velocity problem is that of a Bingham fluid with a given yield stress; O(dt) error in
+///    tau_0, which overestimates the creep of near-yield material);
+/// 4. lagged plain Picard (globally convergent, slow) with `picard_fallback_factor` times
 ///    the cap.
 ///
+/// A body that is failing (`start_lagged`) takes 0 and 3 lagged, then 3, 2, 1, 4.
+///
 /// The iteration count reported is the total over the attempts; `fallback` is 1 when a
-/// lagged attempt (2 or 3) gave the solution where the configuration asked for an implicit
+/// lagged attempt (3 or 4) gave the solution where the configuration asked for an implicit
 /// one.
 pub fn solve_step(
     problem: &Problem,
@@ -398,8 +415,20 @@ fn solve_step_attempts(
         lag_yield_pressure: true,
         ..implicit
     };
-    let first = if start_lagged { lagged } else { implicit };
-    let mut attempts = Vec::with_capacity(5);
+    let implicit_adaptive = Numerics {
+        adaptive_newton_weight: true,
+        ..implicit
+    };
+    let lagged_adaptive = Numerics {
+        adaptive_newton_weight: true,
+        ..lagged
+    };
+    let (first, rest) = if start_lagged {
+        (lagged, [lagged_adaptive, implicit_adaptive, implicit])
+    } else {
+        (implicit, [implicit, implicit_adaptive, lagged_adaptive])
+    };
+    let mut attempts = Vec::with_capacity(6);
     if auto {
         attempts.push(Numerics {
             linear_solver: LinearSolver::Ldlt,
@@ -407,8 +436,7 @@ fn solve_step_attempts(
             ..first
         });
     }
-    attempts.push(first);
-    for a in [implicit, lagged] {
+    for a in rest {
         if !attempts.contains(&a) {
             attempts.push(a);
         }
@@ -424,7 +452,25 @@ fn solve_step_attempts(
     let mut spent = 0;
     let mut last_error = None;
     for (k, attempt) in attempts.iter().enumerate() {
-        match solve_step_with(problem, prev, attempt, dt, cache) {
+        let picard = attempt.picard_before_newton == u32::MAX;
+        let extension = if auto && k == 0 {
+            Some(Extension {
+                max_iterations: numerics.picard_max_iterations,
+                contraction: numerics.auto_ldlt_contraction,
+                near_converged: 0.0,
+            })
+        } else if !picard {
+            // A Newton attempt within a decade of the tolerance at its cap is worth a few
+            // more iterations rather than the next attempt from scratch.
+            Some(Extension {
+                max_iterations: numerics.picard_max_iterations.saturating_mul(2),
+                contraction: 0.0,
+                near_converged: 10.0 * numerics.picard_tolerance,
+            })
+        } else {
+            None
+        };
+        match solve_step_with(problem, prev, attempt, dt, extension, cache) {
             Ok(mut s) => {
                 s.iterations += spent;
                 s.fallback = u32::from(attempt.lag_yield_pressure && !numerics.lag_yield_pressure);
@@ -454,11 +500,21 @@ fn solve_step_attempts(
     Err(last_error.unwrap_or(FemError::Linear("no attempt made".into())))
 }
 
+/// An iteration cap that grows while each iteration shrinks the change by `contraction`, or
+/// becomes `max_iterations` when the change at the cap is below `near_converged`.
+#[derive(Clone, Copy)]
+struct Extension {
+    max_iterations: u32,
+    contraction: f64,
+    near_converged: f64,
+}
+
 fn solve_step_with(
     problem: &Problem,
     prev: &Previous,
     numerics: &Numerics,
     dt: f64,
+    extension: Option<Extension>,
     cache: &mut PatternCache,
 ) -> Result<Solution, FemError> {
     let n_nodes = problem.nodes.len();
@@ -521,7 +577,9 @@ fn solve_step_with(
     let mut iterations = 0;
     let mut worst_nodes = Vec::new();
     let mut relaxation: f64 = 1.0;
-    while iterations < numerics.picard_max_iterations {
+    let mut cap = numerics.picard_max_iterations;
+    let mut weight = numerics.newton_weight;
+    while iterations < cap {
         iterations += 1;
         let ta = Instant::now();
         // A few Picard iterations bring the yield front near its place; then Newton on the
@@ -551,7 +609,7 @@ fn solve_step_with(
                         &velocity,
                         yield_pressure,
                         !numerics.lag_yield_pressure && !symmetric,
-                        numerics.newton_weight,
+                        weight,
                     )
                 });
                 element_system(
@@ -722,10 +780,18 @@ fn solve_step_with(
         }
         // Damped updates when the change grows (Newton overshooting far from the solution,
         // e.g. where the yield front jumps); back to full steps once it shrinks again.
+        // With `adaptive_newton_weight` the growth also takes the tangent a fifth of the way
+        // towards Picard (down to half the weight), and it is whole again near convergence.
         if use_newton && change > previous_change {
             relaxation = (0.5 * relaxation).max(0.125);
+            if numerics.adaptive_newton_weight {
+                weight = (0.8 * weight).max(0.5 * numerics.newton_weight);
+            }
         } else {
             relaxation = (2.0 * relaxation).min(1.0);
+            if change < 0.01 {
+                weight = numerics.newton_weight;
+            }
         }
         for i in 0..n_nodes {
             for c in 0..2 {
@@ -735,6 +801,15 @@ fn solve_step_with(
         }
         if change < numerics.picard_tolerance {
             break;
+        }
+        if let Some(x) = extension {
+            if iterations == cap && cap < x.max_iterations {
+                if change < x.near_converged {
+                    cap = x.max_iterations;
+                } else if change < x.contraction * previous_change {
+                    cap += 1;
+                }
+            }
         }
         // Rank nodes by their share of the change (velocity and pressure, each scaled).
         let u_scale = norm(&velocity).max(numerics.velocity_floor * scale_n) / scale_n;

@@ -96,6 +96,7 @@ pub fn encode(b: &Body, time: f64) -> Vec<u8> {
     w.bools(b.pressure_fixed.iter().copied(), b.pressure_fixed.len());
     // Appended after the first version of the format: a state without it reads as 0.
     w.u64(u64::from(b.lagged_steps_left));
+    w.u64(u64::from(b.lagged_period));
     w.0
 }
 
@@ -141,11 +142,17 @@ pub fn decode(body: &mut Body, bytes: &[u8]) -> Result<f64, String> {
     let fixed = r.bools()?;
     b.fixed = fixed.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
     b.pressure_fixed = r.bools()?;
-    b.lagged_steps_left = if r.0.is_empty() {
-        0
-    } else {
-        u32::try_from(r.u64()?).map_err(|_| "solid state: lagged step count out of range")?
+    // Appended fields: a state written before them reads them as 0.
+    let mut appended = || -> Result<u32, String> {
+        if r.0.is_empty() {
+            Ok(0)
+        } else {
+            u32::try_from(r.u64()?)
+                .map_err(|_| "solid state: lagged step count out of range".into())
+        }
     };
+    b.lagged_steps_left = appended()?;
+    b.lagged_period = appended()?;
     let per_node = [
         b.initial.len(),
         b.velocity.len(),

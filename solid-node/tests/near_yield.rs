@@ -78,26 +78,52 @@ fn lagged_yield_stress_overestimates_near_yield_creep() {
 }
 
 /// A failing step: the A2.1 dam at t = 57.0 s, the downstream slope sliding (B = 0.67 m).
-/// The implicit iteration does not converge; the lagged one does, and the next steps start
-/// lagged (a few iterations each instead of a failed implicit attempt first). The countdown
-/// is part of the state, so a restored run continues identically.
+/// Full Newton diverges here; the attempt with the adaptive Newton weight converges fully
+/// implicitly (measured: 98 iterations in all, 4 LDLT + 60 plain + 34 adaptive), with no
+/// lagged fallback. The lagged yield stress would have given a largest speed 12 % higher
+/// (1.141e-2 against 1.016e-2 m/s, `probe_step`).
+#[test]
+fn failing_step_converges_implicitly_with_the_adaptive_newton_weight() {
+    let state = std::fs::read(format!("{DATA}/a2_1_failing_t57.0.bin")).unwrap();
+    let mut model = restored(&[], &state);
+    model.do_step(57.0, 0.1).unwrap();
+    let last = model.body().unwrap().last;
+    eprintln!(
+        "iterations {}, fallbacks {}, largest speed {:.4e} m/s",
+        last.picard_iterations,
+        last.fallbacks,
+        largest_speed(&model)
+    );
+    assert_eq!(last.fallbacks, 0, "the implicit attempts should converge");
+    assert_eq!(last.substeps, 1);
+    assert!(last.picard_iterations < 130, "{}", last.picard_iterations);
+    let speed = largest_speed(&model);
+    assert!((speed - 1.016e-2).abs() < 0.02 * 1.016e-2, "{speed}");
+}
+
+/// A failing step where every implicit attempt fails: the A2.1 dam at t = 48.4 s of a
+/// coupled run (B = 0.49 m), recorded with its lagged countdown cleared. The lagged attempt
+/// converges, and the next steps start lagged (a few iterations each instead of the failed
+/// implicit attempts first). The countdown is part of the state, so a restored run continues
+/// identically.
 #[test]
 fn a_failing_body_starts_its_next_steps_lagged() {
-    let state = std::fs::read(format!("{DATA}/a2_1_failing_t57.0.bin")).unwrap();
+    let state = std::fs::read(format!("{DATA}/a2_1_failing_t48.4.bin")).unwrap();
     let fresh = |state: &[u8]| restored(&[], state);
     let mut model = fresh(&state);
-    model.do_step(57.0, 0.1).unwrap();
+    model.do_step(48.4, 0.1).unwrap();
     let first = model.body().unwrap().last;
     assert_eq!(
         first.fallbacks, 1,
-        "the implicit attempt should have failed"
+        "the implicit attempts should have failed"
     );
     assert_eq!(model.body().unwrap().lagged_steps_left, 10);
+    assert_eq!(model.body().unwrap().lagged_period, 10);
     let saved = model.get_state().unwrap();
     let mut restored = fresh(&saved);
     assert_eq!(restored.body().unwrap().lagged_steps_left, 10);
-    model.do_step(57.1, 0.1).unwrap();
-    restored.do_step(57.1, 0.1).unwrap();
+    model.do_step(48.5, 0.1).unwrap();
+    restored.do_step(48.5, 0.1).unwrap();
     assert_eq!(model.get_state().unwrap(), restored.get_state().unwrap());
     let second = model.body().unwrap().last;
     eprintln!(
