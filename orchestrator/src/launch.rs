@@ -92,17 +92,15 @@ fn log_tail(path: &Path, lines: usize) -> String {
     all[all.len().saturating_sub(lines)..].join("\n")
 }
 
-/// The command that runs a role's component by default: the sibling binary
-/// `<role>-node` next to the orchestrator, or the orchestrator itself as
-/// `orchestrator component <role>` when the sibling is not built.
+/// The command that runs a role's component by default: the orchestrator's own binary as
+/// `orchestrator component <role>`, a process of its own running the same library code as
+/// the `<role>-node` binary. Not the sibling `<role>-node` binary: `cargo run --release`
+/// rebuilds only the orchestrator, so a sibling left by an earlier `cargo build --workspace`
+/// would run an older solver (it happened). A case names a separate binary in
+/// `[components.ROLE] command`.
 pub fn default_command(role: &str) -> Vec<String> {
     let exe = std::env::current_exe().unwrap_or_else(|_| PathBuf::from("orchestrator"));
-    let sibling = exe.with_file_name(format!("{role}-node{}", std::env::consts::EXE_SUFFIX));
-    if sibling.is_file() {
-        vec![sibling.display().to_string()]
-    } else {
-        vec![exe.display().to_string(), "component".into(), role.into()]
-    }
+    vec![exe.display().to_string(), "component".into(), role.into()]
 }
 
 /// Start the component of `role` for run `run`, connecting to `connect`.
