@@ -386,11 +386,11 @@ impl Body {
         } else {
             self.config.numerics
         };
-        // A failing body (flowing material) defeats the implicit iteration step after step,
-        // while the lagged one converges in a few iterations with nearly the same answer
-        // (0.3 % of the speed on a failing A2.1 step): after an implicit failure the next
-        // `lagged_steps_after_failure` steps start lagged, then the implicit one is tried
-        // again.
+        // A failing body (flowing material) can defeat every implicit attempt step after
+        // step, while the lagged one converges in a few iterations (at the price of speeds
+        // 12-33 % too high on recorded failing A2.1 steps): after an implicit failure the
+        // next steps start lagged, then the implicit one is tried again
+        // (`next_lagged_countdown`).
         let start_lagged = self.lagged_steps_left > 0 && !numerics.lag_yield_pressure;
         let sol = fem::solve_step_cached(
             &problem,

@@ -218,6 +218,9 @@ pub struct SolidModel {
     body: Option<Body>,
     /// Time of the last completed step [s].
     time: f64,
+    /// `SOLID_DUMP_DIR` and `SOLID_DUMP_FROM`, read once at `instantiate`: where to dump the
+    /// state before every step from that time on.
+    dump_states: Option<(std::path::PathBuf, f64)>,
 }
 
 impl SolidModel {
@@ -547,13 +550,15 @@ impl Model for SolidModel {
 
     fn instantiate(&mut self, params: &Params) -> Result<(), ModelError> {
         let p: SolidParams = schemas::params_into(params)?;
-        if let Some(dir) = std::env::var_os("SOLID_DUMP_DIR") {
-            dump(
-                std::path::Path::new(&dir),
-                "params.json",
-                params.to_string().as_bytes(),
-            );
+        let dump_dir = std::env::var_os("SOLID_DUMP_DIR").map(std::path::PathBuf::from);
+        if let Some(dir) = &dump_dir {
+            dump(dir, "params.json", params.to_string().as_bytes());
         }
+        self.dump_states = dump_dir.zip(
+            std::env::var("SOLID_DUMP_FROM")
+                .ok()
+                .and_then(|v| v.parse::<f64>().ok()),
+        );
         faer::set_global_parallelism(if p.numerics.parallel_lu {
             faer::Par::rayon(0)
         } else {
@@ -696,19 +701,9 @@ impl Model for SolidModel {
         let kind = self.kind;
         // Debugging aid (README, "Reproducing a hard step"): the state before every step from
         // SOLID_DUMP_FROM seconds on, for `examples/probe_step.rs`.
-        if let (Some(dir), Some(from)) = (
-            std::env::var_os("SOLID_DUMP_DIR"),
-            std::env::var("SOLID_DUMP_FROM")
-                .ok()
-                .and_then(|v| v.parse::<f64>().ok()),
-        ) {
-            if t >= from {
-                let bytes = self.get_state()?;
-                dump(
-                    std::path::Path::new(&dir),
-                    &format!("state_{t:.2}.bin"),
-                    &bytes,
-                );
+        if let Some((dir, from)) = &self.dump_states {
+            if t >= *from {
+                dump(dir, &format!("state_{t:.2}.bin"), &self.get_state()?);
             }
         }
         let body = self.body_mut()?;

@@ -99,7 +99,8 @@ pub struct Numerics {
     /// iteration, instead of being restarted from scratch on LU.
     pub auto_ldlt_contraction: f64,
     /// After a step whose implicit iteration failed and whose lagged one converged, this many
-    /// steps put the lagged attempt first (0: always implicit first).
+    /// steps put the lagged attempt first (0: always implicit first); doubled while the
+    /// implicit retries keep failing (`Body`'s countdown).
     pub lagged_steps_after_failure: u32,
     /// Each time the change grows, multiply the Newton weight by 0.8 (down to half of
     /// `newton_weight`); restore it once the change is below 0.01. Full Newton diverges on a
@@ -789,7 +790,7 @@ fn solve_step_with(
             }
         } else {
             relaxation = (2.0 * relaxation).min(1.0);
-            if change < 0.01 {
+            if numerics.adaptive_newton_weight && change < 0.01 {
                 weight = numerics.newton_weight;
             }
         }
