@@ -131,6 +131,9 @@ pub struct NumericsParams {
     /// Steps that start from the lagged yield stress after an implicit failure (doubled,
     /// up to 8 times, while the implicit retries keep failing).
     pub lagged_steps_after_failure: u32,
+    /// A Newton attempt that has not reached a new low of its change in this many
+    /// iterations gives way to the next attempt (0: only the iteration cap ends it).
+    pub stagnation_window: u32,
 }
 
 impl Default for NumericsParams {
@@ -151,6 +154,7 @@ impl Default for NumericsParams {
             newton_weight: n.newton_weight,
             lag_yield_pressure: n.lag_yield_pressure,
             lagged_steps_after_failure: n.lagged_steps_after_failure,
+            stagnation_window: n.stagnation_window,
         }
     }
 }
@@ -388,6 +392,7 @@ pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
             newton_weight: p.numerics.newton_weight,
             lag_yield_pressure: p.numerics.lag_yield_pressure,
             lagged_steps_after_failure: p.numerics.lagged_steps_after_failure,
+            stagnation_window: p.numerics.stagnation_window,
             ..Numerics::default()
         },
         max_step_halvings: p.numerics.max_step_halvings,

@@ -109,6 +109,13 @@ pub struct Numerics {
     /// slows the near-yield creep step of A1 from 30 iterations to a failure. So
     /// [`solve_step`] sets it only on the attempts after the plain implicit one.
     pub adaptive_newton_weight: bool,
+    /// A Newton attempt whose change has not reached a new low in this many iterations
+    /// ends as not converged, and the next attempt starts (0: only the cap ends it). On
+    /// recorded failing A2.1 steps the plain Newton attempt sits at a change near 1 for its
+    /// whole cap; 8 ends it after about 10 iterations (t = 57.0 s: 98 iterations in all
+    /// become 48, same solution), and never cuts a converging attempt short (the zig-zag of
+    /// the damped tail makes a new low every second iteration).
+    pub stagnation_window: u32,
 }
 
 impl Default for Numerics {
@@ -125,6 +132,7 @@ impl Default for Numerics {
             auto_ldlt_contraction: 0.7,
             lagged_steps_after_failure: 10,
             adaptive_newton_weight: false,
+            stagnation_window: 8,
             newton_weight: 1.0,
             linear_solver: LinearSolver::Auto,
             lag_yield_pressure: false,
@@ -580,6 +588,8 @@ fn solve_step_with(
     let mut relaxation: f64 = 1.0;
     let mut cap = numerics.picard_max_iterations;
     let mut weight = numerics.newton_weight;
+    let mut best_change = f64::INFINITY;
+    let mut best_at = 0;
     while iterations < cap {
         iterations += 1;
         let ta = Instant::now();
@@ -776,7 +786,8 @@ fn solve_step_with(
         change = change_u.max(change_p);
         if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
             eprintln!(
-                "picard {iterations}: du {change_u:.3e} dp {change_p:.3e} relaxation {relaxation}"
+                "picard {iterations}: du {change_u:.3e} dp {change_p:.3e} relaxation {relaxation} ({:?}, solve {solve_seconds:.3} s, assembly {assembly_seconds:.3} s)",
+                numerics.linear_solver
             );
         }
         // Damped updates when the change grows (Newton overshooting far from the solution,
@@ -801,6 +812,18 @@ fn solve_step_with(
             pressure[i] += relaxation * (new_pressure[i] - pressure[i]);
         }
         if change < numerics.picard_tolerance {
+            break;
+        }
+        // A Newton attempt that has not bettered its best change in `stagnation_window`
+        // iterations is diverging or cycling (full Newton in flowing material, where the
+        // change stays near 1): hand over to the next attempt now rather than at the cap.
+        if change < best_change {
+            best_change = change;
+            best_at = iterations;
+        } else if use_newton
+            && numerics.stagnation_window > 0
+            && iterations - best_at >= numerics.stagnation_window
+        {
             break;
         }
         if let Some(x) = extension {

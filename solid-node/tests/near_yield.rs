@@ -79,8 +79,9 @@ fn lagged_yield_stress_overestimates_near_yield_creep() {
 
 /// A failing step: the A2.1 dam at t = 57.0 s, the downstream slope sliding (B = 0.67 m).
 /// Full Newton diverges here; the attempt with the adaptive Newton weight converges fully
-/// implicitly (measured: 98 iterations in all, 4 LDLT + 60 plain + 34 adaptive), with no
-/// lagged fallback. The lagged yield stress would have given a largest speed 12 % higher
+/// implicitly, with no lagged fallback (measured: 48 iterations in all, 4 LDLT + 10 plain,
+/// ended by the stagnation window, + 34 adaptive; 98 when the plain attempt runs to its cap
+/// of 60). The lagged yield stress would have given a largest speed 12 % higher
 /// (1.141e-2 against 1.016e-2 m/s, `probe_step`).
 #[test]
 fn failing_step_converges_implicitly_with_the_adaptive_newton_weight() {
@@ -96,9 +97,42 @@ fn failing_step_converges_implicitly_with_the_adaptive_newton_weight() {
     );
     assert_eq!(last.fallbacks, 0, "the implicit attempts should converge");
     assert_eq!(last.substeps, 1);
-    assert!(last.picard_iterations < 130, "{}", last.picard_iterations);
+    assert!(last.picard_iterations < 70, "{}", last.picard_iterations);
     let speed = largest_speed(&model);
     assert!((speed - 1.016e-2).abs() < 0.02 * 1.016e-2, "{speed}");
+}
+
+/// The stagnation window ends the diverging plain Newton attempt early and changes nothing
+/// else: the same attempt converges to the same solution as with the attempt run to its cap
+/// (to the iteration tolerance, 1e-4 relative), in fewer iterations (measured 48 against 98).
+#[test]
+fn the_stagnation_window_cuts_the_diverging_attempt_short_and_keeps_the_solution() {
+    let state = std::fs::read(format!("{DATA}/a2_1_failing_t57.0.bin")).unwrap();
+    let run = |window: u32| {
+        let mut model = restored(&[("stagnation_window", window.into())], &state);
+        model.do_step(57.0, 0.1).unwrap();
+        let last = model.body().unwrap().last;
+        (last.picard_iterations, last.fallbacks, model)
+    };
+    let (cut, cut_fallbacks, cut_model) = run(8);
+    let (full, full_fallbacks, full_model) = run(0);
+    eprintln!("iterations: window 8 {cut}, no window {full}");
+    assert_eq!((cut_fallbacks, full_fallbacks), (0, 0));
+    assert!(cut + 30 < full, "{cut} against {full}");
+    let (a, b) = (
+        &cut_model.body().unwrap().velocity,
+        &full_model.body().unwrap().velocity,
+    );
+    let diff = a
+        .iter()
+        .zip(b)
+        .map(|(u, v)| (u[0] - v[0]).hypot(u[1] - v[1]))
+        .fold(0.0, f64::max);
+    let top = largest_speed(&full_model);
+    assert!(
+        diff < 1e-3 * top,
+        "largest velocity difference {diff:.3e} of {top:.3e} m/s"
+    );
 }
 
 /// A failing step where every implicit attempt fails: the A2.1 dam at t = 48.4 s of a
@@ -136,5 +170,7 @@ fn a_failing_body_starts_its_next_steps_lagged() {
         "{}",
         second.picard_iterations
     );
-    assert!(first.picard_iterations > 60, "{}", first.picard_iterations);
+    // 4 LDLT, then the implicit attempts (each ended by the stagnation window), then the
+    // lagged one: measured 52.
+    assert!(first.picard_iterations > 30, "{}", first.picard_iterations);
 }
