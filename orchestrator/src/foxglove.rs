@@ -240,7 +240,7 @@ pub fn timeseries_schema(sensor_names: &[String]) -> String {
     }
     json!({
         "title": "dam.Timeseries",
-        "description": "bottom pressure heads [m], advance of failure B [m], water balance [m3/m], solid kinetic energy [J/m] after each coupling step, at simulated time time_s [s]; a quantity the run does not report is absent",
+        "description": "bottom pressure heads [m], advance of failure B [m] (of the toe's failed region, and failed_anywhere_m of any failed node), water balance [m3/m], solid kinetic energy [J/m] after each coupling step, at simulated time time_s [s]; a quantity the run does not report is absent",
         "type": "object",
         "properties": props,
     })

@@ -459,7 +459,7 @@ impl<'c> Master<'c> {
                 frame_fluid = self.frame_values("fluid", &foxglove::FLUID_VARIABLES, &mut v);
             }
         }
-        let solid_vars = ["advance_of_failure", "kinetic_energy"];
+        let solid_vars = ["advance_of_failure", "kinetic_energy", "failed_anywhere"];
         let mut names: Vec<&str> = solid_vars
             .iter()
             .copied()
@@ -471,6 +471,7 @@ impl<'c> Master<'c> {
             let mut v = self.get("solid", &names)?;
             row.advance_of_failure = v.get("advance_of_failure").and_then(Value::as_f64);
             row.kinetic_energy = v.get("kinetic_energy").and_then(Value::as_f64);
+            row.failed_anywhere = v.get("failed_anywhere").and_then(Value::as_f64);
             if frame {
                 frame_solid = self.frame_values("solid", &foxglove::SOLID_VARIABLES, &mut v);
             }

@@ -17,6 +17,8 @@ pub struct Row {
     pub balance_error: Option<f64>,
     pub advance_of_failure: Option<f64>,
     pub kinetic_energy: Option<f64>,
+    /// B from the highest failed node, connected to the toe's failed region or not.
+    pub failed_anywhere: Option<f64>,
 }
 
 impl Row {
@@ -37,6 +39,7 @@ impl Row {
             ("stored_m3", self.stored),
             ("water_balance_error", self.balance_error),
             ("solid_kinetic_energy_j", self.kinetic_energy),
+            ("failed_anywhere_m", self.failed_anywhere),
         ] {
             if let Some(v) = v {
                 m.insert(key.into(), v.into());
@@ -265,13 +268,14 @@ impl Summary {
 }
 
 /// The quantities of a time-series row after the sensor heads, in their order.
-pub const SERIES_QUANTITIES: [&str; 6] = [
+pub const SERIES_QUANTITIES: [&str; 7] = [
     "advance_of_failure_m",
     "inflow_m3",
     "outflow_m3",
     "stored_m3",
     "water_balance_error",
     "solid_kinetic_energy_j",
+    "failed_anywhere_m",
 ];
 
 pub fn csv_header(report: &Report) -> String {
@@ -294,6 +298,7 @@ pub fn csv_line(report: &Report, r: &Row) -> String {
         r.stored,
         r.balance_error,
         r.kinetic_energy,
+        r.failed_anywhere,
     ] {
         cells.push(fmt(v));
     }

@@ -650,17 +650,83 @@ impl Body {
     }
 
     /// Advance of failure B [m] (MODEL.md section 4): x_toe minus the initial x of the
-    /// highest (by initial z) failed node; 0 when no node has failed.
+    /// highest (by initial z) node of the failed region; 0 when no node has failed.
+    ///
+    /// The failed region is the set of failed nodes (displacement above the threshold)
+    /// connected, through edges of the current mesh between failed nodes, to the failed node
+    /// of the mesh whose initial position is nearest the initial toe (x_toe, bottom_z): the
+    /// slide of the downstream slope. A failed patch elsewhere (the crest nodes pushed by
+    /// the overflowing jet's impact in Case B, a second slip) does not move B; nodes outside
+    /// every element (grains in flight) join no region. [`Body::failed_anywhere`] is the
+    /// highest failed node wherever it is.
     pub fn advance_of_failure(&self) -> f64 {
-        let thr = self.config.failure_threshold;
-        let highest = self
-            .displacement()
+        self.failed_region_top()
+            .map_or(0.0, |p| self.config.x_toe - p[0])
+    }
+
+    /// x_toe minus the initial x of the highest failed node, connected to the toe or not
+    /// [m]; 0 when no node has failed.
+    pub fn failed_anywhere(&self) -> f64 {
+        let failed = self.failed_nodes();
+        self.initial
             .iter()
-            .zip(&self.initial)
-            .filter(|(d, _)| d[0].hypot(d[1]) > thr)
-            .map(|(_, p)| *p)
-            .max_by(|a, b| a[1].total_cmp(&b[1]).then(b[0].total_cmp(&a[0])));
-        highest.map_or(0.0, |p| self.config.x_toe - p[0])
+            .zip(&failed)
+            .filter(|(_, &f)| f)
+            .map(|(p, _)| *p)
+            .max_by(|a, b| a[1].total_cmp(&b[1]).then(b[0].total_cmp(&a[0])))
+            .map_or(0.0, |p| self.config.x_toe - p[0])
+    }
+
+    fn failed_nodes(&self) -> Vec<bool> {
+        let thr = self.config.failure_threshold;
+        self.displacement()
+            .iter()
+            .map(|d| d[0].hypot(d[1]) > thr)
+            .collect()
+    }
+
+    /// Initial position of the highest node of the toe-connected failed region.
+    fn failed_region_top(&self) -> Option<[f64; 2]> {
+        let failed = self.failed_nodes();
+        let n = self.nodes.len();
+        let mut neighbours: Vec<Vec<usize>> = vec![Vec::new(); n];
+        let mut in_mesh = vec![false; n];
+        for t in &self.triangles {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                in_mesh[a] = true;
+                if failed[a] && failed[b] {
+                    neighbours[a].push(b);
+                    neighbours[b].push(a);
+                }
+            }
+        }
+        let toe = [self.config.x_toe, self.config.bottom_z];
+        let distance = |p: [f64; 2]| (p[0] - toe[0]).hypot(p[1] - toe[1]);
+        let seed = (0..n)
+            .filter(|&i| failed[i] && in_mesh[i])
+            .min_by(|&a, &b| {
+                distance(self.initial[a])
+                    .total_cmp(&distance(self.initial[b]))
+                    .then(a.cmp(&b))
+            })?;
+        let mut seen = vec![false; n];
+        let mut stack = vec![seed];
+        seen[seed] = true;
+        let mut top = self.initial[seed];
+        while let Some(i) = stack.pop() {
+            let p = self.initial[i];
+            if p[1] > top[1] || (p[1] == top[1] && p[0] < top[0]) {
+                top = p;
+            }
+            for &j in &neighbours[i] {
+                if !seen[j] {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            }
+        }
+        Some(top)
     }
 
     /// Yielded flag per triangle: the regularised stress has mobilised 99 % of the yield

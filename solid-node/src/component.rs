@@ -514,7 +514,13 @@ impl Model for SolidModel {
                     "advance_of_failure",
                     Output,
                     "m",
-                    "B: x_toe minus the initial x of the highest failed node",
+                    "B: x_toe minus the initial x of the highest node of the failed region connected to the toe",
+                ),
+                s(
+                    "failed_anywhere",
+                    Output,
+                    "m",
+                    "x_toe minus the initial x of the highest failed node anywhere",
                 ),
                 s(
                     "kinetic_energy",
@@ -688,6 +694,10 @@ impl Model for SolidModel {
             )),
             "advance_of_failure" => Value::f64(match self.kind {
                 ModelKind::Pfem => b.advance_of_failure(),
+                ModelKind::Rigid => 0.0,
+            }),
+            "failed_anywhere" => Value::f64(match self.kind {
+                ModelKind::Pfem => b.failed_anywhere(),
                 ModelKind::Rigid => 0.0,
             }),
             "kinetic_energy" => Value::f64(b.kinetic_energy()),

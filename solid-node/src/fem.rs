@@ -355,6 +355,9 @@ fn pattern(
 /// 4. lagged plain Picard (globally convergent, slow) with `picard_fallback_factor` times
 ///    the cap.
 ///
+/// With [`LinearSolver::Auto`] the lagged attempts 3 and 4 run on LDLT (the lagged system
+/// has no d mu_app / d p' term), and on LU if LDLT breaks down.
+///
 /// A body that is failing (`start_lagged`) takes 0 and 3 lagged, then 3, 2, 1, 4.
 ///
 /// The iteration count reported is the total over the attempts; `fallback` is 1 when a
@@ -420,8 +423,16 @@ fn solve_step_attempts(
         },
         ..*numerics
     };
+    // With the yield stress lagged, the LDLT system is the complete Newton system but for the
+    // PSPG inertia term, which it iterates on the right-hand side: the lagged attempts of
+    // `Auto` solve it at LDLT's price (a twelfth of LU's), and on LU if LDLT breaks down.
     let lagged = Numerics {
         lag_yield_pressure: true,
+        linear_solver: if auto {
+            LinearSolver::Ldlt
+        } else {
+            implicit.linear_solver
+        },
         ..implicit
     };
     let implicit_adaptive = Numerics {
@@ -451,12 +462,11 @@ fn solve_step_attempts(
         }
     }
     attempts.push(Numerics {
-        lag_yield_pressure: true,
         picard_before_newton: u32::MAX,
         picard_max_iterations: numerics
             .picard_max_iterations
             .saturating_mul(numerics.picard_fallback_factor),
-        ..implicit
+        ..lagged
     });
     let mut spent = 0;
     let mut last_error = None;
@@ -479,7 +489,22 @@ fn solve_step_attempts(
         } else {
             None
         };
-        match solve_step_with(problem, prev, attempt, dt, extension, cache) {
+        let mut result = solve_step_with(problem, prev, attempt, dt, extension, cache);
+        if auto
+            && k > 0
+            && attempt.linear_solver == LinearSolver::Ldlt
+            && matches!(
+                result,
+                Err(FemError::Linear(_) | FemError::NonFinite { .. })
+            )
+        {
+            let on_lu = Numerics {
+                linear_solver: LinearSolver::Lu,
+                ..*attempt
+            };
+            result = solve_step_with(problem, prev, &on_lu, dt, extension, cache);
+        }
+        match result {
             Ok(mut s) => {
                 s.iterations += spent;
                 s.fallback = u32::from(attempt.lag_yield_pressure && !numerics.lag_yield_pressure);
