@@ -71,6 +71,8 @@ pub struct BodyConfig {
     pub max_step_halvings: u32,
     /// Displacement beyond which a node counts as failed [m] (MODEL.md section 4).
     pub failure_threshold: f64,
+    /// B's failed region starts within this distance of the initial toe [m].
+    pub failure_toe_radius: f64,
     /// x of the initial, undeformed downstream toe [m].
     pub x_toe: f64,
     /// Restore the body's area after each step that moved it (see `Body::correct_area`).
@@ -653,10 +655,11 @@ impl Body {
     /// highest (by initial z) node of the failed region; 0 when no node has failed.
     ///
     /// The failed region is the set of failed nodes (displacement above the threshold)
-    /// connected, through edges of the current mesh between failed nodes, to the failed node
-    /// of the mesh whose initial position is nearest the initial toe (x_toe, bottom_z): the
-    /// slide of the downstream slope. A failed patch elsewhere (the crest nodes pushed by
-    /// the overflowing jet's impact in Case B, a second slip) does not move B; nodes outside
+    /// connected, through edges of the current mesh between failed nodes, to a failed node
+    /// of the mesh that started within `failure_toe_radius` of the initial toe
+    /// (x_toe, bottom_z): the slide of the downstream slope, which starts at the toe. A
+    /// failed patch elsewhere (the crest nodes pushed by the overflowing jet's impact in
+    /// Case B, a second slip) does not move B until the failure joins it; nodes outside
     /// every element (grains in flight) join no region. [`Body::failed_anywhere`] is the
     /// highest failed node wherever it is.
     pub fn advance_of_failure(&self) -> f64 {
@@ -702,18 +705,16 @@ impl Body {
             }
         }
         let toe = [self.config.x_toe, self.config.bottom_z];
-        let distance = |p: [f64; 2]| (p[0] - toe[0]).hypot(p[1] - toe[1]);
-        let seed = (0..n)
-            .filter(|&i| failed[i] && in_mesh[i])
-            .min_by(|&a, &b| {
-                distance(self.initial[a])
-                    .total_cmp(&distance(self.initial[b]))
-                    .then(a.cmp(&b))
-            })?;
+        let near_toe =
+            |p: [f64; 2]| (p[0] - toe[0]).hypot(p[1] - toe[1]) <= self.config.failure_toe_radius;
+        let mut stack: Vec<usize> = (0..n)
+            .filter(|&i| failed[i] && in_mesh[i] && near_toe(self.initial[i]))
+            .collect();
         let mut seen = vec![false; n];
-        let mut stack = vec![seed];
-        seen[seed] = true;
-        let mut top = self.initial[seed];
+        for &i in &stack {
+            seen[i] = true;
+        }
+        let mut top = self.initial[*stack.first()?];
         while let Some(i) = stack.pop() {
             let p = self.initial[i];
             if p[1] > top[1] || (p[1] == top[1] && p[0] < top[0]) {
@@ -794,6 +795,7 @@ impl BodyConfig {
             numerics: Numerics::default(),
             max_step_halvings: 4,
             failure_threshold: 0.03,
+            failure_toe_radius: 0.1,
             x_toe: 0.0,
             area_correction: true,
         }

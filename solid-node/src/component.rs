@@ -82,6 +82,10 @@ fn d_gravity() -> f64 {
 fn d_threshold() -> f64 {
     0.03
 }
+/// About three grain sizes (D50 = 35 mm in Case A) and three Case A elements.
+fn d_toe_radius() -> f64 {
+    0.1
+}
 fn d_vtk_every() -> u64 {
     10
 }
@@ -190,6 +194,10 @@ pub struct SolidParams {
     /// Displacement beyond which a node has failed [m] (MODEL.md section 4).
     #[serde(default = "d_threshold")]
     pub failure_threshold: f64,
+    /// The failed region that B measures starts within this distance of the initial toe
+    /// [m]: failed nodes connected to a failed node this close to (x_toe, bottom_z).
+    #[serde(default = "d_toe_radius")]
+    pub failure_toe_radius: f64,
     /// x of the initial downstream toe [m] (default: the largest x of the polygon on the bottom).
     #[serde(default)]
     pub x_toe: Option<f64>,
@@ -277,6 +285,7 @@ pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
     positive("fluid_density", p.fluid_density)?;
     positive("gravity", p.gravity)?;
     positive("failure_threshold", p.failure_threshold)?;
+    positive("failure_toe_radius", p.failure_toe_radius)?;
     positive("numerics.alpha_shape", p.numerics.alpha_shape)?;
     positive("numerics.picard_tolerance", p.numerics.picard_tolerance)?;
     if !(m.porosity > 0.0 && m.porosity < 1.0) {
@@ -397,6 +406,7 @@ pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
         },
         max_step_halvings: p.numerics.max_step_halvings,
         failure_threshold: p.failure_threshold,
+        failure_toe_radius: p.failure_toe_radius,
         x_toe,
         area_correction: p.numerics.area_correction,
     };

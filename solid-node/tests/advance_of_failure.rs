@@ -1,7 +1,8 @@
 //! B (MODEL.md section 4): the horizontal distance from the initial downstream toe to the
 //! initial position of the highest node of the failed region, a node failing when its
 //! displacement exceeds the threshold; the failed region is the failed nodes connected
-//! (through mesh edges) to the failed node nearest the toe.
+//! (through mesh edges between failed nodes) to a failed node that started within
+//! `failure_toe_radius` (0.1 m) of the toe.
 
 use solid_node::body::{Body, BodyConfig};
 use solid_node::mesh::mesh_polygon;
@@ -13,71 +14,85 @@ fn case_a() -> Body {
     Body::new(mesh, config).unwrap()
 }
 
+/// Nodes on the downstream face (z = (3.4 - x) / 1.5) with initial z below `z_max`.
+fn face_below(body: &Body, z_max: f64) -> Vec<usize> {
+    (0..body.nodes.len())
+        .filter(|&i| {
+            let p = body.initial[i];
+            (p[1] - (3.4 - p[0]) / 1.5).abs() < 1e-9 && p[1] <= z_max + 1e-9
+        })
+        .collect()
+}
+
+/// The face node nearest height z.
+fn face_node(body: &Body, z: f64) -> usize {
+    face_below(body, 1.0)
+        .into_iter()
+        .min_by(|&a, &b| {
+            (body.initial[a][1] - z)
+                .abs()
+                .total_cmp(&(body.initial[b][1] - z).abs())
+        })
+        .unwrap()
+}
+
 #[test]
 fn b_uses_the_initial_position_of_the_highest_failed_node() {
     let mut body = case_a();
     assert_eq!(body.advance_of_failure(), 0.0);
-    // Displace two downstream-face nodes: one low (z about 0.2), one higher (z about 0.6).
-    let face = |z: f64| {
-        (0..body.nodes.len())
-            .filter(|&i| (body.nodes[i][1] - (3.4 - body.nodes[i][0]) / 1.5).abs() < 1e-9)
-            .min_by(|&a, &b| {
-                (body.nodes[a][1] - z)
-                    .abs()
-                    .total_cmp(&(body.nodes[b][1] - z).abs())
-            })
-            .unwrap()
-    };
-    let (low, high) = (face(0.2), face(0.6));
+    let (low, high) = (face_node(&body, 0.2), face_node(&body, 0.6));
     let (x_low, x_high) = (body.initial[low][0], body.initial[high][0]);
     // Below the 3 cm threshold: nothing has failed.
-    body.nodes[high][0] += 0.029;
+    for i in face_below(&body, 0.6) {
+        body.nodes[i][0] += 0.029;
+    }
     assert_eq!(body.advance_of_failure(), 0.0);
-    // The low node fails: B reaches it.
-    body.nodes[low][0] += 0.5;
+    // The face from the toe up to the low node fails: B reaches it.
+    for i in face_below(&body, body.initial[low][1]) {
+        body.nodes[i][0] += 0.01;
+    }
     body.nodes[low][1] -= 0.1;
     assert!((body.advance_of_failure() - (3.4 - x_low)).abs() < 1e-12);
-    // The higher node fails too, with the face between them: B is measured from its initial
-    // position, wherever it went.
-    body.nodes[high][0] += 0.5;
-    for i in 0..body.nodes.len() {
-        let p = body.initial[i];
-        if (p[1] - (3.4 - p[0]) / 1.5).abs() < 1e-9 && p[1] < 0.6 && i != low && i != high {
-            body.nodes[i][0] += 0.04;
-        }
+    // The face up to the higher node fails too: B is measured from its initial position,
+    // wherever it went.
+    for i in face_below(&body, body.initial[high][1]) {
+        body.nodes[i][0] += 0.01;
     }
+    body.nodes[high][0] += 0.5;
     assert!((body.advance_of_failure() - (3.4 - x_high)).abs() < 1e-12);
     assert!(3.4 - x_high > 3.4 - x_low);
 }
 
-/// A failed patch near the crest that is not connected to the toe's failed region (the jet
-/// impact of Case B) leaves B at the toe region's top; `failed_anywhere` sees it. Once the
-/// failed nodes join the two, B reaches the patch.
+/// A failed patch at the crest that is not connected to a failure at the toe (the jet
+/// impact of Case B) leaves B at 0, or at the top of the toe's failed region; it shows in
+/// `failed_anywhere`. Once the face between them has failed, B reaches the crest.
 #[test]
 fn b_follows_the_failed_region_connected_to_the_toe() {
     let mut body = case_a();
-    let toe_node = (0..body.nodes.len())
-        .min_by(|&a, &b| {
-            let d = |i: usize| (body.nodes[i][0] - 3.4).hypot(body.nodes[i][1]);
-            d(a).total_cmp(&d(b))
-        })
-        .unwrap();
-    let crest_node = (0..body.nodes.len())
-        .filter(|&i| (body.nodes[i][1] - 1.0).abs() < 1e-9)
-        .max_by(|&a, &b| body.nodes[a][0].total_cmp(&body.nodes[b][0]))
-        .unwrap();
-    let x_toe_node = body.initial[toe_node][0];
-    let x_crest = body.initial[crest_node][0];
-    body.nodes[toe_node][0] += 0.05;
-    body.nodes[crest_node][0] += 0.05;
-    assert!((body.advance_of_failure() - (3.4 - x_toe_node)).abs() < 1e-12);
+    let crest = face_node(&body, 1.0);
+    let x_crest = body.initial[crest][0];
+    body.nodes[crest][0] += 0.05;
+    assert_eq!(
+        body.advance_of_failure(),
+        0.0,
+        "a crest patch alone is no advance"
+    );
     assert!((body.failed_anywhere() - (3.4 - x_crest)).abs() < 1e-12);
-    // Fail every node of the downstream face from the toe to the crest: one region.
-    let face: Vec<usize> = (0..body.nodes.len())
-        .filter(|&i| (body.nodes[i][1] - (3.4 - body.nodes[i][0]) / 1.5).abs() < 1e-9)
-        .collect();
-    assert!(face.len() > 5, "{} face nodes", face.len());
-    for &i in &face {
+    // A failure at the toe, up to z = 0.2, apart from the crest patch.
+    let toe_region = face_below(&body, 0.2);
+    assert!(toe_region.len() >= 3, "{} face nodes", toe_region.len());
+    let x_top = toe_region
+        .iter()
+        .map(|&i| body.initial[i])
+        .max_by(|a, b| a[1].total_cmp(&b[1]))
+        .unwrap()[0];
+    for &i in &toe_region {
+        body.nodes[i][0] += 0.05;
+    }
+    assert!((body.advance_of_failure() - (3.4 - x_top)).abs() < 1e-12);
+    assert!((body.failed_anywhere() - (3.4 - x_crest)).abs() < 1e-12);
+    // The whole face fails: one region, from the toe to the crest.
+    for i in face_below(&body, 1.0) {
         body.nodes[i][0] += 0.05;
     }
     assert!((body.advance_of_failure() - (3.4 - x_crest)).abs() < 1e-12);
