@@ -87,6 +87,10 @@ pub struct StepStats {
     pub remeshed: bool,
     /// Steps (or substeps) that needed a fallback iteration (see `fem::solve_step`).
     pub fallbacks: u32,
+    /// Iterations of tries thrown away before the step succeeded with `substeps` pieces:
+    /// the attempts at a longer substep that did not converge (the work `picard_iterations`
+    /// does not count).
+    pub discarded_iterations: u32,
     pub assembly_seconds: f64,
     pub solve_seconds: f64,
     pub remesh_seconds: f64,
@@ -317,9 +321,11 @@ impl Body {
     pub fn advance(&mut self, dt: f64) -> Result<StepStats, BodyError> {
         let saved = self.clone();
         let mut pieces = 1u32;
+        let mut discarded = 0u32;
         loop {
             let mut stats = StepStats {
                 substeps: pieces,
+                discarded_iterations: discarded,
                 ..Default::default()
             };
             let mut result = Ok(());
@@ -346,6 +352,10 @@ impl Body {
                     return Ok(stats);
                 }
                 Err(e) => {
+                    discarded += stats.picard_iterations;
+                    if let BodyError::Fem(FemError::NotConverged { iterations, .. }) = &e {
+                        discarded += iterations;
+                    }
                     let halvings = pieces.trailing_zeros();
                     *self = saved.clone();
                     if halvings >= self.config.max_step_halvings {
@@ -414,6 +424,7 @@ impl Body {
             substeps: 1,
             remeshed: false,
             fallbacks: u32::from(sol.fallback > 0),
+            discarded_iterations: 0,
             assembly_seconds: sol.assembly_seconds,
             solve_seconds: sol.solve_seconds,
             remesh_seconds: 0.0,

@@ -138,6 +138,9 @@ pub struct NumericsParams {
     /// A Newton attempt that has not reached a new low of its change in this many
     /// iterations gives way to the next attempt (0: only the iteration cap ends it).
     pub stagnation_window: u32,
+    /// End a Picard attempt whose convergence rate, extrapolated to its cap, cannot reach
+    /// the tolerance.
+    pub convergence_forecast: bool,
 }
 
 impl Default for NumericsParams {
@@ -159,6 +162,7 @@ impl Default for NumericsParams {
             lag_yield_pressure: n.lag_yield_pressure,
             lagged_steps_after_failure: n.lagged_steps_after_failure,
             stagnation_window: n.stagnation_window,
+            convergence_forecast: n.convergence_forecast,
         }
     }
 }
@@ -402,6 +406,7 @@ pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
             lag_yield_pressure: p.numerics.lag_yield_pressure,
             lagged_steps_after_failure: p.numerics.lagged_steps_after_failure,
             stagnation_window: p.numerics.stagnation_window,
+            convergence_forecast: p.numerics.convergence_forecast,
             ..Numerics::default()
         },
         max_step_halvings: p.numerics.max_step_halvings,
@@ -563,6 +568,12 @@ impl Model for SolidModel {
                     "1",
                     "pieces the last step was split into",
                 ),
+                s(
+                    "discarded_iterations",
+                    Output,
+                    "1",
+                    "nonlinear iterations of the last step's tries at longer substeps that failed",
+                ),
             ],
             can_get_and_set_state: true,
             needs_fixed_step: false,
@@ -718,6 +729,7 @@ impl Model for SolidModel {
             "picard_iterations" => Value::f64(b.last.picard_iterations as f64),
             "substeps" => Value::f64(b.last.substeps as f64),
             "fallbacks" => Value::f64(b.last.fallbacks as f64),
+            "discarded_iterations" => Value::f64(b.last.discarded_iterations as f64),
             other => return Err(ModelError::UnknownVariable(other.into())),
         })
     }
@@ -742,6 +754,7 @@ impl Model for SolidModel {
                         substeps = stats.substeps,
                         fallbacks = stats.fallbacks,
                         iterations = stats.picard_iterations,
+                        discarded = stats.discarded_iterations,
                         "solid step needed halving or the lagged-pressure fallback"
                     );
                 }

@@ -116,7 +116,14 @@ pub struct Numerics {
     /// become 48, same solution), and never cuts a converging attempt short (the zig-zag of
     /// the damped tail makes a new low every second iteration).
     pub stagnation_window: u32,
+    /// End an attempt whose recent convergence rate, extrapolated to its cap, cannot reach
+    /// the tolerance (see [`FORECAST_WINDOW`]).
+    pub convergence_forecast: bool,
 }
+
+/// Iterations over which the convergence rate of [`Numerics::convergence_forecast`] is
+/// measured (and twice this before it is first applied).
+pub const FORECAST_WINDOW: usize = 10;
 
 impl Default for Numerics {
     fn default() -> Self {
@@ -133,6 +140,7 @@ impl Default for Numerics {
             lagged_steps_after_failure: 10,
             adaptive_newton_weight: false,
             stagnation_window: 8,
+            convergence_forecast: true,
             newton_weight: 1.0,
             linear_solver: LinearSolver::Auto,
             lag_yield_pressure: false,
@@ -615,6 +623,7 @@ fn solve_step_with(
     let mut weight = numerics.newton_weight;
     let mut best_change = f64::INFINITY;
     let mut best_at = 0;
+    let mut best_history: Vec<f64> = Vec::new();
     while iterations < cap {
         iterations += 1;
         let ta = Instant::now();
@@ -850,6 +859,24 @@ fn solve_step_with(
             && iterations - best_at >= numerics.stagnation_window
         {
             break;
+        }
+        // A Picard attempt converging too slowly to reach the tolerance by its cap (in
+        // flowing material its contraction is 0.97-0.99 per iteration, and slowing) ends as
+        // soon as that is clear: the rate of its best change over the last
+        // `FORECAST_WINDOW` iterations, extrapolated to the cap, leaves it above the
+        // tolerance. Not for Newton, whose rate improves late.
+        best_history.push(best_change);
+        if numerics.convergence_forecast
+            && !use_newton
+            && iterations as usize >= 2 * FORECAST_WINDOW
+        {
+            let k = best_history.len() - 1;
+            let ratio = best_history[k] / best_history[k - FORECAST_WINDOW];
+            let rate = ratio.powf(1.0 / FORECAST_WINDOW as f64);
+            let remaining = f64::from(cap.saturating_sub(iterations));
+            if best_change * rate.powf(remaining) > numerics.picard_tolerance {
+                break;
+            }
         }
         if let Some(x) = extension {
             if iterations == cap && cap < x.max_iterations {

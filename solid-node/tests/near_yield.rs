@@ -174,3 +174,38 @@ fn a_failing_body_starts_its_next_steps_lagged() {
     // lagged one: measured 52.
     assert!(first.picard_iterations > 30, "{}", first.picard_iterations);
 }
+
+/// A step that needs halving: the A2.1 dam at t = 60.7 s (B = 0.80 m). At the full step
+/// every attempt fails, the last the lagged Picard iteration, which creeps at a contraction
+/// of about 0.99 per iteration and ends at 1e-3 after its 300 iterations; then both halves
+/// converge. The convergence forecast ends that Picard attempt once its rate shows it
+/// cannot reach the tolerance (measured: 387 discarded iterations become 123), and the step's
+/// solution is the same (the halves are computed alike).
+#[test]
+fn the_convergence_forecast_ends_a_hopeless_picard_attempt_and_keeps_the_solution() {
+    let state = std::fs::read(format!("{DATA}/a2_1_halving_t60.7.bin")).unwrap();
+    let run = |forecast: bool| {
+        let mut model = restored(&[("convergence_forecast", forecast.into())], &state);
+        model.do_step(60.7, 0.1).unwrap();
+        let last = model.body().unwrap().last;
+        (last, model)
+    };
+    let (with, with_model) = run(true);
+    let (without, without_model) = run(false);
+    eprintln!(
+        "discarded iterations: forecast {}, none {}; substeps {} and {}",
+        with.discarded_iterations, without.discarded_iterations, with.substeps, without.substeps
+    );
+    assert_eq!((with.substeps, without.substeps), (2, 2));
+    assert!(
+        with.discarded_iterations + 200 < without.discarded_iterations,
+        "{} against {}",
+        with.discarded_iterations,
+        without.discarded_iterations
+    );
+    assert_eq!(with.picard_iterations, without.picard_iterations);
+    assert_eq!(
+        with_model.body().unwrap().velocity,
+        without_model.body().unwrap().velocity
+    );
+}
