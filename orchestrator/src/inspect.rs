@@ -33,6 +33,45 @@ pub struct Inspection {
     /// component's work plus the transport of the call and the reply. Calls are one at a
     /// time, so the rest of `time_span_s` is the orchestrator's own (recording, outputs).
     pub time_in_calls: Vec<CallTime>,
+    /// How the `do_step` wall times of each role are spread (a few hard steps or many
+    /// ordinary ones).
+    pub step_times: Vec<StepTimes>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct StepTimes {
+    pub role: String,
+    pub steps: u64,
+    pub median_s: f64,
+    pub p90_s: f64,
+    pub max_s: f64,
+    /// Share of the role's `do_step` time spent in its slowest tenth of steps.
+    pub slowest_tenth_share: f64,
+}
+
+/// Percentiles and the slowest tenth's share of a role's step durations [ns].
+fn step_times(role: String, mut ns: Vec<u64>) -> Option<StepTimes> {
+    if ns.is_empty() {
+        return None;
+    }
+    ns.sort_unstable();
+    let n = ns.len();
+    let at = |q: f64| ns[((q * (n - 1) as f64).round() as usize).min(n - 1)] as f64 * 1e-9;
+    let total: u64 = ns.iter().sum();
+    let tenth = n.div_ceil(10);
+    let slowest: u64 = ns[n - tenth..].iter().sum();
+    Some(StepTimes {
+        role,
+        steps: n as u64,
+        median_s: at(0.5),
+        p90_s: at(0.9),
+        max_s: ns[n - 1] as f64 * 1e-9,
+        slowest_tenth_share: if total > 0 {
+            slowest as f64 / total as f64
+        } else {
+            0.0
+        },
+    })
 }
 
 #[derive(Debug, Serialize)]
@@ -65,6 +104,7 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
     let (mut s0, mut s1): (Option<f64>, Option<f64>) = (None, None);
     let mut pending: BTreeMap<String, (String, u64)> = BTreeMap::new();
     let mut call_time: BTreeMap<(String, String), (u64, u64)> = BTreeMap::new();
+    let mut step_ns: BTreeMap<String, Vec<u64>> = BTreeMap::new();
     for m in &messages {
         let e = channels.entry(m.topic.clone()).or_default();
         e.0 += 1;
@@ -74,9 +114,13 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
         let parts: Vec<&str> = m.topic.trim_start_matches('/').split('/').collect();
         if parts.len() == 2 && parts[1] == "reply" {
             if let Some((op, sent)) = pending.remove(parts[0]) {
+                let took = m.log_time.saturating_sub(sent);
+                if op == "do_step" {
+                    step_ns.entry(parts[0].to_string()).or_default().push(took);
+                }
                 let e = call_time.entry((parts[0].to_string(), op)).or_default();
                 e.0 += 1;
-                e.1 += m.log_time.saturating_sub(sent);
+                e.1 += took;
             }
         }
         if parts.len() == 2 && parts[1] == "call" {
@@ -138,6 +182,10 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
                 seconds: ns as f64 * 1e-9,
             })
             .collect(),
+        step_times: step_ns
+            .into_iter()
+            .filter_map(|(role, ns)| step_times(role, ns))
+            .collect(),
     })
 }
 
@@ -184,9 +232,43 @@ pub fn print_human(i: &Inspection) {
             100.0 * (i.time_span_s - total) / i.time_span_s.max(1e-300)
         );
     }
+    if !i.step_times.is_empty() {
+        println!("do_step wall time per step:");
+        for s in &i.step_times {
+            println!(
+                "  {:<8} {:>8} steps  median {:.4} s  90th percentile {:.4} s  max {:.3} s  slowest tenth {:.0} % of the time",
+                s.role,
+                s.steps,
+                s.median_s,
+                s.p90_s,
+                s.max_s,
+                100.0 * s.slowest_tenth_share
+            );
+        }
+    }
     if !i.complete {
         println!(
             "the log is truncated (its writer stopped mid-run); complete messages are counted"
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Nine 1 s steps and one of 91 s: the slowest tenth holds 91 % of the time.
+    #[test]
+    fn step_times_show_the_share_of_the_slowest_tenth() {
+        let ns: Vec<u64> = [1u64, 1, 1, 91, 1, 1, 1, 1, 1, 1]
+            .iter()
+            .map(|s| s * 1_000_000_000)
+            .collect();
+        let t = step_times("solid".into(), ns).unwrap();
+        assert_eq!(t.steps, 10);
+        assert_eq!(t.median_s, 1.0);
+        assert_eq!(t.max_s, 91.0);
+        assert!((t.slowest_tenth_share - 0.91).abs() < 1e-12);
+        assert!(step_times("fluid".into(), vec![]).is_none());
     }
 }
