@@ -71,8 +71,9 @@ pub struct BodyConfig {
     pub max_step_halvings: u32,
     /// Displacement beyond which a node counts as failed [m] (MODEL.md section 4).
     pub failure_threshold: f64,
-    /// B's failed region starts within this distance of the initial toe [m].
-    pub failure_toe_radius: f64,
+    /// B's failed region starts within this distance of the initial toe [m]; None: a
+    /// third of the body's initial height.
+    pub failure_toe_radius: Option<f64>,
     /// x of the initial, undeformed downstream toe [m].
     pub x_toe: f64,
     /// Restore the body's area after each step that moved it (see `Body::correct_area`).
@@ -667,7 +668,8 @@ impl Body {
     ///
     /// The failed region is the set of failed nodes (displacement above the threshold)
     /// connected, through edges of the current mesh between failed nodes, to a failed node
-    /// of the mesh that started within `failure_toe_radius` of the initial toe
+    /// of the mesh that started within `failure_toe_radius` (default a third of the body's
+    /// initial height) of the initial toe
     /// (x_toe, bottom_z): the slide of the downstream slope, which starts at the toe. A
     /// failed patch elsewhere (the crest nodes pushed by the overflowing jet's impact in
     /// Case B, a second slip) does not move B until the failure joins it; nodes outside
@@ -716,8 +718,14 @@ impl Body {
             }
         }
         let toe = [self.config.x_toe, self.config.bottom_z];
-        let near_toe =
-            |p: [f64; 2]| (p[0] - toe[0]).hypot(p[1] - toe[1]) <= self.config.failure_toe_radius;
+        // The bottom nodes are held (no slip), so a slide of the face starts some way up
+        // from the toe: in a dry 1.5H:1V slope that slides, the lowest failed node is 0.14 m
+        // up, 0.25 m from the toe, of 1 m (`slope::slope_slides_at_25_degrees`).
+        let radius = self.config.failure_toe_radius.unwrap_or_else(|| {
+            let top = self.initial.iter().map(|p| p[1]).fold(f64::MIN, f64::max);
+            (top - self.config.bottom_z) / 3.0
+        });
+        let near_toe = |p: [f64; 2]| (p[0] - toe[0]).hypot(p[1] - toe[1]) <= radius;
         let mut stack: Vec<usize> = (0..n)
             .filter(|&i| failed[i] && in_mesh[i] && near_toe(self.initial[i]))
             .collect();
@@ -806,7 +814,7 @@ impl BodyConfig {
             numerics: Numerics::default(),
             max_step_halvings: 4,
             failure_threshold: 0.03,
-            failure_toe_radius: 0.1,
+            failure_toe_radius: None,
             x_toe: 0.0,
             area_correction: true,
         }

@@ -82,10 +82,7 @@ fn d_gravity() -> f64 {
 fn d_threshold() -> f64 {
     0.03
 }
-/// About three grain sizes (D50 = 35 mm in Case A) and three Case A elements.
-fn d_toe_radius() -> f64 {
-    0.1
-}
+
 fn d_vtk_every() -> u64 {
     10
 }
@@ -200,8 +197,9 @@ pub struct SolidParams {
     pub failure_threshold: f64,
     /// The failed region that B measures starts within this distance of the initial toe
     /// [m]: failed nodes connected to a failed node this close to (x_toe, bottom_z).
-    #[serde(default = "d_toe_radius")]
-    pub failure_toe_radius: f64,
+    /// Default: a third of the body's height.
+    #[serde(default)]
+    pub failure_toe_radius: Option<f64>,
     /// x of the initial downstream toe [m] (default: the largest x of the polygon on the bottom).
     #[serde(default)]
     pub x_toe: Option<f64>,
@@ -289,7 +287,9 @@ pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
     positive("fluid_density", p.fluid_density)?;
     positive("gravity", p.gravity)?;
     positive("failure_threshold", p.failure_threshold)?;
-    positive("failure_toe_radius", p.failure_toe_radius)?;
+    if let Some(r) = p.failure_toe_radius {
+        positive("failure_toe_radius", r)?;
+    }
     positive("numerics.alpha_shape", p.numerics.alpha_shape)?;
     positive("numerics.picard_tolerance", p.numerics.picard_tolerance)?;
     if !(m.porosity > 0.0 && m.porosity < 1.0) {

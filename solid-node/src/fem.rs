@@ -110,16 +110,19 @@ pub struct Numerics {
     /// [`solve_step`] sets it only on the attempts after the plain implicit one.
     pub adaptive_newton_weight: bool,
     /// A Newton attempt whose change has not reached a new low in this many iterations
-    /// ends as not converged, and the next attempt starts (0: only the cap ends it). On
-    /// recorded failing A2.1 steps the plain Newton attempt sits at a change near 1 for its
-    /// whole cap; 8 ends it after about 10 iterations (t = 57.0 s: 98 iterations in all
-    /// become 48, same solution), and never cuts a converging attempt short (the zig-zag of
-    /// the damped tail makes a new low every second iteration).
+    /// (after its first [`STAGNATION_WARMUP`]) ends as not converged, and the next attempt
+    /// starts (0: only the cap ends it). On recorded failing A2.1 steps the plain Newton
+    /// attempt sits at a change near 1 for its whole cap; 8 ends it after about 11
+    /// iterations (t = 57.0 s: 98 iterations in all become 49, same solution); the zig-zag
+    /// of a damped tail makes a new low every second iteration, so it is not cut.
     pub stagnation_window: u32,
     /// End an attempt whose recent convergence rate, extrapolated to its cap, cannot reach
     /// the tolerance (see [`FORECAST_WINDOW`]).
     pub convergence_forecast: bool,
 }
+
+/// Iterations at the start of an attempt that [`Numerics::stagnation_window`] ignores.
+pub const STAGNATION_WARMUP: u32 = 2;
 
 /// Iterations over which the convergence rate of [`Numerics::convergence_forecast`] is
 /// measured (and twice this before it is first applied).
@@ -851,12 +854,16 @@ fn solve_step_with(
         // A Newton attempt that has not bettered its best change in `stagnation_window`
         // iterations is diverging or cycling (full Newton in flowing material, where the
         // change stays near 1): hand over to the next attempt now rather than at the cap.
-        if change < best_change {
+        // The first iterations do not count: Newton from the last step's solution often
+        // moves away from it before it converges (a recorded A2.1 step: 0.31, then 1-2 for
+        // eight iterations, then converged at 44).
+        if iterations <= STAGNATION_WARMUP {
+        } else if change < best_change {
             best_change = change;
             best_at = iterations;
         } else if use_newton
             && numerics.stagnation_window > 0
-            && iterations - best_at >= numerics.stagnation_window
+            && iterations - best_at.max(STAGNATION_WARMUP) >= numerics.stagnation_window
         {
             break;
         }

@@ -2,7 +2,7 @@
 //! initial position of the highest node of the failed region, a node failing when its
 //! displacement exceeds the threshold; the failed region is the failed nodes connected
 //! (through mesh edges between failed nodes) to a failed node that started within
-//! `failure_toe_radius` (0.1 m) of the toe.
+//! `failure_toe_radius` (default a third of the body's height) of the toe.
 
 use solid_node::body::{Body, BodyConfig};
 use solid_node::mesh::mesh_polygon;

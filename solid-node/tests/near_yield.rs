@@ -79,7 +79,7 @@ fn lagged_yield_stress_overestimates_near_yield_creep() {
 
 /// A failing step: the A2.1 dam at t = 57.0 s, the downstream slope sliding (B = 0.67 m).
 /// Full Newton diverges here; the attempt with the adaptive Newton weight converges fully
-/// implicitly, with no lagged fallback (measured: 48 iterations in all, 4 LDLT + 10 plain,
+/// implicitly, with no lagged fallback (measured: 49 iterations in all, 4 LDLT + 11 plain,
 /// ended by the stagnation window, + 34 adaptive; 98 when the plain attempt runs to its cap
 /// of 60). The lagged yield stress would have given a largest speed 12 % higher
 /// (1.141e-2 against 1.016e-2 m/s, `probe_step`).
@@ -104,7 +104,7 @@ fn failing_step_converges_implicitly_with_the_adaptive_newton_weight() {
 
 /// The stagnation window ends the diverging plain Newton attempt early and changes nothing
 /// else: the same attempt converges to the same solution as with the attempt run to its cap
-/// (to the iteration tolerance, 1e-4 relative), in fewer iterations (measured 48 against 98).
+/// (to the iteration tolerance, 1e-4 relative), in fewer iterations (measured 49 against 98).
 #[test]
 fn the_stagnation_window_cuts_the_diverging_attempt_short_and_keeps_the_solution() {
     let state = std::fs::read(format!("{DATA}/a2_1_failing_t57.0.bin")).unwrap();
@@ -171,7 +171,7 @@ fn a_failing_body_starts_its_next_steps_lagged() {
         second.picard_iterations
     );
     // 4 LDLT, then the implicit attempts (each ended by the stagnation window), then the
-    // lagged one: measured 52.
+    // lagged one: measured 76.
     assert!(first.picard_iterations > 30, "{}", first.picard_iterations);
 }
 
@@ -208,4 +208,30 @@ fn the_convergence_forecast_ends_a_hopeless_picard_attempt_and_keeps_the_solutio
         with_model.body().unwrap().velocity,
         without_model.body().unwrap().velocity
     );
+}
+
+/// A Newton attempt that first moves away from the last step's solution and then converges:
+/// the A2.1 dam at t = 64.0 s. The plain implicit attempt's change is 0.31 at its first
+/// iteration, then 0.7-2 for eight iterations, and it converges at its 44th. The
+/// stagnation window ignores the first two iterations, so it does not end this attempt: the
+/// step converges whole (without that, it was cut at its 9th iteration and the step halved,
+/// with 436 iterations in all against 108).
+#[test]
+fn an_attempt_that_moves_away_first_is_not_cut_by_the_stagnation_window() {
+    let state = std::fs::read(format!("{DATA}/a2_1_plateau_t64.0.bin")).unwrap();
+    let mut model = restored(&[], &state);
+    model.do_step(64.0, 0.1).unwrap();
+    let last = model.body().unwrap().last;
+    eprintln!(
+        "iterations {}, substeps {}, discarded {}, largest speed {:.4e} m/s",
+        last.picard_iterations,
+        last.substeps,
+        last.discarded_iterations,
+        largest_speed(&model)
+    );
+    assert_eq!(last.substeps, 1);
+    assert_eq!(last.discarded_iterations, 0);
+    assert!(last.picard_iterations < 130, "{}", last.picard_iterations);
+    let speed = largest_speed(&model);
+    assert!((speed - 1.745e-2).abs() < 0.01 * 1.745e-2, "{speed}");
 }
