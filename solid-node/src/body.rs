@@ -330,8 +330,11 @@ impl Body {
                 ..Default::default()
             };
             let mut result = Ok(());
+            // At the last halving every attempt gets its whole cap: the early exits save work
+            // on the way down, but must not be what fails a step.
+            let last_resort = pieces.trailing_zeros() >= self.config.max_step_halvings;
             for _ in 0..pieces {
-                match self.advance_once(dt / pieces as f64) {
+                match self.advance_once(dt / pieces as f64, last_resort) {
                     Ok(s) => {
                         stats.picard_iterations += s.picard_iterations;
                         stats.remeshed |= s.remeshed;
@@ -368,7 +371,7 @@ impl Body {
         }
     }
 
-    fn advance_once(&mut self, dt: f64) -> Result<StepStats, BodyError> {
+    fn advance_once(&mut self, dt: f64, last_resort: bool) -> Result<StepStats, BodyError> {
         let (nodal, element) = self.forces();
         let problem = Problem {
             nodes: &self.nodes,
@@ -391,7 +394,7 @@ impl Body {
         // and makes a standing slope creep. So the first step takes the yield stress from the
         // current iterate (fully implicit); later steps lag it to the solved pressure of the
         // step before, see `fem::Numerics::lag_yield_pressure`.
-        let numerics = if self.step_count == 0 {
+        let mut numerics = if self.step_count == 0 {
             fem::Numerics {
                 lag_yield_pressure: false,
                 ..self.config.numerics
@@ -399,6 +402,10 @@ impl Body {
         } else {
             self.config.numerics
         };
+        if last_resort {
+            numerics.stagnation_window = 0;
+            numerics.convergence_forecast = false;
+        }
         // A failing body (flowing material) can defeat every implicit attempt step after
         // step, while the lagged one converges in a few iterations (at the price of speeds
         // 12-33 % too high on recorded failing A2.1 steps): after an implicit failure the
