@@ -235,3 +235,21 @@ fn an_attempt_that_moves_away_first_is_not_cut_by_the_stagnation_window() {
     let speed = largest_speed(&model);
     assert!((speed - 1.745e-2).abs() < 0.01 * 1.745e-2, "{speed}");
 }
+
+/// A step that converges only at the last halving: the A2.1 dam at t = 135.5 s, the slide
+/// stopped (B = 1.29 m), recorded from a coupled run. Every try down to 8 pieces fails; at
+/// 16 pieces the attempts run to their whole caps (no stagnation window, no convergence
+/// forecast), and the step converges. With the early exits also at the last halving this
+/// step failed and ended the run.
+#[test]
+fn the_last_halving_gives_every_attempt_its_whole_cap() {
+    let state = std::fs::read(format!("{DATA}/a2_1_last_halving_t135.5.bin")).unwrap();
+    let mut model = restored(&[], &state);
+    model.do_step(135.5, 0.1).unwrap();
+    let last = model.body().unwrap().last;
+    eprintln!(
+        "iterations {}, substeps {}, discarded {}",
+        last.picard_iterations, last.substeps, last.discarded_iterations
+    );
+    assert_eq!(last.substeps, 16);
+}
