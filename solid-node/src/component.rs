@@ -82,7 +82,6 @@ fn d_gravity() -> f64 {
 fn d_threshold() -> f64 {
     0.03
 }
-
 fn d_vtk_every() -> u64 {
     10
 }

@@ -857,15 +857,16 @@ fn solve_step_with(
         // The first iterations do not count: Newton from the last step's solution often
         // moves away from it before it converges (a recorded A2.1 step: 0.31, then 1-2 for
         // eight iterations, then converged at 44).
-        if iterations <= STAGNATION_WARMUP {
-        } else if change < best_change {
-            best_change = change;
-            best_at = iterations;
-        } else if use_newton
-            && numerics.stagnation_window > 0
-            && iterations - best_at.max(STAGNATION_WARMUP) >= numerics.stagnation_window
-        {
-            break;
+        if iterations > STAGNATION_WARMUP {
+            if change < best_change {
+                best_change = change;
+                best_at = iterations;
+            } else if use_newton
+                && numerics.stagnation_window > 0
+                && iterations - best_at.max(STAGNATION_WARMUP) >= numerics.stagnation_window
+            {
+                break;
+            }
         }
         // A Picard attempt converging too slowly to reach the tolerance by its cap (in
         // flowing material its contraction is 0.97-0.99 per iteration, and slowing) ends as

@@ -25,12 +25,17 @@ fn restored(overrides: &[(&str, serde_json::Value)], state: &[u8]) -> SolidModel
     model
 }
 
+/// The recorded state `file` (taken at time `t`) restored and advanced by one 0.1 s step.
+fn step_from(file: &str, t: f64, overrides: &[(&str, serde_json::Value)]) -> SolidModel {
+    let state = std::fs::read(format!("{DATA}/{file}")).unwrap();
+    let mut model = restored(overrides, &state);
+    model.do_step(t, 0.1).unwrap();
+    model
+}
+
 /// The recorded near-yield A1 step at t = 52.0 s, taken once.
 fn recorded_step(overrides: &[(&str, serde_json::Value)]) -> SolidModel {
-    let state = std::fs::read(format!("{DATA}/a1_near_yield_t52.0.bin")).unwrap();
-    let mut model = restored(overrides, &state);
-    model.do_step(52.0, 0.1).unwrap();
-    model
+    step_from("a1_near_yield_t52.0.bin", 52.0, overrides)
 }
 
 fn largest_speed(model: &SolidModel) -> f64 {
@@ -85,9 +90,7 @@ fn lagged_yield_stress_overestimates_near_yield_creep() {
 /// (1.141e-2 against 1.016e-2 m/s, `probe_step`).
 #[test]
 fn failing_step_converges_implicitly_with_the_adaptive_newton_weight() {
-    let state = std::fs::read(format!("{DATA}/a2_1_failing_t57.0.bin")).unwrap();
-    let mut model = restored(&[], &state);
-    model.do_step(57.0, 0.1).unwrap();
+    let model = step_from("a2_1_failing_t57.0.bin", 57.0, &[]);
     let last = model.body().unwrap().last;
     eprintln!(
         "iterations {}, fallbacks {}, largest speed {:.4e} m/s",
@@ -107,10 +110,12 @@ fn failing_step_converges_implicitly_with_the_adaptive_newton_weight() {
 /// (to the iteration tolerance, 1e-4 relative), in fewer iterations (measured 49 against 98).
 #[test]
 fn the_stagnation_window_cuts_the_diverging_attempt_short_and_keeps_the_solution() {
-    let state = std::fs::read(format!("{DATA}/a2_1_failing_t57.0.bin")).unwrap();
     let run = |window: u32| {
-        let mut model = restored(&[("stagnation_window", window.into())], &state);
-        model.do_step(57.0, 0.1).unwrap();
+        let model = step_from(
+            "a2_1_failing_t57.0.bin",
+            57.0,
+            &[("stagnation_window", window.into())],
+        );
         let last = model.body().unwrap().last;
         (last.picard_iterations, last.fallbacks, model)
     };
@@ -183,10 +188,12 @@ fn a_failing_body_starts_its_next_steps_lagged() {
 /// solution is the same (the halves are computed alike).
 #[test]
 fn the_convergence_forecast_ends_a_hopeless_picard_attempt_and_keeps_the_solution() {
-    let state = std::fs::read(format!("{DATA}/a2_1_halving_t60.7.bin")).unwrap();
     let run = |forecast: bool| {
-        let mut model = restored(&[("convergence_forecast", forecast.into())], &state);
-        model.do_step(60.7, 0.1).unwrap();
+        let model = step_from(
+            "a2_1_halving_t60.7.bin",
+            60.7,
+            &[("convergence_forecast", forecast.into())],
+        );
         let last = model.body().unwrap().last;
         (last, model)
     };
@@ -218,9 +225,7 @@ fn the_convergence_forecast_ends_a_hopeless_picard_attempt_and_keeps_the_solutio
 /// with 436 iterations in all against 108).
 #[test]
 fn an_attempt_that_moves_away_first_is_not_cut_by_the_stagnation_window() {
-    let state = std::fs::read(format!("{DATA}/a2_1_plateau_t64.0.bin")).unwrap();
-    let mut model = restored(&[], &state);
-    model.do_step(64.0, 0.1).unwrap();
+    let model = step_from("a2_1_plateau_t64.0.bin", 64.0, &[]);
     let last = model.body().unwrap().last;
     eprintln!(
         "iterations {}, substeps {}, discarded {}, largest speed {:.4e} m/s",
@@ -243,9 +248,7 @@ fn an_attempt_that_moves_away_first_is_not_cut_by_the_stagnation_window() {
 /// step failed and ended the run.
 #[test]
 fn the_last_halving_gives_every_attempt_its_whole_cap() {
-    let state = std::fs::read(format!("{DATA}/a2_1_last_halving_t135.5.bin")).unwrap();
-    let mut model = restored(&[], &state);
-    model.do_step(135.5, 0.1).unwrap();
+    let model = step_from("a2_1_last_halving_t135.5.bin", 135.5, &[]);
     let last = model.body().unwrap().last;
     eprintln!(
         "iterations {}, substeps {}, discarded {}",
