@@ -75,6 +75,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             b.max_displacement(),
             b.advance_of_failure()
         );
+        if let Ok(list) = std::env::var("PROBE_NODES") {
+            for i in list.split(',').filter_map(|s| s.parse::<usize>().ok()) {
+                let mus: Vec<String> = b
+                    .triangles
+                    .iter()
+                    .zip(&b.viscosity)
+                    .filter(|(t, _)| t.contains(&i))
+                    .map(|(_, mu)| format!("{mu:.1e}"))
+                    .collect();
+                println!(
+                    "  node {i}: x {:.4} z {:.4} | v {:.3e} {:.3e} | p' {:.1} fixed p {} | mu of its elements {}",
+                    b.nodes[i][0], b.nodes[i][1], b.velocity[i][0], b.velocity[i][1],
+                    b.pressure[i], b.pressure_fixed[i], mus.join(" ")
+                );
+            }
+        }
         if r.is_err() {
             break;
         }

@@ -137,6 +137,8 @@ pub struct NumericsParams {
     /// End a Picard attempt whose convergence rate, extrapolated to its cap, cannot reach
     /// the tolerance.
     pub convergence_forecast: bool,
+    /// Newton iterations choose their step length by backtracking on the residual.
+    pub line_search: bool,
 }
 
 impl Default for NumericsParams {
@@ -159,6 +161,7 @@ impl Default for NumericsParams {
             lagged_steps_after_failure: n.lagged_steps_after_failure,
             stagnation_window: n.stagnation_window,
             convergence_forecast: n.convergence_forecast,
+            line_search: n.line_search,
         }
     }
 }
@@ -406,6 +409,7 @@ pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
             lagged_steps_after_failure: p.numerics.lagged_steps_after_failure,
             stagnation_window: p.numerics.stagnation_window,
             convergence_forecast: p.numerics.convergence_forecast,
+            line_search: p.numerics.line_search,
             ..Numerics::default()
         },
         max_step_halvings: p.numerics.max_step_halvings,

@@ -100,7 +100,11 @@ pub struct Numerics {
     pub auto_ldlt_contraction: f64,
     /// After a step whose implicit iteration failed and whose lagged one converged, this many
     /// steps put the lagged attempt first (0: always implicit first); doubled while the
-    /// implicit retries keep failing (`Body`'s countdown).
+    /// implicit retries keep failing (`Body`'s countdown). 0 by default since the line
+    /// search: the lagged attempt then converges steps that used to halve, and taken first
+    /// it kept the A2.1 slope creeping after the slide (kinetic energy up to 7.5e-4 J/m at
+    /// t = 185 s, steady at 197.9 s instead of 166.0 s; implicit first it comes to rest
+    /// at 8e-7 J/m as before).
     pub lagged_steps_after_failure: u32,
     /// Each time the change grows, multiply the Newton weight by 0.8 (down to half of
     /// `newton_weight`); restore it once the change is below 0.01. Full Newton diverges on a
@@ -119,7 +123,25 @@ pub struct Numerics {
     /// End an attempt whose recent convergence rate, extrapolated to its cap, cannot reach
     /// the tolerance (see [`FORECAST_WINDOW`]).
     pub convergence_forecast: bool,
+    /// Newton iterations of the lagged attempts (not the cheap first attempt of
+    /// [`LinearSolver::Auto`], which keeps the damping) take their step length along the Newton
+    /// direction by backtracking on the scaled residual norm: 1, 1/2, ... down to 1/16, the
+    /// first that decreases it (Armijo, 1e-4), else 1/16. This replaces the damping
+    /// triggered by a growing change.
+    ///
+    /// The Newton direction is not always a descent direction of this residual, because the
+    /// tangent leaves out the dependence of the PSPG time scale on mu. Where it is not, the
+    /// 1/16 steps act as a damped continuation until the iteration reaches Newton's basin.
+    /// On the recorded A2.1 step at t = 135.5 s this takes 20 short steps, then 3 full ones.
+    /// Those attempts are exempt from the stagnation window.
+    ///
+    /// The implicit attempts keep the damping: with the line search they converged less
+    /// often on recorded steps.
+    pub line_search: bool,
 }
+
+/// The shortest step of [`Numerics::line_search`].
+pub const MIN_STEP_LENGTH: f64 = 1.0 / 16.0;
 
 /// Iterations at the start of an attempt that [`Numerics::stagnation_window`] ignores.
 pub const STAGNATION_WARMUP: u32 = 2;
@@ -140,10 +162,11 @@ impl Default for Numerics {
             picard_fallback_factor: 5,
             auto_ldlt_iterations: 4,
             auto_ldlt_contraction: 0.7,
-            lagged_steps_after_failure: 10,
+            lagged_steps_after_failure: 0,
             adaptive_newton_weight: false,
             stagnation_window: 8,
             convergence_forecast: true,
+            line_search: true,
             newton_weight: 1.0,
             linear_solver: LinearSolver::Auto,
             lag_yield_pressure: false,
@@ -461,9 +484,13 @@ fn solve_step_attempts(
     };
     let mut attempts = Vec::with_capacity(6);
     if auto {
+        // The cheap attempt keeps the damping even when it is lagged: a step that plain
+        // Newton converges in 5 iterations takes about 20 with the line search, whose
+        // residual test holds back full steps that would have converged.
         attempts.push(Numerics {
             linear_solver: LinearSolver::Ldlt,
             picard_max_iterations: numerics.auto_ldlt_iterations,
+            line_search: false,
             ..first
         });
     }
@@ -627,6 +654,11 @@ fn solve_step_with(
     let mut best_change = f64::INFINITY;
     let mut best_at = 0;
     let mut best_history: Vec<f64> = Vec::new();
+    // With the yield stress fixed for the step (lagged), the momentum balance is the
+    // stationarity of a convex dissipation: a line search is well founded there.
+    let line_searched = numerics.line_search && numerics.lag_yield_pressure;
+    let mut merit_scale: Option<Vec<f64>> = None;
+    let mut merit_last: Option<f64> = None;
     while iterations < cap {
         iterations += 1;
         let ta = Instant::now();
@@ -831,7 +863,41 @@ fn solve_step_with(
         // e.g. where the yield front jumps); back to full steps once it shrinks again.
         // With `adaptive_newton_weight` the growth also takes the tangent a fifth of the way
         // towards Picard (down to half the weight), and it is whole again near convergence.
-        if use_newton && change > previous_change {
+        if use_newton && line_searched {
+            let lagged = numerics.lag_yield_pressure.then_some(prev.pressure);
+            // One scaling for the whole attempt, so that residuals of successive iterations
+            // compare.
+            let merit: &[f64] = merit_scale.get_or_insert_with(|| scale.clone());
+            let at = |lambda: f64| {
+                let v: Vec<[f64; 2]> = (0..n_nodes)
+                    .map(|i| {
+                        [
+                            velocity[i][0] + lambda * (new_velocity[i][0] - velocity[i][0]),
+                            velocity[i][1] + lambda * (new_velocity[i][1] - velocity[i][1]),
+                        ]
+                    })
+                    .collect();
+                let p: Vec<f64> = (0..n_nodes)
+                    .map(|i| pressure[i] + lambda * (new_pressure[i] - pressure[i]))
+                    .collect();
+                residual_norm(
+                    problem, prev, &elements, &v, &p, lagged, c_mass, c_acc, dt, merit, &is_fixed,
+                )
+            };
+            // The residual at the iterate is the one accepted last iteration (same scaling).
+            let r0 = merit_last.unwrap_or_else(|| at(0.0));
+            let decreased = |r: f64, lambda: f64| r <= (1.0 - 1e-4 * lambda) * r0;
+            relaxation = 1.0;
+            let mut r = at(1.0);
+            while !decreased(r, relaxation) && relaxation > MIN_STEP_LENGTH {
+                relaxation *= 0.5;
+                r = at(relaxation);
+            }
+            merit_last = Some(r);
+            if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
+                eprintln!("  line search: residual {r0:.3e} -> {r:.3e} at {relaxation}");
+            }
+        } else if use_newton && change > previous_change {
             relaxation = (0.5 * relaxation).max(0.125);
             if numerics.adaptive_newton_weight {
                 weight = (0.8 * weight).max(0.5 * numerics.newton_weight);
@@ -862,6 +928,7 @@ fn solve_step_with(
                 best_change = change;
                 best_at = iterations;
             } else if use_newton
+                && !line_searched
                 && numerics.stagnation_window > 0
                 && iterations - best_at.max(STAGNATION_WARMUP) >= numerics.stagnation_window
             {
@@ -956,6 +1023,75 @@ fn solve_step_with(
         assembly_seconds,
         solve_seconds,
     })
+}
+
+/// The scaled residual norm |D (K(x) x - f(x))| of the Picard form of the discrete equations
+/// at the iterate x = (velocity, pressure), the yield stress from `yield_pressure` (the
+/// iterate's pressure, or the lagged one). Fixed rows do not count.
+#[allow(clippy::too_many_arguments)]
+fn residual_norm(
+    problem: &Problem,
+    prev: &Previous,
+    elements: &[Element],
+    velocity: &[[f64; 2]],
+    pressure: &[f64],
+    yield_pressure: Option<&[f64]>,
+    c_mass: f64,
+    c_acc: f64,
+    dt: f64,
+    scale: &[f64],
+    fixed_row: &(dyn Fn(usize) -> bool + Sync),
+) -> f64 {
+    let yield_pressure = yield_pressure.unwrap_or(pressure);
+    let (viscosity, _) = element_viscosities(problem, elements, velocity, yield_pressure);
+    let element_residuals: Vec<[f64; 9]> = elements
+        .par_iter()
+        .zip(problem.triangles.par_iter())
+        .zip(viscosity.par_iter())
+        .enumerate()
+        .map(|(e, ((el, tri), &mu))| {
+            let (k, f) = element_system(
+                problem,
+                prev,
+                el,
+                *tri,
+                mu,
+                problem.element_force[e],
+                c_mass,
+                c_acc,
+                dt,
+                None,
+                false,
+                None,
+            );
+            let mut x = [0.0; 9];
+            for (li, &i) in tri.iter().enumerate() {
+                x[3 * li] = velocity[i][0];
+                x[3 * li + 1] = velocity[i][1];
+                x[3 * li + 2] = pressure[i];
+            }
+            let mut r = [0.0; 9];
+            for a in 0..9 {
+                r[a] = (0..9).map(|b| k[a][b] * x[b]).sum::<f64>() - f[a];
+            }
+            r
+        })
+        .collect();
+    let mut residual = vec![0.0; 3 * problem.nodes.len()];
+    for (r, tri) in element_residuals.iter().zip(problem.triangles) {
+        for (li, &i) in tri.iter().enumerate() {
+            for c in 0..3 {
+                residual[dof(i, c)] += r[3 * li + c];
+            }
+        }
+    }
+    residual
+        .iter()
+        .enumerate()
+        .filter(|&(d, _)| !fixed_row(d))
+        .map(|(d, r)| (r * scale[d]).powi(2))
+        .sum::<f64>()
+        .sqrt()
 }
 
 /// The 9x9 element matrix and right-hand side. Momentum rows: lumped Bossak inertia, viscous

@@ -148,7 +148,7 @@ fn the_stagnation_window_cuts_the_diverging_attempt_short_and_keeps_the_solution
 #[test]
 fn a_failing_body_starts_its_next_steps_lagged() {
     let state = std::fs::read(format!("{DATA}/a2_1_failing_t48.4.bin")).unwrap();
-    let fresh = |state: &[u8]| restored(&[], state);
+    let fresh = |state: &[u8]| restored(&[("lagged_steps_after_failure", 10.into())], state);
     let mut model = fresh(&state);
     model.do_step(48.4, 0.1).unwrap();
     let first = model.body().unwrap().last;
@@ -176,7 +176,7 @@ fn a_failing_body_starts_its_next_steps_lagged() {
         second.picard_iterations
     );
     // 4 LDLT, then the implicit attempts (each ended by the stagnation window), then the
-    // lagged one: measured 76.
+    // lagged one: measured 60 (76 with the damped lagged attempt, `line_search` off).
     assert!(first.picard_iterations > 30, "{}", first.picard_iterations);
 }
 
@@ -185,14 +185,18 @@ fn a_failing_body_starts_its_next_steps_lagged() {
 /// of about 0.99 per iteration and ends at 1e-3 after its 300 iterations; then both halves
 /// converge. The convergence forecast ends that Picard attempt once its rate shows it
 /// cannot reach the tolerance (measured: 387 discarded iterations become 123), and the step's
-/// solution is the same (the halves are computed alike).
+/// solution is the same (the halves are computed alike). With the damped lagged attempts
+/// (`line_search` off): with the line search this step converges whole.
 #[test]
 fn the_convergence_forecast_ends_a_hopeless_picard_attempt_and_keeps_the_solution() {
     let run = |forecast: bool| {
         let model = step_from(
             "a2_1_halving_t60.7.bin",
             60.7,
-            &[("convergence_forecast", forecast.into())],
+            &[
+                ("convergence_forecast", forecast.into()),
+                ("line_search", false.into()),
+            ],
         );
         let last = model.body().unwrap().last;
         (last, model)
@@ -222,10 +226,15 @@ fn the_convergence_forecast_ends_a_hopeless_picard_attempt_and_keeps_the_solutio
 /// iteration, then 0.7-2 for eight iterations, and it converges at its 44th. The
 /// stagnation window ignores the first two iterations, so it does not end this attempt: the
 /// step converges whole (without that, it was cut at its 9th iteration and the step halved,
-/// with 436 iterations in all against 108).
+/// with 436 iterations in all against 108). The line search is off, so that the step's
+/// lagged attempt comes after the implicit ones as when this was recorded.
 #[test]
 fn an_attempt_that_moves_away_first_is_not_cut_by_the_stagnation_window() {
-    let model = step_from("a2_1_plateau_t64.0.bin", 64.0, &[]);
+    let model = step_from(
+        "a2_1_plateau_t64.0.bin",
+        64.0,
+        &[("line_search", false.into())],
+    );
     let last = model.body().unwrap().last;
     eprintln!(
         "iterations {}, substeps {}, discarded {}, largest speed {:.4e} m/s",
@@ -245,14 +254,90 @@ fn an_attempt_that_moves_away_first_is_not_cut_by_the_stagnation_window() {
 /// stopped (B = 1.29 m), recorded from a coupled run. Every try down to 8 pieces fails; at
 /// 16 pieces the attempts run to their whole caps (no stagnation window, no convergence
 /// forecast), and the step converges. With the early exits also at the last halving this
-/// step failed and ended the run.
+/// step failed and ended the run. With the damped lagged attempts (`line_search` off); with
+/// the line search the step is whole, see below.
 #[test]
 fn the_last_halving_gives_every_attempt_its_whole_cap() {
-    let model = step_from("a2_1_last_halving_t135.5.bin", 135.5, &[]);
+    let model = step_from(
+        "a2_1_last_halving_t135.5.bin",
+        135.5,
+        &[("line_search", false.into())],
+    );
     let last = model.body().unwrap().last;
     eprintln!(
         "iterations {}, substeps {}, discarded {}",
         last.picard_iterations, last.substeps, last.discarded_iterations
     );
     assert_eq!(last.substeps, 16);
+}
+
+fn largest_difference(a: &SolidModel, b: &SolidModel) -> f64 {
+    let (a, b) = (a.body().unwrap(), b.body().unwrap());
+    a.velocity
+        .iter()
+        .zip(&b.velocity)
+        .map(|(u, v)| (u[0] - v[0]).hypot(u[1] - v[1]))
+        .fold(0.0, f64::max)
+}
+
+/// The line search solves the same lagged problem as the damping, in fewer iterations: the
+/// A2.1 step at t = 48.4 s with the yield stress lagged from the start takes 45 iterations
+/// damped and 18 line-searched (measured), one substep each, and the two velocity fields
+/// agree to 1e-3 of the largest speed (measured: 6.5e-6 m/s against 2.18e-2 m/s) (the iteration tolerance is 1e-4 relative, in the
+/// root mean square; the largest node difference is measured against the largest speed).
+#[test]
+fn the_line_search_finds_the_same_lagged_solution_in_fewer_iterations() {
+    let run = |line_search: bool| {
+        step_from(
+            "a2_1_failing_t48.4.bin",
+            48.4,
+            &[
+                ("lag_yield_pressure", true.into()),
+                ("line_search", line_search.into()),
+            ],
+        )
+    };
+    let (searched, damped) = (run(true), run(false));
+    let (s, d) = (searched.body().unwrap().last, damped.body().unwrap().last);
+    let difference = largest_difference(&searched, &damped);
+    let speed = largest_speed(&damped);
+    eprintln!(
+        "iterations: line search {}, damped {}; substeps {} and {}; largest speed {speed:.4e} m/s, largest difference {difference:.3e} m/s",
+        s.picard_iterations, d.picard_iterations, s.substeps, d.substeps
+    );
+    assert_eq!((s.substeps, d.substeps), (1, 1));
+    assert!(
+        2 * s.picard_iterations <= d.picard_iterations,
+        "{} against {}",
+        s.picard_iterations,
+        d.picard_iterations
+    );
+    assert!(difference < 1e-3 * speed, "{difference} against {speed}");
+}
+
+/// The step of `the_last_halving_gives_every_attempt_its_whole_cap` (A2.1, t = 135.5 s),
+/// which the damped iteration converges only at 16 pieces, is one step with the line search
+/// on its lagged attempt: 20 iterations at a step length of 1/16 bring it into Newton's
+/// basin, then it converges in 3 (measured: 27 iterations in all, 4 of them the cheap first
+/// attempt's, one substep). Without the exemption from the
+/// stagnation window that attempt was cut at its 11th iteration and the step halved.
+#[test]
+fn the_line_search_takes_the_last_halving_step_whole() {
+    let model = step_from(
+        "a2_1_last_halving_t135.5.bin",
+        135.5,
+        &[("line_search", true.into())],
+    );
+    let last = model.body().unwrap().last;
+    eprintln!(
+        "iterations {}, substeps {}, discarded {}, fallbacks {}, largest speed {:.3e} m/s",
+        last.picard_iterations,
+        last.substeps,
+        last.discarded_iterations,
+        last.fallbacks,
+        largest_speed(&model)
+    );
+    assert_eq!(last.substeps, 1);
+    assert_eq!(last.fallbacks, 1);
+    assert!(last.picard_iterations < 60, "{}", last.picard_iterations);
 }
