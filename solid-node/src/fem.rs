@@ -859,12 +859,12 @@ fn solve_step_with(
                 numerics.linear_solver
             );
         }
-        // Damped updates when the change grows (Newton overshooting far from the solution,
+        // The lagged attempts take a line search (`Numerics::line_search`); the others
+        // damped updates when the change grows (Newton overshooting far from the solution,
         // e.g. where the yield front jumps); back to full steps once it shrinks again.
         // With `adaptive_newton_weight` the growth also takes the tangent a fifth of the way
         // towards Picard (down to half the weight), and it is whole again near convergence.
         if use_newton && line_searched {
-            let lagged = numerics.lag_yield_pressure.then_some(prev.pressure);
             // One scaling for the whole attempt, so that residuals of successive iterations
             // compare.
             let merit: &[f64] = merit_scale.get_or_insert_with(|| scale.clone());
@@ -881,7 +881,7 @@ fn solve_step_with(
                     .map(|i| pressure[i] + lambda * (new_pressure[i] - pressure[i]))
                     .collect();
                 residual_norm(
-                    problem, prev, &elements, &v, &p, lagged, c_mass, c_acc, dt, merit, &is_fixed,
+                    problem, prev, &elements, &v, &p, c_mass, c_acc, dt, merit, &is_fixed,
                 )
             };
             // The residual at the iterate is the one accepted last iteration (same scaling).
@@ -1026,8 +1026,8 @@ fn solve_step_with(
 }
 
 /// The scaled residual norm |D (K(x) x - f(x))| of the Picard form of the discrete equations
-/// at the iterate x = (velocity, pressure), the yield stress from `yield_pressure` (the
-/// iterate's pressure, or the lagged one). Fixed rows do not count.
+/// at the iterate x = (velocity, pressure), with the yield stress lagged (from the pressure
+/// at the start of the step, as in the attempts that use it). Fixed rows do not count.
 #[allow(clippy::too_many_arguments)]
 fn residual_norm(
     problem: &Problem,
@@ -1035,15 +1035,13 @@ fn residual_norm(
     elements: &[Element],
     velocity: &[[f64; 2]],
     pressure: &[f64],
-    yield_pressure: Option<&[f64]>,
     c_mass: f64,
     c_acc: f64,
     dt: f64,
     scale: &[f64],
     fixed_row: &(dyn Fn(usize) -> bool + Sync),
 ) -> f64 {
-    let yield_pressure = yield_pressure.unwrap_or(pressure);
-    let (viscosity, _) = element_viscosities(problem, elements, velocity, yield_pressure);
+    let (viscosity, _) = element_viscosities(problem, elements, velocity, prev.pressure);
     let element_residuals: Vec<[f64; 9]> = elements
         .par_iter()
         .zip(problem.triangles.par_iter())
