@@ -6,6 +6,7 @@
 //! lagged-pressure fallback, and the next ones 16 halvings and 3,000 iterations.
 
 use schemas::Model;
+use solid_node::body::StepStats;
 use solid_node::component::SolidModel;
 
 const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
@@ -46,19 +47,27 @@ fn largest_speed(model: &SolidModel) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The statistics of the model's last step, printed with its largest speed (what the tests'
+/// doc comments quote as measured).
+fn reported(model: &SolidModel) -> StepStats {
+    let last = model.body().unwrap().last;
+    eprintln!(
+        "iterations {}, substeps {}, discarded {}, fallbacks {}, largest speed {:.4e} m/s",
+        last.picard_iterations,
+        last.substeps,
+        last.discarded_iterations,
+        last.fallbacks,
+        largest_speed(model)
+    );
+    last
+}
+
 /// The default (fully implicit yield stress, complete Newton tangent, LU) converges in its
 /// first attempt: no fallback, no halving, under the 60-iteration cap (measured: 32).
 #[test]
 fn near_yield_step_converges_without_fallback() {
     let model = recorded_step(&[]);
-    let last = model.body().unwrap().last;
-    eprintln!(
-        "iterations {}, substeps {}, fallbacks {}, largest speed {:.3e} m/s",
-        last.picard_iterations,
-        last.substeps,
-        last.fallbacks,
-        largest_speed(&model)
-    );
+    let last = reported(&model);
     assert_eq!(last.fallbacks, 0);
     assert_eq!(last.substeps, 1);
     assert!(last.picard_iterations < 60, "{}", last.picard_iterations);
@@ -91,13 +100,7 @@ fn lagged_yield_stress_overestimates_near_yield_creep() {
 #[test]
 fn failing_step_converges_implicitly_with_the_adaptive_newton_weight() {
     let model = step_from("a2_1_failing_t57.0.bin", 57.0, &[]);
-    let last = model.body().unwrap().last;
-    eprintln!(
-        "iterations {}, fallbacks {}, largest speed {:.4e} m/s",
-        last.picard_iterations,
-        last.fallbacks,
-        largest_speed(&model)
-    );
+    let last = reported(&model);
     assert_eq!(last.fallbacks, 0, "the implicit attempts should converge");
     assert_eq!(last.substeps, 1);
     assert!(last.picard_iterations < 70, "{}", last.picard_iterations);
@@ -235,14 +238,7 @@ fn an_attempt_that_moves_away_first_is_not_cut_by_the_stagnation_window() {
         64.0,
         &[("line_search", false.into())],
     );
-    let last = model.body().unwrap().last;
-    eprintln!(
-        "iterations {}, substeps {}, discarded {}, largest speed {:.4e} m/s",
-        last.picard_iterations,
-        last.substeps,
-        last.discarded_iterations,
-        largest_speed(&model)
-    );
+    let last = reported(&model);
     assert_eq!(last.substeps, 1);
     assert_eq!(last.discarded_iterations, 0);
     assert!(last.picard_iterations < 130, "{}", last.picard_iterations);
@@ -263,11 +259,7 @@ fn the_last_halving_gives_every_attempt_its_whole_cap() {
         135.5,
         &[("line_search", false.into())],
     );
-    let last = model.body().unwrap().last;
-    eprintln!(
-        "iterations {}, substeps {}, discarded {}",
-        last.picard_iterations, last.substeps, last.discarded_iterations
-    );
+    let last = reported(&model);
     assert_eq!(last.substeps, 16);
 }
 
@@ -283,8 +275,9 @@ fn largest_difference(a: &SolidModel, b: &SolidModel) -> f64 {
 /// The line search solves the same lagged problem as the damping, in fewer iterations: the
 /// A2.1 step at t = 48.4 s with the yield stress lagged from the start takes 45 iterations
 /// damped and 18 line-searched (measured), one substep each, and the two velocity fields
-/// agree to 1e-3 of the largest speed (measured: 6.5e-6 m/s against 2.18e-2 m/s) (the iteration tolerance is 1e-4 relative, in the
-/// root mean square; the largest node difference is measured against the largest speed).
+/// agree to 1e-3 of the largest speed (measured: 6.5e-6 m/s against 2.18e-2 m/s). The
+/// iteration tolerance is 1e-4 relative, in the root mean square; the largest node difference
+/// is measured against the largest speed.
 #[test]
 fn the_line_search_finds_the_same_lagged_solution_in_fewer_iterations() {
     let run = |line_search: bool| {
@@ -319,8 +312,8 @@ fn the_line_search_finds_the_same_lagged_solution_in_fewer_iterations() {
 /// which the damped iteration converges only at 16 pieces, is one step with the line search
 /// on its lagged attempt: 20 iterations at a step length of 1/16 bring it into Newton's
 /// basin, then it converges in 3 (measured: 27 iterations in all, 4 of them the cheap first
-/// attempt's, one substep). Without the exemption from the
-/// stagnation window that attempt was cut at its 11th iteration and the step halved.
+/// attempt's, one substep). Without the exemption from the stagnation window that attempt
+/// was cut at its 11th iteration and the step halved.
 #[test]
 fn the_line_search_takes_the_last_halving_step_whole() {
     let model = step_from(
@@ -328,15 +321,7 @@ fn the_line_search_takes_the_last_halving_step_whole() {
         135.5,
         &[("line_search", true.into())],
     );
-    let last = model.body().unwrap().last;
-    eprintln!(
-        "iterations {}, substeps {}, discarded {}, fallbacks {}, largest speed {:.3e} m/s",
-        last.picard_iterations,
-        last.substeps,
-        last.discarded_iterations,
-        last.fallbacks,
-        largest_speed(&model)
-    );
+    let last = reported(&model);
     assert_eq!(last.substeps, 1);
     assert_eq!(last.fallbacks, 1);
     assert!(last.picard_iterations < 60, "{}", last.picard_iterations);
