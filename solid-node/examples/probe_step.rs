@@ -37,6 +37,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     model.enter_initialization(0.0, 1e9)?;
     model.exit_initialization()?;
     model.set_state(&state)?;
+    // States recorded with `lagged_steps_after_failure` > 0 carry their countdown; this
+    // clears it, to study the step as a run with the default (0) would take it.
+    if std::env::var("PROBE_CLEAR_COUNTDOWN").is_ok() {
+        let b = model.body_mut()?;
+        b.lagged_steps_left = 0;
+        b.lagged_period = 0;
+    }
     let t: f64 = state_path
         .rsplit_once("state_")
         .and_then(|(_, s)| s.trim_end_matches(".bin").parse().ok())
@@ -74,6 +81,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             b.last.fallbacks,
             b.max_displacement(),
             b.advance_of_failure()
+        );
+        println!(
+            "  iterations by attempt [ldlt newton adaptive lagged picard] {:?}, converged by {:?}; factorisations {}, GMRES iterations {}; assembly {:.3} s, solve {:.3} s",
+            b.last.attempt_iterations, b.last.converged_by, b.last.factorisations, b.last.krylov_iterations,
+            b.last.assembly_seconds, b.last.solve_seconds
         );
         if let Ok(list) = std::env::var("PROBE_NODES") {
             for i in list.split(',').filter_map(|s| s.parse::<usize>().ok()) {

@@ -60,7 +60,9 @@ fn main() {
         let lu = Lu::try_new_with_symbolic(slu, m.as_ref()).expect("LU");
         let lu_numeric = t1.elapsed();
         let mut x = faer::Mat::<f64>::from_fn(n, 1, |i, _| i as f64);
+        let ts = Instant::now();
         lu.solve_in_place(x.as_mut());
+        let lu_solve = ts.elapsed();
 
         let t2 = Instant::now();
         let s = factorize_symbolic_cholesky(
@@ -88,17 +90,19 @@ fn main() {
             .expect("LDLT");
         let ldlt_numeric = t3.elapsed();
         let mut y = faer::Mat::<f64>::from_fn(n, 1, |i, _| i as f64);
+        let ts = Instant::now();
         ldlt.solve_in_place_with_conj(
             faer::Conj::No,
             y.as_mut(),
             par,
             MemStack::new(&mut MemBuffer::new(s.solve_in_place_scratch::<f64>(1, par))),
         );
+        let ldlt_solve = ts.elapsed();
         let diff = (0..n)
             .map(|i| (x[(i, 0)] - y[(i, 0)]).abs())
             .fold(0.0, f64::max);
         println!(
-            "{} triangles, {n} unknowns, {} non-zeros: LU symbolic {lu_symbolic:?} numeric {lu_numeric:?}; LDLT symbolic {ldlt_symbolic:?} numeric {ldlt_numeric:?}; max |x_lu - x_ldlt| {diff:.1e}",
+            "{} triangles, {n} unknowns, {} non-zeros: LU symbolic {lu_symbolic:?} numeric {lu_numeric:?} solve {lu_solve:?}; LDLT symbolic {ldlt_symbolic:?} numeric {ldlt_numeric:?} solve {ldlt_solve:?}; max |x_lu - x_ldlt| {diff:.1e}",
             mesh.triangles.len(),
             m.compute_nnz()
         );

@@ -95,6 +95,15 @@ pub struct StepStats {
     pub assembly_seconds: f64,
     pub solve_seconds: f64,
     pub remesh_seconds: f64,
+    /// Iterations spent in each kind of attempt (indexed by `fem::AttemptKind as usize`),
+    /// over the substeps that made the step.
+    pub attempt_iterations: [u32; fem::ATTEMPT_KINDS],
+    /// The attempt that converged the last substep.
+    pub converged_by: Option<fem::AttemptKind>,
+    /// GMRES iterations with a reused factorisation, and numeric factorisations
+    /// (`fem::Numerics::reuse_factorisation`).
+    pub krylov_iterations: u32,
+    pub factorisations: u32,
 }
 
 /// The body's state. Nodes carry everything; triangles only connect them.
@@ -342,6 +351,16 @@ impl Body {
                         stats.assembly_seconds += s.assembly_seconds;
                         stats.solve_seconds += s.solve_seconds;
                         stats.remesh_seconds += s.remesh_seconds;
+                        for (total, n) in stats
+                            .attempt_iterations
+                            .iter_mut()
+                            .zip(s.attempt_iterations)
+                        {
+                            *total += n;
+                        }
+                        stats.converged_by = s.converged_by;
+                        stats.krylov_iterations += s.krylov_iterations;
+                        stats.factorisations += s.factorisations;
                     }
                     Err(e) => {
                         result = Err(e);
@@ -436,6 +455,10 @@ impl Body {
             assembly_seconds: sol.assembly_seconds,
             solve_seconds: sol.solve_seconds,
             remesh_seconds: 0.0,
+            attempt_iterations: attempt_iterations(&sol.attempts),
+            converged_by: sol.attempts.last().map(|a| a.kind),
+            krylov_iterations: sol.krylov_iterations,
+            factorisations: sol.factorisations,
         };
         // Newmark-Bossak position update, beta = (1 - alpha)^2 / 4.
         let alpha = self.config.numerics.bossak_alpha;
@@ -826,6 +849,15 @@ impl BodyConfig {
             area_correction: true,
         }
     }
+}
+
+/// Iterations per kind of attempt.
+fn attempt_iterations(attempts: &[fem::AttemptRecord]) -> [u32; fem::ATTEMPT_KINDS] {
+    let mut n = [0; fem::ATTEMPT_KINDS];
+    for a in attempts {
+        n[a.kind as usize] += a.iterations;
+    }
+    n
 }
 
 /// The lagged countdown after a step: returns (period, steps left). A step that started

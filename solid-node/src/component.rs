@@ -139,6 +139,10 @@ pub struct NumericsParams {
     pub convergence_forecast: bool,
     /// Newton iterations choose their step length by backtracking on the residual.
     pub line_search: bool,
+    /// The iterations reuse an earlier iteration's factorisation as the preconditioner of a
+    /// GMRES solve, factorising anew when GMRES slows (see
+    /// `fem::Numerics::reuse_factorisation`).
+    pub reuse_factorisation: bool,
 }
 
 impl Default for NumericsParams {
@@ -162,6 +166,7 @@ impl Default for NumericsParams {
             stagnation_window: n.stagnation_window,
             convergence_forecast: n.convergence_forecast,
             line_search: n.line_search,
+            reuse_factorisation: n.reuse_factorisation,
         }
     }
 }
@@ -263,7 +268,8 @@ impl SolidModel {
             .ok_or_else(|| ModelError::OutOfOrder("the solid is not instantiated".into()))
     }
 
-    fn body_mut(&mut self) -> Result<&mut Body, ModelError> {
+    /// The body, mutable (also to alter a restored state in studies: `examples/probe_step`).
+    pub fn body_mut(&mut self) -> Result<&mut Body, ModelError> {
         self.body
             .as_mut()
             .ok_or_else(|| ModelError::OutOfOrder("the solid is not instantiated".into()))
@@ -410,6 +416,7 @@ pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
             stagnation_window: p.numerics.stagnation_window,
             convergence_forecast: p.numerics.convergence_forecast,
             line_search: p.numerics.line_search,
+            reuse_factorisation: p.numerics.reuse_factorisation,
             ..Numerics::default()
         },
         max_step_halvings: p.numerics.max_step_halvings,

@@ -8,7 +8,8 @@ use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering,
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LdltRef, SymbolicCholesky,
+    SymmetricOrdering,
 };
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{Pair, SparseColMat, SymbolicSparseColMat};
@@ -120,6 +121,15 @@ pub struct Numerics {
     /// iterations (t = 57.0 s: 98 iterations in all become 49, same solution); the zig-zag
     /// of a damped tail makes a new low every second iteration, so it is not cut.
     pub stagnation_window: u32,
+    /// Reuse the LU factorisation over the iterations of an attempt: each iteration solves
+    /// its own matrix by GMRES preconditioned with the last LU, and factorises anew only
+    /// when GMRES needs more than [`KRYLOV_REFACTOR`] iterations or fails (see
+    /// [`solve_reusing`]). The LU's numeric factorisation costs 14-16 times one solve with
+    /// its factors (18 ms against 1.3 ms at 3,400 triangles, 63 ms against 4 ms at 8,000),
+    /// and GMRES needs about 5 of them on a typical step. The LDLT is always factorised
+    /// anew: there GMRES costs about what it saves. false: a fresh LU every iteration (the
+    /// exact solve of each iteration's linear system).
+    pub reuse_factorisation: bool,
     /// End an attempt whose recent convergence rate, extrapolated to its cap, cannot reach
     /// the tolerance (see [`FORECAST_WINDOW`]).
     pub convergence_forecast: bool,
@@ -167,6 +177,7 @@ impl Default for Numerics {
             stagnation_window: 8,
             convergence_forecast: true,
             line_search: true,
+            reuse_factorisation: true,
             newton_weight: 1.0,
             linear_solver: LinearSolver::Auto,
             lag_yield_pressure: false,
@@ -215,8 +226,68 @@ pub struct Solution {
     pub fallback: u32,
     /// Last relative change of the Picard iteration.
     pub change: f64,
+    /// Time in assembly and in the linear solves, over all the attempts of the step [s].
     pub assembly_seconds: f64,
     pub solve_seconds: f64,
+    /// The attempts of the step in order: what each was, its iterations, whether it
+    /// converged (the last one did, in a solution).
+    pub attempts: Vec<AttemptRecord>,
+    /// GMRES iterations with a reused factorisation, and numeric factorisations, over all
+    /// the attempts (see [`Numerics::reuse_factorisation`]).
+    pub krylov_iterations: u32,
+    pub factorisations: u32,
+}
+
+/// The work of a step's attempts, all of them (the converged one and those before it).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Cost {
+    assembly_seconds: f64,
+    solve_seconds: f64,
+    krylov_iterations: u32,
+    factorisations: u32,
+}
+
+/// One attempt of a step's nonlinear solve (see [`solve_step`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttemptRecord {
+    pub kind: AttemptKind,
+    pub iterations: u32,
+    pub converged: bool,
+}
+
+/// What an attempt iterates on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(usize)]
+pub enum AttemptKind {
+    /// The cheap LDLT partial Newton of `Auto`, attempt (0).
+    Ldlt,
+    /// Implicit Newton with the complete tangent, attempt (1).
+    Newton,
+    /// Implicit Newton with the adaptive Newton weight, attempt (2).
+    AdaptiveNewton,
+    /// Newton with the yield stress lagged, attempt (3).
+    Lagged,
+    /// Plain Picard with the yield stress lagged, attempt (4).
+    LaggedPicard,
+}
+
+/// The number of [`AttemptKind`]s.
+pub const ATTEMPT_KINDS: usize = 5;
+
+impl AttemptKind {
+    fn of(numerics: &Numerics, cheap: bool) -> Self {
+        if cheap {
+            AttemptKind::Ldlt
+        } else if numerics.picard_before_newton == u32::MAX {
+            AttemptKind::LaggedPicard
+        } else if numerics.lag_yield_pressure {
+            AttemptKind::Lagged
+        } else if numerics.adaptive_newton_weight {
+            AttemptKind::AdaptiveNewton
+        } else {
+            AttemptKind::Newton
+        }
+    }
 }
 
 /// Element geometry: area and the gradients of the three linear shape functions.
@@ -508,7 +579,10 @@ fn solve_step_attempts(
     });
     let mut spent = 0;
     let mut last_error = None;
+    let mut records = Vec::with_capacity(attempts.len());
+    let mut cost = Cost::default();
     for (k, attempt) in attempts.iter().enumerate() {
+        let kind = AttemptKind::of(attempt, auto && k == 0);
         let picard = attempt.picard_before_newton == u32::MAX;
         let extension = if auto && k == 0 {
             Some(Extension {
@@ -527,7 +601,7 @@ fn solve_step_attempts(
         } else {
             None
         };
-        let mut result = solve_step_with(problem, prev, attempt, dt, extension, cache);
+        let mut result = solve_step_with(problem, prev, attempt, dt, extension, cache, &mut cost);
         if auto
             && k > 0
             && attempt.linear_solver == LinearSolver::Ldlt
@@ -540,12 +614,22 @@ fn solve_step_attempts(
                 linear_solver: LinearSolver::Lu,
                 ..*attempt
             };
-            result = solve_step_with(problem, prev, &on_lu, dt, extension, cache);
+            result = solve_step_with(problem, prev, &on_lu, dt, extension, cache, &mut cost);
         }
         match result {
             Ok(mut s) => {
+                records.push(AttemptRecord {
+                    kind,
+                    iterations: s.iterations,
+                    converged: true,
+                });
                 s.iterations += spent;
                 s.fallback = u32::from(attempt.lag_yield_pressure && !numerics.lag_yield_pressure);
+                s.attempts = records;
+                s.assembly_seconds = cost.assembly_seconds;
+                s.solve_seconds = cost.solve_seconds;
+                s.krylov_iterations = cost.krylov_iterations;
+                s.factorisations = cost.factorisations;
                 return Ok(s);
             }
             Err(FemError::NotConverged {
@@ -553,6 +637,11 @@ fn solve_step_attempts(
                 change,
                 nodes,
             }) => {
+                records.push(AttemptRecord {
+                    kind,
+                    iterations,
+                    converged: false,
+                });
                 spent += iterations;
                 last_error = Some(FemError::NotConverged {
                     iterations: spent,
@@ -588,6 +677,7 @@ fn solve_step_with(
     dt: f64,
     extension: Option<Extension>,
     cache: &mut PatternCache,
+    cost: &mut Cost,
 ) -> Result<Solution, FemError> {
     let n_nodes = problem.nodes.len();
     let elements: Vec<Element> = problem
@@ -624,8 +714,7 @@ fn solve_step_with(
         }
     };
     let pat = &pat.pattern;
-    let mut assembly_seconds = t0.elapsed().as_secs_f64();
-    let mut solve_seconds = 0.0;
+    cost.assembly_seconds += t0.elapsed().as_secs_f64();
 
     // Bossak-Newmark for a first-order (velocity) system: a^{n+1} = (u^{n+1} - u^n)/(gamma dt)
     // - (1 - gamma)/gamma a^n, inertia rho [(1 - alpha) a^{n+1} + alpha a^n].
@@ -657,6 +746,7 @@ fn solve_step_with(
     // With the yield stress fixed for the step (lagged), the momentum balance is the
     // stationarity of a convex dissipation: a line search is well founded there.
     let line_searched = numerics.line_search && numerics.lag_yield_pressure;
+    let mut reused: Option<ReusedFactor> = None;
     let mut merit_scale: Option<Vec<f64>> = None;
     let mut merit_last: Option<f64> = None;
     while iterations < cap {
@@ -771,46 +861,46 @@ fn solve_step_with(
         }
         let matrix = SparseColMat::new_from_argsort(pat.symbolic.clone(), &pat.argsort, &values)
             .map_err(|e| FemError::Linear(format!("{e:?}")))?;
-        assembly_seconds += ta.elapsed().as_secs_f64();
+        cost.assembly_seconds += ta.elapsed().as_secs_f64();
         let ts = Instant::now();
         let mut x = Mat::<f64>::from_fn(3 * n_nodes, 1, |i, _| rhs[i] * scale[i]);
-        match (&pat.lu, &pat.cholesky) {
-            (Some(symbolic_lu), _) => {
-                let lu = Lu::try_new_with_symbolic(symbolic_lu.clone(), matrix.as_ref())
-                    .map_err(|e| FemError::Linear(format!("{e:?}")))?;
-                lu.solve_in_place(x.as_mut());
+        // Only the LU is reused: the LDLT's numeric factorisation costs about what the
+        // GMRES iterations with an older one cost (9 ms against 10 of 0.8 ms at 3,400
+        // triangles on recorded A2.1 steps), the LU's two to ten times more.
+        if numerics.reuse_factorisation && pat.lu.is_some() {
+            // GMRES starts from the current iterate (scaled): near convergence its residual
+            // is small already.
+            let guess: Vec<f64> = (0..3 * n_nodes)
+                .map(|d| {
+                    if is_fixed(d) {
+                        0.0
+                    } else if d % 3 == 2 {
+                        pressure[d / 3] / scale[d]
+                    } else {
+                        velocity[d / 3][d % 3] / scale[d]
+                    }
+                })
+                .collect();
+            let rhs_scaled: Vec<f64> = (0..3 * n_nodes).map(|d| x[(d, 0)]).collect();
+            let solved = solve_reusing(&mut reused, pat, &matrix, &scale, &rhs_scaled, guess)?;
+            cost.krylov_iterations += solved.krylov_iterations;
+            cost.factorisations += u32::from(solved.factorised);
+            for (d, v) in solved.x.into_iter().enumerate() {
+                x[(d, 0)] = v;
             }
-            (None, Some(chol)) => {
-                let par = faer::get_global_parallelism();
-                let mut values = vec![0.0f64; chol.len_val()];
-                let mut mem = MemBuffer::new(
-                    chol.factorize_numeric_ldlt_scratch::<f64>(par, Default::default()),
-                );
-                let ldlt = chol
-                    .factorize_numeric_ldlt::<f64>(
-                        &mut values,
-                        matrix.as_ref(),
-                        faer::Side::Lower,
-                        LdltRegularization::default(),
-                        par,
-                        MemStack::new(&mut mem),
-                        Default::default(),
-                    )
-                    .map_err(|e| FemError::Linear(format!("LDLT: {e:?}")))?;
-                let mut mem = MemBuffer::new(chol.solve_in_place_scratch::<f64>(1, par));
-                ldlt.solve_in_place_with_conj(
-                    faer::Conj::No,
-                    x.as_mut(),
-                    par,
-                    MemStack::new(&mut mem),
-                );
+        } else {
+            let factor = Factor::new(pat, &matrix)?;
+            cost.factorisations += 1;
+            let mut v: Vec<f64> = (0..3 * n_nodes).map(|d| x[(d, 0)]).collect();
+            factor.solve_in_place(pat, &mut v);
+            for (d, vd) in v.into_iter().enumerate() {
+                x[(d, 0)] = vd;
             }
-            (None, None) => return Err(FemError::Linear("no factorisation prepared".into())),
         }
         for i in 0..3 * n_nodes {
             x[(i, 0)] *= scale[i];
         }
-        solve_seconds += ts.elapsed().as_secs_f64();
+        cost.solve_seconds += ts.elapsed().as_secs_f64();
 
         let new_velocity: Vec<[f64; 2]> = (0..n_nodes)
             .map(|i| [x[(dof(i, 0), 0)], x[(dof(i, 1), 0)]])
@@ -855,8 +945,8 @@ fn solve_step_with(
         change = change_u.max(change_p);
         if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
             eprintln!(
-                "picard {iterations}: du {change_u:.3e} dp {change_p:.3e} relaxation {relaxation} ({:?}, solve {solve_seconds:.3} s, assembly {assembly_seconds:.3} s)",
-                numerics.linear_solver
+                "picard {iterations}: du {change_u:.3e} dp {change_p:.3e} relaxation {relaxation} ({:?}, solve {:.3} s, assembly {:.3} s)",
+                numerics.linear_solver, cost.solve_seconds, cost.assembly_seconds
             );
         }
         // The lagged attempts take a line search (`Numerics::line_search`); the others
@@ -1020,9 +1110,303 @@ fn solve_step_with(
         iterations,
         fallback: 0,
         change,
-        assembly_seconds,
-        solve_seconds,
+        assembly_seconds: cost.assembly_seconds,
+        solve_seconds: cost.solve_seconds,
+        attempts: Vec::new(),
+        krylov_iterations: cost.krylov_iterations,
+        factorisations: cost.factorisations,
     })
+}
+
+/// GMRES iterations beyond which the factorisation reused by [`solve_reusing`] is made
+/// anew at the next Newton iteration (the matrix has moved away from it).
+pub const KRYLOV_REFACTOR: u32 = 12;
+/// GMRES iterations after which a solve with the reused factorisation gives up and
+/// factorises the current matrix instead (20 solves with the factors cost about one LU
+/// factorisation at 3,400 triangles).
+const KRYLOV_MAX: usize = 20;
+/// GMRES ends when the residual is this fraction of the residual of its starting guess
+/// (the current Newton iterate). The step it gives is then accurate to this fraction of
+/// its own size, far inside the convergence test on the change (1e-4 by default).
+const KRYLOV_REDUCTION: f64 = 1e-6;
+/// The longest run of Newton iterations that factorise directly after failed GMRES solves.
+const KRYLOV_BACKOFF_MAX: u32 = 8;
+
+/// A numeric factorisation of a scaled system matrix: the pivoting LU, or the values of
+/// the LDL^T factor (its symbolic part is the pattern's).
+enum Factor {
+    Lu(Box<Lu<usize, f64>>),
+    Ldlt(Vec<f64>),
+}
+
+impl Factor {
+    fn new(pat: &Pattern, matrix: &SparseColMat<usize, f64>) -> Result<Self, FemError> {
+        match (&pat.lu, &pat.cholesky) {
+            (Some(symbolic_lu), _) => {
+                Lu::try_new_with_symbolic(symbolic_lu.clone(), matrix.as_ref())
+                    .map(|lu| Factor::Lu(Box::new(lu)))
+                    .map_err(|e| FemError::Linear(format!("{e:?}")))
+            }
+            (None, Some(chol)) => {
+                let par = faer::get_global_parallelism();
+                let mut values = vec![0.0f64; chol.len_val()];
+                let mut mem = MemBuffer::new(
+                    chol.factorize_numeric_ldlt_scratch::<f64>(par, Default::default()),
+                );
+                chol.factorize_numeric_ldlt::<f64>(
+                    &mut values,
+                    matrix.as_ref(),
+                    faer::Side::Lower,
+                    LdltRegularization::default(),
+                    par,
+                    MemStack::new(&mut mem),
+                    Default::default(),
+                )
+                .map_err(|e| FemError::Linear(format!("LDLT: {e:?}")))?;
+                Ok(Factor::Ldlt(values))
+            }
+            (None, None) => Err(FemError::Linear("no factorisation prepared".into())),
+        }
+    }
+
+    /// v <- A^-1 v.
+    fn solve_in_place(&self, pat: &Pattern, v: &mut [f64]) {
+        let n = v.len();
+        let rhs = faer::MatMut::from_column_major_slice_mut(v, n, 1);
+        match (self, &pat.cholesky) {
+            (Factor::Lu(lu), _) => lu.solve_in_place(rhs),
+            (Factor::Ldlt(values), Some(chol)) => {
+                let par = faer::get_global_parallelism();
+                let mut mem = MemBuffer::new(chol.solve_in_place_scratch::<f64>(1, par));
+                LdltRef::new(chol, values).solve_in_place_with_conj(
+                    faer::Conj::No,
+                    rhs,
+                    par,
+                    MemStack::new(&mut mem),
+                );
+            }
+            // Not reached: an LDLT factor is only made from a pattern with a Cholesky
+            // symbolic factorisation, and a pattern is not swapped within an attempt.
+            (Factor::Ldlt(_), None) => v.fill(f64::NAN),
+        }
+    }
+}
+
+/// A factorisation of an earlier Newton iteration's scaled matrix, with its diagonal
+/// scaling. After a GMRES solve fails (the matrix changes fast, as in a diverging attempt)
+/// the next `skip` iterations factorise directly instead of trying GMRES first; `backoff`
+/// doubles that count at each failure in a row (up to [`KRYLOV_BACKOFF_MAX`]) and a GMRES
+/// success resets it.
+struct ReusedFactor {
+    factor: Factor,
+    scale: Vec<f64>,
+    skip: u32,
+    backoff: u32,
+}
+
+/// What [`solve_reusing`] did.
+struct ReusedSolve {
+    x: Vec<f64>,
+    krylov_iterations: u32,
+    factorised: bool,
+}
+
+/// Solve the scaled system `matrix x = rhs`, by GMRES preconditioned with the factorisation
+/// of an earlier iteration if there is one, else (or if GMRES does not converge within
+/// [`KRYLOV_MAX`] iterations) with a fresh factorisation, which is kept for the next
+/// iterations.
+///
+/// The reused factors are those of S_o = D_o A_o D_o; the current matrix is S = D A D with
+/// another scaling D. With A near A_o, S ~ E S_o E, E = D D_o^-1, so the preconditioner is
+/// E^-1 S_o^-1 E^-1.
+fn solve_reusing(
+    reused: &mut Option<ReusedFactor>,
+    pat: &Pattern,
+    matrix: &SparseColMat<usize, f64>,
+    scale: &[f64],
+    rhs: &[f64],
+    guess: Vec<f64>,
+) -> Result<ReusedSolve, FemError> {
+    let mut krylov_iterations = 0;
+    let mut backoff = 0;
+    if let Some(f) = reused.as_mut().filter(|f| f.skip > 0) {
+        f.skip -= 1;
+        backoff = f.backoff;
+    } else if let Some(f) = reused.as_ref() {
+        let ratio: Vec<f64> = scale.iter().zip(&f.scale).map(|(d, d0)| d / d0).collect();
+        let precondition = |v: &mut [f64]| {
+            for (vi, e) in v.iter_mut().zip(&ratio) {
+                *vi /= e;
+            }
+            f.factor.solve_in_place(pat, v);
+            for (vi, e) in v.iter_mut().zip(&ratio) {
+                *vi /= e;
+            }
+        };
+        let (x, its, converged) = gmres(
+            |v, out| sparse_matvec(matrix, v, out),
+            precondition,
+            rhs,
+            guess,
+            KRYLOV_REDUCTION,
+            KRYLOV_MAX,
+        );
+        krylov_iterations = its;
+        backoff = f.backoff;
+        if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
+            eprintln!("  GMRES: {its} iterations, converged {converged}");
+        }
+        if converged && x.iter().all(|v| v.is_finite()) {
+            if its > KRYLOV_REFACTOR {
+                *reused = None;
+            } else if let Some(f) = reused.as_mut() {
+                f.backoff = 0;
+            }
+            return Ok(ReusedSolve {
+                x,
+                krylov_iterations,
+                factorised: false,
+            });
+        }
+    }
+    let factor = Factor::new(pat, matrix)?;
+    let mut x = rhs.to_vec();
+    factor.solve_in_place(pat, &mut x);
+    // A direct solve after a failed GMRES one starts (or lengthens) the backoff.
+    let failed = krylov_iterations > 0;
+    let (skip, backoff) = match (failed, reused.as_ref()) {
+        (true, _) => {
+            let b = (2 * backoff).clamp(1, KRYLOV_BACKOFF_MAX);
+            (b, b)
+        }
+        (false, Some(f)) => (f.skip, f.backoff),
+        (false, None) => (0, 0),
+    };
+    *reused = Some(ReusedFactor {
+        factor,
+        scale: scale.to_vec(),
+        skip,
+        backoff,
+    });
+    Ok(ReusedSolve {
+        x,
+        krylov_iterations,
+        factorised: true,
+    })
+}
+
+/// out = A v for a compressed sparse column matrix.
+fn sparse_matvec(a: &SparseColMat<usize, f64>, v: &[f64], out: &mut [f64]) {
+    out.fill(0.0);
+    let a = a.as_ref();
+    let col_ptr = a.symbolic().col_ptr();
+    let row_idx = a.symbolic().row_idx();
+    let val = a.val();
+    for (j, &vj) in v.iter().enumerate() {
+        if vj != 0.0 {
+            for k in col_ptr[j]..col_ptr[j + 1] {
+                out[row_idx[k]] += val[k] * vj;
+            }
+        }
+    }
+}
+
+/// Right-preconditioned GMRES (no restart) for A x = b from the guess x0: minimises the
+/// residual over x0 + M^-1 K_k(A M^-1, r0), modified Gram-Schmidt, Givens rotations.
+/// Ends when |r| <= reduction |r0| (or |r| <= 1e-14 |b|), or after `max_iterations`.
+/// Returns (x, iterations, converged).
+fn gmres(
+    apply: impl Fn(&[f64], &mut [f64]),
+    precondition: impl Fn(&mut [f64]),
+    b: &[f64],
+    mut x: Vec<f64>,
+    reduction: f64,
+    max_iterations: usize,
+) -> (Vec<f64>, u32, bool) {
+    let n = b.len();
+    let dot = |a: &[f64], c: &[f64]| a.iter().zip(c).map(|(p, q)| p * q).sum::<f64>();
+    let mut r = vec![0.0; n];
+    apply(&x, &mut r);
+    for (ri, bi) in r.iter_mut().zip(b) {
+        *ri = bi - *ri;
+    }
+    let beta = dot(&r, &r).sqrt();
+    let b_norm = dot(b, b).sqrt();
+    let target = (reduction * beta).max(1e-14 * b_norm);
+    if !(beta > target) {
+        return (x, 0, beta.is_finite());
+    }
+    let mut basis: Vec<Vec<f64>> = vec![r.iter().map(|v| v / beta).collect()];
+    // Hessenberg columns (rotated), the rotations and the rotated right-hand side.
+    let mut h: Vec<Vec<f64>> = Vec::new();
+    let mut rotations: Vec<(f64, f64)> = Vec::new();
+    let mut g = vec![beta];
+    let mut converged = false;
+    let mut z = vec![0.0; n];
+    let mut w = vec![0.0; n];
+    for k in 0..max_iterations {
+        z.copy_from_slice(&basis[k]);
+        precondition(&mut z);
+        apply(&z, &mut w);
+        let mut col = vec![0.0; k + 2];
+        for (i, v) in basis.iter().enumerate() {
+            let hik = dot(&w, v);
+            col[i] = hik;
+            for (wj, vj) in w.iter_mut().zip(v) {
+                *wj -= hik * vj;
+            }
+        }
+        let norm = dot(&w, &w).sqrt();
+        col[k + 1] = norm;
+        for (i, &(c, s)) in rotations.iter().enumerate() {
+            let (a, d) = (col[i], col[i + 1]);
+            col[i] = c * a + s * d;
+            col[i + 1] = -s * a + c * d;
+        }
+        let (a, d) = (col[k], col[k + 1]);
+        let rho = a.hypot(d);
+        let (c, s) = if rho > 0.0 {
+            (a / rho, d / rho)
+        } else {
+            (1.0, 0.0)
+        };
+        col[k] = rho;
+        col[k + 1] = 0.0;
+        rotations.push((c, s));
+        g.push(-s * g[k]);
+        g[k] *= c;
+        h.push(col);
+        let residual = g[k + 1].abs();
+        if !residual.is_finite() {
+            return (x, k as u32 + 1, false);
+        }
+        if residual <= target || !(norm > 0.0) {
+            converged = true;
+            break;
+        }
+        basis.push(w.iter().map(|v| v / norm).collect());
+    }
+    // Back substitution for the coefficients, then x += M^-1 (V y).
+    let m = h.len();
+    let mut y = vec![0.0; m];
+    for i in (0..m).rev() {
+        let mut sum = g[i];
+        for (j, yj) in y.iter().enumerate().skip(i + 1) {
+            sum -= h[j][i] * yj;
+        }
+        y[i] = sum / h[i][i];
+    }
+    let mut update = vec![0.0; n];
+    for (v, yj) in basis.iter().zip(&y) {
+        for (u, vi) in update.iter_mut().zip(v) {
+            *u += yj * vi;
+        }
+    }
+    precondition(&mut update);
+    for (xi, u) in x.iter_mut().zip(&update) {
+        *xi += u;
+    }
+    (x, m as u32, converged)
 }
 
 /// The scaled residual norm |D (K(x) x - f(x))| of the Picard form of the discrete equations
@@ -1306,5 +1690,131 @@ pub fn rest_pressure(
         Ok(p)
     } else {
         Err(FemError::NonFinite { nodes: bad })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{gmres, sparse_matvec};
+    use faer::sparse::{SparseColMat, Triplet};
+
+    /// A non-symmetric, diagonally dominant tridiagonal matrix with a convection-like skew
+    /// part, and its dense form.
+    fn skew_tridiagonal(n: usize) -> (SparseColMat<usize, f64>, Vec<Vec<f64>>) {
+        let mut dense = vec![vec![0.0; n]; n];
+        let mut triplets = Vec::new();
+        for i in 0..n {
+            let mut put = |j: usize, v: f64| {
+                dense[i][j] = v;
+                triplets.push(Triplet::new(i, j, v));
+            };
+            put(i, 4.0 + (i % 3) as f64);
+            if i > 0 {
+                put(i - 1, -1.5);
+            }
+            if i + 1 < n {
+                put(i + 1, -0.5);
+            }
+        }
+        let a = SparseColMat::try_new_from_triplets(n, n, &triplets).unwrap();
+        (a, dense)
+    }
+
+    fn residual(dense: &[Vec<f64>], x: &[f64], b: &[f64]) -> f64 {
+        dense
+            .iter()
+            .zip(b)
+            .map(|(row, bi)| {
+                let ax: f64 = row.iter().zip(x).map(|(a, xj)| a * xj).sum();
+                (ax - bi).powi(2)
+            })
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    /// Unpreconditioned GMRES on n = 40 reaches the requested reduction of the residual of
+    /// its guess; with n iterations allowed it is a direct method (Krylov space = R^n).
+    #[test]
+    fn gmres_reduces_the_residual_as_asked() {
+        let n = 40;
+        let (a, dense) = skew_tridiagonal(n);
+        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
+        let guess = vec![0.0; n];
+        let r0 = residual(&dense, &guess, &b);
+        let (x, its, converged) = gmres(
+            |v, out| sparse_matvec(&a, v, out),
+            |_| {},
+            &b,
+            guess,
+            1e-10,
+            n,
+        );
+        let r = residual(&dense, &x, &b);
+        assert!(converged, "after {its} iterations");
+        assert!(r <= 1.01e-10 * r0, "residual {r:.3e} of {r0:.3e}");
+        assert!(its < n as u32, "{its}");
+    }
+
+    /// With the exact inverse as preconditioner (here: the matrix is diagonal, and so is
+    /// its inverse) GMRES converges in one iteration; a guess that solves the system takes
+    /// none.
+    #[test]
+    fn gmres_with_the_exact_preconditioner_takes_one_iteration() {
+        let n = 25;
+        let diag: Vec<f64> = (0..n).map(|i| 1.0 + i as f64).collect();
+        let triplets: Vec<Triplet<usize, usize, f64>> =
+            (0..n).map(|i| Triplet::new(i, i, diag[i])).collect();
+        let a = SparseColMat::try_new_from_triplets(n, n, &triplets).unwrap();
+        let b: Vec<f64> = (0..n).map(|i| 1.0 - 0.1 * i as f64).collect();
+        let precondition = |v: &mut [f64]| {
+            for (vi, d) in v.iter_mut().zip(&diag) {
+                *vi /= d;
+            }
+        };
+        let (x, its, converged) = gmres(
+            |v, out| sparse_matvec(&a, v, out),
+            precondition,
+            &b,
+            vec![0.0; n],
+            1e-12,
+            10,
+        );
+        assert!(converged);
+        assert_eq!(its, 1);
+        for i in 0..n {
+            assert!((x[i] - b[i] / diag[i]).abs() < 1e-14, "{i}");
+        }
+        let exact: Vec<f64> = (0..n).map(|i| b[i] / diag[i]).collect();
+        let (_, its, converged) = gmres(
+            |v, out| sparse_matvec(&a, v, out),
+            precondition,
+            &b,
+            exact,
+            1e-12,
+            10,
+        );
+        assert!(converged);
+        assert_eq!(its, 0);
+    }
+
+    /// A budget too small for the reduction reports no convergence (the caller then
+    /// factorises), and still returns the best iterate of that space.
+    #[test]
+    fn gmres_reports_a_budget_too_small() {
+        let n = 40;
+        let (a, dense) = skew_tridiagonal(n);
+        let b = vec![1.0; n];
+        let r0 = residual(&dense, &vec![0.0; n], &b);
+        let (x, its, converged) = gmres(
+            |v, out| sparse_matvec(&a, v, out),
+            |_| {},
+            &b,
+            vec![0.0; n],
+            1e-14,
+            3,
+        );
+        assert!(!converged);
+        assert_eq!(its, 3);
+        assert!(residual(&dense, &x, &b) < r0);
     }
 }

@@ -326,3 +326,40 @@ fn the_line_search_takes_the_last_halving_step_whole() {
     assert_eq!(last.fallbacks, 1);
     assert!(last.picard_iterations < 60, "{}", last.picard_iterations);
 }
+
+/// Reusing the LU (GMRES preconditioned with an earlier iteration's factors) changes the
+/// cost of the iterations, not the iteration: on the recorded near-yield A1 step both take
+/// the same attempts to the same solution, within the iteration tolerance (1e-3 of the
+/// largest speed here), with a fraction of the factorisations (measured: 30 iterations
+/// both, 4 of them LDLT; factorisations 30 and 10, with 195 GMRES iterations; the largest
+/// velocity difference 1.9e-12 m/s).
+#[test]
+fn reusing_the_lu_solves_the_same_step_with_fewer_factorisations() {
+    let run = |reuse: bool| recorded_step(&[("reuse_factorisation", reuse.into())]);
+    let (reused, fresh) = (run(true), run(false));
+    let (r, f) = (reported(&reused), reported(&fresh));
+    eprintln!(
+        "factorisations: reused {} (GMRES iterations {}), fresh {}",
+        r.factorisations, r.krylov_iterations, f.factorisations
+    );
+    assert_eq!(f.krylov_iterations, 0);
+    assert_eq!(f.factorisations, f.picard_iterations);
+    assert_eq!((r.substeps, f.substeps), (1, 1));
+    assert_eq!((r.fallbacks, f.fallbacks), (0, 0));
+    assert!(
+        r.picard_iterations.abs_diff(f.picard_iterations) <= 2,
+        "{} against {}",
+        r.picard_iterations,
+        f.picard_iterations
+    );
+    assert!(
+        3 * r.factorisations <= f.factorisations,
+        "{} against {}",
+        r.factorisations,
+        f.factorisations
+    );
+    let difference = largest_difference(&reused, &fresh);
+    let speed = largest_speed(&fresh);
+    eprintln!("largest speed {speed:.4e} m/s, largest difference {difference:.3e} m/s");
+    assert!(difference < 1e-3 * speed, "{difference} against {speed}");
+}
