@@ -144,6 +144,10 @@ pub struct Body {
     /// implicit failure, doubled (up to 8 times that) each time the implicit retry at its end
     /// fails again; 0 once an implicit step converges.
     pub lagged_period: u32,
+    /// The next step leaves out the cheap LDLT attempt: the last one did not converge there
+    /// and needed more than [`NEAR_REST_ITERATIONS`] in the one that did (see
+    /// `fem::StepStart::skip_ldlt`).
+    pub skip_ldlt_attempt: bool,
     pub last: StepStats,
     /// The area the body must keep [m2] (its initial area, less what left the bounding box).
     pub target_area: f64,
@@ -193,6 +197,7 @@ impl Body {
             remesh_count: 0,
             step_count: 0,
             lagged_steps_left: 0,
+            skip_ldlt_attempt: false,
             lagged_period: 0,
             last: StepStats::default(),
             target_area: 0.0,
@@ -431,14 +436,19 @@ impl Body {
         // next steps start lagged, then the implicit one is tried again
         // (`next_lagged_countdown`).
         let start_lagged = self.lagged_steps_left > 0 && !numerics.lag_yield_pressure;
+        let start = fem::StepStart {
+            lagged: start_lagged,
+            skip_ldlt: self.skip_ldlt_attempt,
+        };
         let sol = fem::solve_step_cached(
             &problem,
             &prev,
             &numerics,
             dt,
-            start_lagged,
+            start,
             &mut self.solver_cache,
         )?;
+        self.skip_ldlt_attempt = skips_ldlt_next(&sol.attempts);
         (self.lagged_period, self.lagged_steps_left) = next_lagged_countdown(
             self.lagged_period,
             self.lagged_steps_left,
@@ -851,6 +861,30 @@ impl BodyConfig {
     }
 }
 
+/// A step converged by implicit Newton in this many iterations or fewer is a body near rest,
+/// where the cheap LDLT attempt converges again.
+pub const NEAR_REST_ITERATIONS: u32 = 3;
+
+/// Whether the step after one with these attempts leaves out the cheap LDLT attempt: yes
+/// when the LDLT attempt did not converge (or was left out) and the attempt that did needed
+/// more than [`NEAR_REST_ITERATIONS`] (a flowing body), no after an LDLT success or a quick
+/// Newton one (a body coming to rest).
+fn skips_ldlt_next(attempts: &[fem::AttemptRecord]) -> bool {
+    match attempts.last() {
+        Some(a) if a.kind == fem::AttemptKind::Ldlt => false,
+        Some(a)
+            if matches!(
+                a.kind,
+                fem::AttemptKind::Newton | fem::AttemptKind::AdaptiveNewton
+            ) && a.iterations <= NEAR_REST_ITERATIONS =>
+        {
+            false
+        }
+        Some(_) => true,
+        None => false,
+    }
+}
+
 /// Iterations per kind of attempt.
 fn attempt_iterations(attempts: &[fem::AttemptRecord]) -> [u32; fem::ATTEMPT_KINDS] {
     let mut n = [0; fem::ATTEMPT_KINDS];
@@ -888,7 +922,52 @@ fn next_lagged_countdown(
 
 #[cfg(test)]
 mod tests {
-    use super::next_lagged_countdown;
+    use super::{next_lagged_countdown, skips_ldlt_next, NEAR_REST_ITERATIONS};
+    use crate::fem::{AttemptKind, AttemptRecord};
+
+    fn attempt(kind: AttemptKind, iterations: u32, converged: bool) -> AttemptRecord {
+        AttemptRecord {
+            kind,
+            iterations,
+            converged,
+        }
+    }
+
+    #[test]
+    fn the_ldlt_attempt_is_left_out_while_the_body_flows() {
+        use AttemptKind::*;
+        // Converged in the LDLT attempt: keep it.
+        assert!(!skips_ldlt_next(&[attempt(Ldlt, 2, true)]));
+        // LDLT failed, Newton needed many iterations: a flowing body, leave it out.
+        assert!(skips_ldlt_next(&[
+            attempt(Ldlt, 4, false),
+            attempt(Newton, 12, true)
+        ]));
+        // Left out, and Newton still needs many: still out.
+        assert!(skips_ldlt_next(&[attempt(Newton, 12, true)]));
+        assert!(skips_ldlt_next(&[
+            attempt(Newton, 11, false),
+            attempt(AdaptiveNewton, 30, true)
+        ]));
+        // Lagged solutions come from a body the implicit attempts could not converge.
+        assert!(skips_ldlt_next(&[
+            attempt(Newton, 11, false),
+            attempt(AdaptiveNewton, 20, false),
+            attempt(Lagged, 14, true)
+        ]));
+        // A quick Newton success: the body comes to rest, try LDLT again.
+        assert!(!skips_ldlt_next(&[attempt(
+            Newton,
+            NEAR_REST_ITERATIONS,
+            true
+        )]));
+        assert!(skips_ldlt_next(&[attempt(
+            Newton,
+            NEAR_REST_ITERATIONS + 1,
+            true
+        )]));
+        assert!(!skips_ldlt_next(&[]));
+    }
 
     #[test]
     fn lagged_period_backs_off_and_ends_on_an_implicit_success() {

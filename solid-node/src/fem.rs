@@ -463,7 +463,9 @@ fn pattern(
 /// With [`LinearSolver::Auto`] the lagged attempts 3 and 4 run on LDLT (the lagged system
 /// has no d mu_app / d p' term), and on LU if LDLT breaks down.
 ///
-/// A body that is failing (`start_lagged`) takes 0 and 3 lagged, then 3, 2, 1, 4.
+/// A body that is failing (`start.lagged`) takes 0 and 3 lagged, then 3, 2, 1, 4.
+/// `start.skip_ldlt` leaves out attempt 0 (a flowing body, where it does not converge in its
+/// iterations: see [`StepStart`]).
 ///
 /// The iteration count reported is the total over the attempts; `fallback` is 1 when a
 /// lagged attempt (3 or 4) gave the solution where the configuration asked for an implicit
@@ -479,25 +481,38 @@ pub fn solve_step(
         prev,
         numerics,
         dt,
-        false,
+        StepStart::default(),
         &mut PatternCache::default(),
     )
+}
+
+/// How a step starts its attempts, from what the steps before it needed (`Body` keeps it in
+/// the state, so a restored run continues identically).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StepStart {
+    /// Put the lagged attempt first (see `Numerics::lagged_steps_after_failure`).
+    pub lagged: bool,
+    /// Leave out the cheap LDLT attempt (0) of `Auto`. A flowing body spends its 4
+    /// iterations there without converging, a third of a typical sliding A2.1 step (4 of
+    /// 16 iterations, at about LU's price per iteration once the LU is reused), before the
+    /// LU attempt that converges.
+    pub skip_ldlt: bool,
 }
 
 /// [`solve_step`] reusing the sparsity patterns and symbolic factorisations of the last call
 /// when the mesh is the same (most steps: a body remeshes only when it has distorted). If the
 /// LDLT factorisation (no pivoting) breaks down or gives non-finite values, the step is
-/// redone with the pivoting LU. `start_lagged` puts the lagged attempt before the implicit
-/// one (a body that is failing: the implicit iteration failed on a step before).
+/// redone with the pivoting LU. `start` chooses the first attempts from what the steps
+/// before needed.
 pub fn solve_step_cached(
     problem: &Problem,
     prev: &Previous,
     numerics: &Numerics,
     dt: f64,
-    start_lagged: bool,
+    start: StepStart,
     cache: &mut PatternCache,
 ) -> Result<Solution, FemError> {
-    match solve_step_attempts(problem, prev, numerics, dt, start_lagged, cache) {
+    match solve_step_attempts(problem, prev, numerics, dt, start, cache) {
         Err(FemError::Linear(_) | FemError::NonFinite { .. })
             if numerics.linear_solver == LinearSolver::Ldlt =>
         {
@@ -505,7 +520,7 @@ pub fn solve_step_cached(
                 linear_solver: LinearSolver::Lu,
                 ..*numerics
             };
-            solve_step_attempts(problem, prev, &lu, dt, start_lagged, cache)
+            solve_step_attempts(problem, prev, &lu, dt, start, cache)
         }
         other => other,
     }
@@ -516,7 +531,7 @@ fn solve_step_attempts(
     prev: &Previous,
     numerics: &Numerics,
     dt: f64,
-    start_lagged: bool,
+    start: StepStart,
     cache: &mut PatternCache,
 ) -> Result<Solution, FemError> {
     let auto = numerics.linear_solver == LinearSolver::Auto;
@@ -548,13 +563,15 @@ fn solve_step_attempts(
         adaptive_newton_weight: true,
         ..lagged
     };
-    let (first, rest) = if start_lagged {
+    let (first, rest) = if start.lagged {
         (lagged, [lagged_adaptive, implicit_adaptive, implicit])
     } else {
         (implicit, [implicit, implicit_adaptive, lagged_adaptive])
     };
     let mut attempts = Vec::with_capacity(6);
-    if auto {
+    // Whether attempts[0] is the cheap LDLT attempt.
+    let cheap = auto && !start.skip_ldlt;
+    if cheap {
         // The cheap attempt keeps the damping even when it is lagged: a step that plain
         // Newton converges in 5 iterations takes about 20 with the line search, whose
         // residual test holds back full steps that would have converged.
@@ -582,9 +599,9 @@ fn solve_step_attempts(
     let mut records = Vec::with_capacity(attempts.len());
     let mut cost = Cost::default();
     for (k, attempt) in attempts.iter().enumerate() {
-        let kind = AttemptKind::of(attempt, auto && k == 0);
+        let kind = AttemptKind::of(attempt, cheap && k == 0);
         let picard = attempt.picard_before_newton == u32::MAX;
-        let extension = if auto && k == 0 {
+        let extension = if cheap && k == 0 {
             Some(Extension {
                 max_iterations: numerics.picard_max_iterations,
                 contraction: numerics.auto_ldlt_contraction,
@@ -603,7 +620,7 @@ fn solve_step_attempts(
         };
         let mut result = solve_step_with(problem, prev, attempt, dt, extension, cache, &mut cost);
         if auto
-            && k > 0
+            && !(cheap && k == 0)
             && attempt.linear_solver == LinearSolver::Ldlt
             && matches!(
                 result,
@@ -650,7 +667,7 @@ fn solve_step_attempts(
                 });
             }
             // The cheap LDLT attempt of `Auto` breaking down is no reason to stop.
-            Err(e @ (FemError::Linear(_) | FemError::NonFinite { .. })) if auto && k == 0 => {
+            Err(e @ (FemError::Linear(_) | FemError::NonFinite { .. })) if cheap && k == 0 => {
                 if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
                     eprintln!("LDLT attempt: {e}");
                 }

@@ -97,6 +97,7 @@ pub fn encode(b: &Body, time: f64) -> Vec<u8> {
     // Appended after the first version of the format: a state without it reads as 0.
     w.u64(u64::from(b.lagged_steps_left));
     w.u64(u64::from(b.lagged_period));
+    w.u64(u64::from(b.skip_ldlt_attempt));
     w.0
 }
 
@@ -153,6 +154,11 @@ pub fn decode(body: &mut Body, bytes: &[u8]) -> Result<f64, String> {
     };
     b.lagged_steps_left = appended()?;
     b.lagged_period = appended()?;
+    b.skip_ldlt_attempt = match appended()? {
+        0 => false,
+        1 => true,
+        v => return Err(format!("solid state: LDLT attempt flag {v} is not 0 or 1")),
+    };
     let per_node = [
         b.initial.len(),
         b.velocity.len(),

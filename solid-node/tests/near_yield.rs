@@ -8,6 +8,7 @@
 use schemas::Model;
 use solid_node::body::StepStats;
 use solid_node::component::SolidModel;
+use solid_node::fem::AttemptKind;
 
 const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
 
@@ -362,4 +363,31 @@ fn reusing_the_lu_solves_the_same_step_with_fewer_factorisations() {
     let speed = largest_speed(&fresh);
     eprintln!("largest speed {speed:.4e} m/s, largest difference {difference:.3e} m/s");
     assert!(difference < 1e-3 * speed, "{difference} against {speed}");
+}
+
+/// After a step that the cheap LDLT attempt did not converge and Newton needed many
+/// iterations for (the recorded near-yield A1 step: 4 LDLT, then 26 Newton), the next step
+/// leaves the LDLT attempt out; the flag is in the state, so a restored model takes the
+/// next step identically.
+#[test]
+fn a_flowing_body_leaves_out_the_ldlt_attempt_and_a_restored_one_too() {
+    let mut model = recorded_step(&[]);
+    let first = reported(&model);
+    assert_eq!(first.converged_by, Some(AttemptKind::Newton));
+    assert_eq!(first.attempt_iterations[AttemptKind::Ldlt as usize], 4);
+    assert!(model.body().unwrap().skip_ldlt_attempt);
+    let saved = model.get_state().unwrap();
+    let text = std::fs::read_to_string(format!("{DATA}/a1_near_yield_params.json")).unwrap();
+    let params: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let mut restored = SolidModel::new();
+    restored.instantiate(&params).unwrap();
+    restored.enter_initialization(0.0, 300.0).unwrap();
+    restored.exit_initialization().unwrap();
+    restored.set_state(&saved).unwrap();
+    assert!(restored.body().unwrap().skip_ldlt_attempt);
+    model.do_step(52.1, 0.1).unwrap();
+    restored.do_step(52.1, 0.1).unwrap();
+    let second = reported(&model);
+    assert_eq!(second.attempt_iterations[AttemptKind::Ldlt as usize], 0);
+    assert_eq!(model.get_state().unwrap(), restored.get_state().unwrap());
 }
