@@ -3,6 +3,9 @@
 //! figures do not depend on the physics:
 //!
 //!     CARGO_TARGET_DIR=/work/target-solid cargo run -p solid-node --no-default-features --example solver_probe
+//!
+//! SUPERNODAL=1 forces faer's supernodal LDLT (the solid's choice); without it faer picks
+//! (simplicial at Case A's size).
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
@@ -69,7 +72,14 @@ fn main() {
             sym.as_ref(),
             Side::Lower,
             SymmetricOrdering::Amd,
-            CholeskySymbolicParams::default(),
+            CholeskySymbolicParams {
+                supernodal_flop_ratio_threshold: if std::env::var_os("SUPERNODAL").is_some() {
+                    faer::sparse::linalg::SupernodalThreshold::FORCE_SUPERNODAL
+                } else {
+                    faer::sparse::linalg::SupernodalThreshold::AUTO
+                },
+                ..Default::default()
+            },
         )
         .expect("symbolic LDLT");
         let ldlt_symbolic = t2.elapsed();

@@ -12,6 +12,7 @@ use faer::sparse::linalg::cholesky::{
     SymmetricOrdering,
 };
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{Pair, SparseColMat, SymbolicSparseColMat};
 use faer::Mat;
 use rayon::prelude::*;
@@ -357,7 +358,9 @@ fn dof(node: usize, comp: usize) -> usize {
 /// every Picard iteration of a step (the pattern depends on the mesh only).
 struct Pattern {
     symbolic: SymbolicSparseColMat<usize>,
-    argsort: faer::sparse::Argsort<usize>,
+    /// Where each entry of the assembly (the 81 of every element in turn, then one diagonal
+    /// entry per unknown) goes in the matrix's values: assembly adds into them directly.
+    slots: Vec<usize>,
     lu: Option<SymbolicLu<usize>>,
     cholesky: Option<SymbolicCholesky<usize>>,
 }
@@ -416,8 +419,22 @@ fn pattern(
     for d in 0..n {
         pairs.push(Pair::new(d, d));
     }
-    let (symbolic, argsort) = SymbolicSparseColMat::try_new_from_indices(n, n, &pairs)
+    let (symbolic, _) = SymbolicSparseColMat::try_new_from_indices(n, n, &pairs)
         .map_err(|e| FemError::Linear(format!("{e:?}")))?;
+    let slots = {
+        let col_ptr = symbolic.col_ptr();
+        let row_idx = symbolic.row_idx();
+        pairs
+            .iter()
+            .map(|p| {
+                let start = col_ptr[p.col];
+                let rows = &row_idx[start..col_ptr[p.col + 1]];
+                rows.binary_search(&p.row)
+                    .map(|k| start + k)
+                    .map_err(|_| FemError::Linear("entry missing from its pattern".into()))
+            })
+            .collect::<Result<Vec<usize>, FemError>>()?
+    };
     let (lu, cholesky) = match solver {
         LinearSolver::Lu | LinearSolver::Auto => (
             Some(
@@ -433,7 +450,14 @@ fn pattern(
                     symbolic.as_ref(),
                     faer::Side::Lower,
                     SymmetricOrdering::Amd,
-                    CholeskySymbolicParams::default(),
+                    // faer's automatic choice is the simplicial factorisation at Case A's
+                    // size (5,400 unknowns); the supernodal one is twice as fast there (3.7 ms
+                    // against 7.6-8.0 ms numeric, `examples/solver_probe` with SUPERNODAL=1),
+                    // and is what it chooses at Case B's.
+                    CholeskySymbolicParams {
+                        supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+                        ..Default::default()
+                    },
                 )
                 .map_err(|e| FemError::Linear(format!("{e:?}")))?,
             ),
@@ -441,7 +465,7 @@ fn pattern(
     };
     Ok(Pattern {
         symbolic,
-        argsort,
+        slots,
         lu,
         cholesky,
     })
@@ -815,7 +839,9 @@ fn solve_step_with(
                 )
             })
             .collect();
-        let mut values = Vec::with_capacity(81 * blocks.len() + 3 * n_nodes);
+        let mut values = vec![0.0; pat.symbolic.row_idx().len()];
+        // The entries come in the order of `Pattern::slots`.
+        let mut entry = 0;
         let mut rhs = vec![0.0; 3 * n_nodes];
         let is_fixed = |d: usize| {
             let node = d / 3;
@@ -867,17 +893,18 @@ fn solve_step_with(
                             } else {
                                 mat[r][3 * lj + cj] * scale[row] * scale[col]
                             };
-                            values.push(v);
+                            values[pat.slots[entry]] += v;
+                            entry += 1;
                         }
                     }
                 }
             }
         }
         for d in 0..3 * n_nodes {
-            values.push(if is_fixed(d) { 1.0 } else { 0.0 });
+            values[pat.slots[entry]] += if is_fixed(d) { 1.0 } else { 0.0 };
+            entry += 1;
         }
-        let matrix = SparseColMat::new_from_argsort(pat.symbolic.clone(), &pat.argsort, &values)
-            .map_err(|e| FemError::Linear(format!("{e:?}")))?;
+        let matrix = SparseColMat::new(pat.symbolic.clone(), values);
         cost.assembly_seconds += ta.elapsed().as_secs_f64();
         let ts = Instant::now();
         let mut x = Mat::<f64>::from_fn(3 * n_nodes, 1, |i, _| rhs[i] * scale[i]);
