@@ -885,6 +885,19 @@ fn skips_ldlt_next(attempts: &[fem::AttemptRecord]) -> bool {
     }
 }
 
+/// The iterations of a step by kind of attempt, for the step notes:
+/// "ldlt 4, newton 11, adaptive 29, lagged 6" (kinds with no iteration left out).
+pub fn attempt_summary(stats: &StepStats) -> String {
+    const NAMES: [&str; fem::ATTEMPT_KINDS] = ["ldlt", "newton", "adaptive", "lagged", "picard"];
+    let parts: Vec<String> = NAMES
+        .iter()
+        .zip(stats.attempt_iterations)
+        .filter(|(_, n)| *n > 0)
+        .map(|(name, n)| format!("{name} {n}"))
+        .collect();
+    parts.join(", ")
+}
+
 /// Iterations per kind of attempt.
 fn attempt_iterations(attempts: &[fem::AttemptRecord]) -> [u32; fem::ATTEMPT_KINDS] {
     let mut n = [0; fem::ATTEMPT_KINDS];
@@ -931,6 +944,19 @@ mod tests {
             iterations,
             converged,
         }
+    }
+
+    #[test]
+    fn the_step_note_names_the_iterations_of_each_attempt() {
+        let stats = super::StepStats {
+            attempt_iterations: [4, 11, 0, 6, 0],
+            ..Default::default()
+        };
+        assert_eq!(
+            super::attempt_summary(&stats),
+            "ldlt 4, newton 11, lagged 6"
+        );
+        assert_eq!(super::attempt_summary(&super::StepStats::default()), "");
     }
 
     #[test]

@@ -765,6 +765,9 @@ impl Model for SolidModel {
                         fallbacks = stats.fallbacks,
                         iterations = stats.picard_iterations,
                         discarded = stats.discarded_iterations,
+                        by_attempt = %crate::body::attempt_summary(&stats),
+                        factorisations = stats.factorisations,
+                        gmres = stats.krylov_iterations,
                         "solid step needed halving or the lagged-pressure fallback"
                     );
                 }

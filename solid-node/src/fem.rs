@@ -926,6 +926,10 @@ fn solve_step_with(
                 })
                 .collect();
             let rhs_scaled: Vec<f64> = (0..3 * n_nodes).map(|d| x[(d, 0)]).collect();
+            // An iterate that moved far since the factorisation has a matrix far from it.
+            if change * relaxation > KRYLOV_MOVE_LIMIT {
+                reused = None;
+            }
             let solved = solve_reusing(&mut reused, pat, &matrix, &scale, &rhs_scaled, guess)?;
             cost.krylov_iterations += solved.krylov_iterations;
             cost.factorisations += u32::from(solved.factorised);
@@ -1173,6 +1177,11 @@ const KRYLOV_MAX: usize = 20;
 /// (the current Newton iterate). The step it gives is then accurate to this fraction of
 /// its own size, far inside the convergence test on the change (1e-4 by default).
 const KRYLOV_REDUCTION: f64 = 1e-6;
+/// Past this relative move of the iterate in the last iteration (its change times the
+/// update length) the next iteration factorises instead of trying GMRES: on recorded A2.1
+/// steps GMRES with the last iteration's LU converged in 5-8 iterations after moves of
+/// 3e-2 and below, and failed after moves of 0.1-1 (diverging or zig-zagging attempts).
+const KRYLOV_MOVE_LIMIT: f64 = 0.1;
 /// The longest run of Newton iterations that factorise directly after failed GMRES solves.
 const KRYLOV_BACKOFF_MAX: u32 = 8;
 
