@@ -485,7 +485,8 @@ fn pattern(
 ///    the cap.
 ///
 /// With [`LinearSolver::Auto`] the lagged attempts 3 and 4 run on LDLT (the lagged system
-/// has no d mu_app / d p' term), and on LU if LDLT breaks down.
+/// has no d mu_app / d p' term), and on LU if LDLT breaks down. The LU attempts reuse their
+/// factorisation over their iterations ([`Numerics::reuse_factorisation`]).
 ///
 /// A body that is failing (`start.lagged`) takes 0 and 3 lagged, then 3, 2, 1, 4.
 /// `start.skip_ldlt` leaves out attempt 0 (a flowing body, where it does not converge in its
