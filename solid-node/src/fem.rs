@@ -908,7 +908,8 @@ fn solve_step_with(
         let matrix = SparseColMat::new(pat.symbolic.clone(), values);
         cost.assembly_seconds += ta.elapsed().as_secs_f64();
         let ts = Instant::now();
-        let mut x = Mat::<f64>::from_fn(3 * n_nodes, 1, |i, _| rhs[i] * scale[i]);
+        // The scaled right-hand side, solved in place into the scaled unknowns.
+        let mut x: Vec<f64> = (0..3 * n_nodes).map(|i| rhs[i] * scale[i]).collect();
         // Only the LU is reused: the LDLT's numeric factorisation costs about what the
         // GMRES iterations with an older one cost (9 ms against 10 of 0.8 ms at 3,400
         // triangles on recorded A2.1 steps), the LU's two to ten times more.
@@ -926,35 +927,26 @@ fn solve_step_with(
                     }
                 })
                 .collect();
-            let rhs_scaled: Vec<f64> = (0..3 * n_nodes).map(|d| x[(d, 0)]).collect();
             // An iterate that moved far since the factorisation has a matrix far from it.
             if change * relaxation > KRYLOV_MOVE_LIMIT {
                 reused = None;
             }
-            let solved = solve_reusing(&mut reused, pat, &matrix, &scale, &rhs_scaled, guess)?;
+            let solved = solve_reusing(&mut reused, pat, &matrix, &scale, &x, guess)?;
             cost.krylov_iterations += solved.krylov_iterations;
             cost.factorisations += u32::from(solved.factorised);
-            for (d, v) in solved.x.into_iter().enumerate() {
-                x[(d, 0)] = v;
-            }
+            x = solved.x;
         } else {
-            let factor = Factor::new(pat, &matrix)?;
+            Factor::new(pat, &matrix)?.solve_in_place(pat, &mut x);
             cost.factorisations += 1;
-            let mut v: Vec<f64> = (0..3 * n_nodes).map(|d| x[(d, 0)]).collect();
-            factor.solve_in_place(pat, &mut v);
-            for (d, vd) in v.into_iter().enumerate() {
-                x[(d, 0)] = vd;
-            }
         }
-        for i in 0..3 * n_nodes {
-            x[(i, 0)] *= scale[i];
+        for (xi, d) in x.iter_mut().zip(&scale) {
+            *xi *= d;
         }
         cost.solve_seconds += ts.elapsed().as_secs_f64();
 
-        let new_velocity: Vec<[f64; 2]> = (0..n_nodes)
-            .map(|i| [x[(dof(i, 0), 0)], x[(dof(i, 1), 0)]])
-            .collect();
-        let new_pressure: Vec<f64> = (0..n_nodes).map(|i| x[(dof(i, 2), 0)]).collect();
+        let new_velocity: Vec<[f64; 2]> =
+            (0..n_nodes).map(|i| [x[dof(i, 0)], x[dof(i, 1)]]).collect();
+        let new_pressure: Vec<f64> = (0..n_nodes).map(|i| x[dof(i, 2)]).collect();
         let bad: Vec<usize> = (0..n_nodes)
             .filter(|&i| {
                 !(new_velocity[i][0].is_finite()
