@@ -105,7 +105,8 @@ pub struct Steady {
     pub min_time_s: f64,
     /// The sensor heads, water balance and kinetic energy are compared over this window [s].
     pub window_s: f64,
-    /// Largest change of any sensor head over the window [m].
+    /// Largest drift of any sensor head over the window, beyond twice the drift's standard
+    /// error from the head's fluctuation [m] (`outputs::Report::is_steady`).
     pub head_tolerance_m: f64,
     /// Largest |inflow rate - outflow rate| / inflow rate over the window.
     pub flow_tolerance: f64,

@@ -193,9 +193,17 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             json,
         }) => {
             let dir = std::env::temp_dir().join(format!("dam-replay-{}", std::process::id()));
-            let r = replay::replay(&log, &role, with.as_deref(), &dir)
-                .map_err(anyhow::Error::msg)
-                .with_context(|| format!("replaying {} for role `{role}`", log.display()))?;
+            // The component's own log goes to `dir`: kept when the replay fails or the
+            // replies differ (and named), removed otherwise.
+            let keep_log = || eprintln!("the component's log is in {}", dir.display());
+            let r = match replay::replay(&log, &role, with.as_deref(), &dir) {
+                Ok(r) => r,
+                Err(e) => {
+                    keep_log();
+                    return Err(anyhow::Error::msg(e))
+                        .with_context(|| format!("replaying {} for role `{role}`", log.display()));
+                }
+            };
             if json {
                 println!("{}", serde_json::to_string_pretty(&r)?);
             } else {
@@ -210,6 +218,12 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
                     "replies differ"
                 }
             );
+            if ok {
+                // Best effort: a log left in the temporary folder harms nothing.
+                let _ = std::fs::remove_dir_all(&dir);
+            } else {
+                keep_log();
+            }
             Ok(if ok {
                 ExitCode::SUCCESS
             } else {

@@ -69,6 +69,10 @@ pub struct Report {
     pub solid_steps: u64,
     pub steady: bool,
     pub end_fields: Option<EndFields>,
+    /// The window of the steady-state test [s]: the summary's mean heads are over it.
+    pub head_window_s: f64,
+    /// The case's hydrograph, rows (time [s], Q [m3/s]) for the whole flume, piecewise linear.
+    pub hydrograph: Vec<(f64, f64)>,
 }
 
 impl Report {
@@ -77,6 +81,8 @@ impl Report {
             sensor_names: case.sensors.iter().map(|s| s.name.clone()).collect(),
             sensor_x: case.sensors.iter().map(|s| s.x).collect(),
             reference_heads: case.sensors.iter().map(|s| s.reference_head).collect(),
+            head_window_s: case.steady.window_s,
+            hydrograph: hydrograph(case),
             ..Default::default()
         }
     }
@@ -85,10 +91,16 @@ impl Report {
         self.rows.push(row);
     }
 
-    /// The stated steady-state criterion: over the last `window_s`, no sensor head moved more
-    /// than `head_tolerance_m`, outflow matched inflow within `flow_tolerance`, and the
-    /// solid's kinetic energy stayed below `kinetic_energy_j`. A quantity a run does not
-    /// report is not checked; a run that reports none is never steady.
+    /// The stated steady-state criterion, over the last `window_s`:
+    /// - every sensor head shows no drift: the least-squares trend of its samples, times the
+    ///   window, is within `head_tolerance_m` plus twice the trend's standard error
+    ///   ([`HeadTrend`]). A smooth head is held to `head_tolerance_m`; a head that fluctuates
+    ///   (under a plunging jet, say) is held to what its fluctuation lets one detect, instead
+    ///   of passing or failing on two single samples;
+    /// - outflow matched inflow within `flow_tolerance`;
+    /// - the solid's kinetic energy stayed below `kinetic_energy_j`.
+    ///
+    /// A quantity a run does not report is not checked; a run that reports none is never steady.
     pub fn is_steady(&self, c: &Steady, elapsed: f64) -> bool {
         if elapsed < c.min_time_s.max(c.window_s) {
             return false;
@@ -105,11 +117,11 @@ impl Report {
             return false;
         };
         let mut checked = 0;
-        if let (Some(a), Some(b)) = (&first.heads, &last.heads) {
+        if let Some(trends) = self.head_trends(first.time) {
             checked += 1;
-            if a.iter()
-                .zip(b)
-                .any(|(x, y)| (x - y).abs() > c.head_tolerance_m)
+            if trends
+                .iter()
+                .any(|h| h.drift_m.abs() > c.head_tolerance_m + 2.0 * h.drift_error_m)
             {
                 return false;
             }
@@ -138,6 +150,200 @@ impl Report {
     }
 }
 
+impl Report {
+    /// The trend and mean of every sensor head over the rows from `since` to the last one;
+    /// `None` when the rows carry no heads or there are fewer than three of them.
+    pub fn head_trends(&self, since: f64) -> Option<Vec<HeadTrend>> {
+        self.head_trends_between(since, f64::INFINITY)
+    }
+
+    /// [`Report::head_trends`] over the rows from `since` to `until`.
+    pub fn head_trends_between(&self, since: f64, until: f64) -> Option<Vec<HeadTrend>> {
+        let window: Vec<(f64, &[f64])> = self
+            .rows
+            .iter()
+            .filter(|r| r.time >= since - 1e-9 && r.time <= until + 1e-9)
+            .filter_map(|r| r.heads.as_deref().map(|h| (r.time, h)))
+            .collect();
+        let sensors = window.first()?.1.len();
+        if window.len() < 3 || window.iter().any(|(_, h)| h.len() != sensors) {
+            return None;
+        }
+        let times: Vec<f64> = window.iter().map(|(t, _)| *t).collect();
+        Some(
+            (0..sensors)
+                .map(|i| {
+                    let heads: Vec<f64> = window.iter().map(|(_, h)| h[i]).collect();
+                    HeadTrend::fit(&times, &heads)
+                })
+                .collect(),
+        )
+    }
+}
+
+/// The rows `[t s, Q m3/s]` of `fluid.hydrograph`; none when the case has no hydrograph.
+pub fn hydrograph(case: &Case) -> Vec<(f64, f64)> {
+    let Some(rows) = case
+        .fluid
+        .as_ref()
+        .and_then(|f| f.get("hydrograph"))
+        .and_then(|h| h.as_array())
+    else {
+        return Vec::new();
+    };
+    rows.iter()
+        .filter_map(|r| {
+            let r = r.as_array()?;
+            Some((
+                crate::table::toml_number(r.first()?)?,
+                crate::table::toml_number(r.get(1)?)?,
+            ))
+        })
+        .collect()
+}
+
+/// The ends of a hydrograph's plateaus: a row whose Q equals the previous row's and differs
+/// from the next row's (or is the last row) ends a discharge step.
+pub fn discharge_step_ends(hydrograph: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    (0..hydrograph.len())
+        .filter(|&i| {
+            let held = i > 0 && hydrograph[i - 1].1 == hydrograph[i].1;
+            let changes = hydrograph
+                .get(i + 1)
+                .is_none_or(|next| next.1 != hydrograph[i].1);
+            held && changes
+        })
+        .map(|i| hydrograph[i])
+        .collect()
+}
+
+/// Q at time t of a piecewise-linear hydrograph, held constant outside its rows.
+pub fn discharge_at(hydrograph: &[(f64, f64)], t: f64) -> Option<f64> {
+    let first = hydrograph.first()?;
+    if t <= first.0 {
+        return Some(first.1);
+    }
+    for w in hydrograph.windows(2) {
+        let ((t0, q0), (t1, q1)) = (w[0], w[1]);
+        if t <= t1 {
+            return Some(if t1 > t0 {
+                q0 + (q1 - q0) * (t - t0) / (t1 - t0)
+            } else {
+                q1
+            });
+        }
+    }
+    hydrograph.last().map(|r| r.1)
+}
+
+/// The bottom head profile at the end of a discharge step (or of the run).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepProfile {
+    /// End of the step [s].
+    pub time: f64,
+    /// Discharge at `time`, whole flume [m3/s]; None when the case gives no hydrograph.
+    pub discharge: Option<f64>,
+    /// Each sensor's mean and fluctuation over the `head_window_s` before `time`.
+    pub heads: Vec<HeadTrend>,
+}
+
+impl Report {
+    /// One profile per discharge step the run reached the end of, and one at the run's end
+    /// when it stopped inside a step (at its steady state, say).
+    pub fn step_profiles(&self) -> Vec<StepProfile> {
+        let Some(last) = self.rows.last() else {
+            return Vec::new();
+        };
+        let eps = 1e-9;
+        let mut profiles = Vec::new();
+        for (t, q) in discharge_step_ends(&self.hydrograph) {
+            if t > last.time + eps {
+                break;
+            }
+            let end = self.rows.iter().rev().find(|r| r.time <= t + eps);
+            if let Some(end) = end.map(|r| r.time) {
+                if let Some(heads) = self.head_trends_between(end - self.head_window_s, end) {
+                    profiles.push(StepProfile {
+                        time: end,
+                        discharge: Some(q),
+                        heads,
+                    });
+                }
+            }
+        }
+        let ended_inside = profiles.last().is_none_or(|p| p.time < last.time - eps);
+        if ended_inside {
+            if let Some(heads) = self.head_trends(last.time - self.head_window_s) {
+                profiles.push(StepProfile {
+                    time: last.time,
+                    discharge: discharge_at(&self.hydrograph, last.time),
+                    heads,
+                });
+            }
+        }
+        profiles
+    }
+}
+
+/// A sensor head over a window: its mean, fluctuation, and least-squares linear trend.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct HeadTrend {
+    /// Mean over the window [m]: the steady head a piezometer would read.
+    pub mean_m: f64,
+    /// Standard deviation of the samples about the trend line [m].
+    pub fluctuation_m: f64,
+    /// Change of the trend line over the window (slope times window) [m].
+    pub drift_m: f64,
+    /// Standard error of `drift_m` [m]. The samples are correlated (one per coupling step,
+    /// far closer than the fluctuations' time scale), so the count of independent samples
+    /// is taken from the lag-one autocorrelation r of the residuals: n (1 - r) / (1 + r).
+    pub drift_error_m: f64,
+}
+
+impl HeadTrend {
+    /// Fit `heads` against `times` (at least three samples, times increasing).
+    pub fn fit(times: &[f64], heads: &[f64]) -> HeadTrend {
+        let n = times.len() as f64;
+        let t_mean = times.iter().sum::<f64>() / n;
+        let h_mean = heads.iter().sum::<f64>() / n;
+        let stt: f64 = times.iter().map(|t| (t - t_mean).powi(2)).sum();
+        let sth: f64 = times
+            .iter()
+            .zip(heads)
+            .map(|(t, h)| (t - t_mean) * (h - h_mean))
+            .sum();
+        let slope = if stt > 0.0 { sth / stt } else { 0.0 };
+        let residuals: Vec<f64> = times
+            .iter()
+            .zip(heads)
+            .map(|(t, h)| h - h_mean - slope * (t - t_mean))
+            .collect();
+        let srr: f64 = residuals.iter().map(|r| r * r).sum();
+        let lag1: f64 = residuals.windows(2).map(|w| w[0] * w[1]).sum();
+        // Negative correlation would claim more independent samples than there are.
+        let r = if srr > 0.0 {
+            (lag1 / srr).clamp(0.0, 0.99)
+        } else {
+            0.0
+        };
+        let independent = (n * (1.0 - r) / (1.0 + r)).max(3.0);
+        let variance = srr / (n - 2.0);
+        let span = times[times.len() - 1] - times[0];
+        // Var(slope) = sigma^2 / stt for independent samples, scaled by n / n_independent.
+        let slope_error = if stt > 0.0 {
+            (variance / stt * n / independent).sqrt()
+        } else {
+            0.0
+        };
+        HeadTrend {
+            mean_m: h_mean,
+            fluctuation_m: (srr / n).sqrt(),
+            drift_m: slope * span,
+            drift_error_m: slope_error * span,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Serialize, Default)]
 pub struct CouplingSummary {
     pub ratio: u32,
@@ -158,7 +364,13 @@ pub struct WaterBalance {
 pub struct SensorHead {
     pub name: String,
     pub x_m: f64,
+    /// The head of the last row [m].
     pub head_m: Option<f64>,
+    /// Mean head over the last `head_window_s` of the run [m]: the steady head reported in
+    /// tables (a single sample of a head that fluctuates is not).
+    pub head_mean_m: Option<f64>,
+    /// Standard deviation of the head about its trend over that window [m].
+    pub head_fluctuation_m: Option<f64>,
 }
 
 /// `summary.json` (keys of ARCHITECTURE.md; volumes per metre of width in 2D).
@@ -175,6 +387,8 @@ pub struct Summary {
     pub water_balance: WaterBalance,
     pub advance_of_failure_m: Option<f64>,
     pub sensors: Vec<SensorHead>,
+    /// The window of `head_mean_m` and `head_fluctuation_m` [s].
+    pub head_window_s: f64,
     pub steady: bool,
     pub run_id: String,
     pub components: BTreeMap<String, String>,
@@ -197,6 +411,7 @@ impl Summary {
             },
             water_balance: WaterBalance::default(),
             advance_of_failure_m: None,
+            head_window_s: case.steady.window_s,
             sensors: case
                 .sensors
                 .iter()
@@ -204,6 +419,8 @@ impl Summary {
                     name: s.name.clone(),
                     x_m: s.x,
                     head_m: None,
+                    head_mean_m: None,
+                    head_fluctuation_m: None,
                 })
                 .collect(),
             steady: false,
@@ -230,6 +447,12 @@ impl Summary {
             if let Some(h) = &last.heads {
                 for (s, v) in self.sensors.iter_mut().zip(h) {
                     s.head_m = Some(*v);
+                }
+            }
+            if let Some(trends) = report.head_trends(last.time - report.head_window_s) {
+                for (s, h) in self.sensors.iter_mut().zip(trends) {
+                    s.head_mean_m = Some(h.mean_m);
+                    s.head_fluctuation_m = Some(h.fluctuation_m);
                 }
             }
         }
@@ -303,4 +526,161 @@ pub fn csv_line(report: &Report, r: &Row) -> String {
         cells.push(fmt(v));
     }
     cells.join(",")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows every 0.1 s over [0, 20] s, one sensor, no other quantity reported.
+    fn report(head: impl Fn(f64) -> f64) -> Report {
+        let mut r = Report {
+            head_window_s: 10.0,
+            ..Default::default()
+        };
+        for k in 0..=200 {
+            let t = k as f64 * 0.1;
+            r.push(Row {
+                time: t,
+                heads: Some(vec![head(t)]),
+                ..Default::default()
+            });
+        }
+        r
+    }
+
+    fn criterion() -> Steady {
+        Steady {
+            window_s: 10.0,
+            head_tolerance_m: 2e-3,
+            ..Default::default()
+        }
+    }
+
+    /// A deterministic stand-in for the head under a plunging jet: several incommensurate
+    /// periods of 0.3-1.7 s, about 5 cm in all.
+    fn jet_noise(t: f64) -> f64 {
+        0.03 * (7.3 * t).sin() + 0.02 * (11.9 * t + 1.0).sin() + 0.015 * (3.7 * t + 2.0).sin()
+    }
+
+    #[test]
+    fn a_linear_head_has_its_slope_times_the_window_as_drift_and_no_error() {
+        let r = report(|t| 0.3 + 1e-3 * t);
+        let h = r.head_trends(10.0).unwrap()[0];
+        assert!((h.drift_m - 0.01).abs() < 1e-12, "{h:?}");
+        assert!((h.mean_m - 0.315).abs() < 1e-12, "{h:?}");
+        assert!(h.fluctuation_m < 1e-12 && h.drift_error_m < 1e-12, "{h:?}");
+    }
+
+    #[test]
+    fn a_smooth_head_is_held_to_the_tolerance() {
+        // 1.5 mm over the window passes, 2.5 mm does not (tolerance 2 mm).
+        assert!(report(|t| 0.3 + 1.5e-4 * t).is_steady(&criterion(), 20.0));
+        assert!(!report(|t| 0.3 + 2.5e-4 * t).is_steady(&criterion(), 20.0));
+        assert!(!report(|t| 0.3 - 2.5e-4 * t).is_steady(&criterion(), 20.0));
+    }
+
+    #[test]
+    fn a_fluctuating_head_without_drift_is_steady_and_with_drift_is_not() {
+        let flat = report(|t| 0.35 + jet_noise(t));
+        let rows = &flat.rows;
+        // The two samples the window's ends hold differ by far more than the tolerance:
+        // a two-sample test would call this flow unsteady for as long as it runs.
+        assert!(
+            (rows[100].heads.as_ref().unwrap()[0] - rows[200].heads.as_ref().unwrap()[0]).abs()
+                > 0.02
+        );
+        let h = flat.head_trends(10.0).unwrap()[0];
+        assert!((h.mean_m - 0.35).abs() < 0.005, "{h:?}");
+        assert!(h.fluctuation_m > 0.02 && h.fluctuation_m < 0.05, "{h:?}");
+        assert!(flat.is_steady(&criterion(), 20.0), "{h:?}");
+        // A 0.2 m rise over the window under the same fluctuation is detected.
+        let rising = report(|t| 0.35 + 0.02 * t + jet_noise(t));
+        let h = rising.head_trends(10.0).unwrap()[0];
+        assert!((h.drift_m - 0.2).abs() < 0.05, "{h:?}");
+        assert!(!rising.is_steady(&criterion(), 20.0), "{h:?}");
+    }
+
+    #[test]
+    fn the_summary_reports_the_window_mean_and_fluctuation() {
+        let case: Case = toml::from_str(include_str!("../../cases/a1.toml")).unwrap();
+        let mut r = report(|t| 0.35 + jet_noise(t));
+        for row in &mut r.rows {
+            let h = row.heads.as_ref().unwrap()[0];
+            row.heads = Some(vec![h; case.sensors.len()]);
+        }
+        let mut s = Summary::new(&case);
+        s.complete(r);
+        let first = &s.sensors[0];
+        let last_sample = 0.35 + jet_noise(20.0);
+        assert_eq!(first.head_m, Some(last_sample));
+        let mean = first.head_mean_m.unwrap();
+        assert!(
+            (mean - 0.35).abs() < 0.005 && (mean - last_sample).abs() > 0.005,
+            "{mean}"
+        );
+        assert!(first.head_fluctuation_m.unwrap() > 0.02);
+    }
+
+    #[test]
+    fn the_hydrograph_case_has_three_discharge_steps_ending_at_200_400_and_600_s() {
+        let case: Case = toml::from_str(include_str!("../../cases/a_hydrograph.toml")).unwrap();
+        let h = hydrograph(&case);
+        assert_eq!(
+            discharge_step_ends(&h),
+            vec![(200.0, 0.02546), (400.0, 0.05175), (600.0, 0.06907)]
+        );
+        // Halfway up the ramp 200 -> 205 s, and held after the last row.
+        assert!((discharge_at(&h, 202.5).unwrap() - 0.038605).abs() < 1e-12);
+        assert_eq!(discharge_at(&h, 700.0), Some(0.06907));
+        // A constant discharge has no step end: its one profile is the run's end.
+        let a1: Case = toml::from_str(include_str!("../../cases/a1.toml")).unwrap();
+        assert!(discharge_step_ends(&hydrograph(&a1)).is_empty());
+    }
+
+    #[test]
+    fn a_profile_is_drawn_at_each_step_end_reached_and_at_a_run_end_inside_a_step() {
+        // Head 0.1 m during the first step (to 200 s), 0.3 m from the second step on; the
+        // run stops at 250 s, inside the second step.
+        let mut r = Report {
+            head_window_s: 10.0,
+            hydrograph: vec![(0.0, 0.01), (200.0, 0.01), (205.0, 0.02), (400.0, 0.02)],
+            ..Default::default()
+        };
+        for k in 0..=2500 {
+            let t = k as f64 * 0.1;
+            let h = if t <= 200.0 + 1e-9 { 0.1 } else { 0.3 };
+            r.push(Row {
+                time: t,
+                heads: Some(vec![h, 2.0 * h]),
+                ..Default::default()
+            });
+        }
+        let p = r.step_profiles();
+        assert_eq!(p.len(), 2, "{p:?}");
+        assert!((p[0].time - 200.0).abs() < 1e-9 && p[0].discharge == Some(0.01));
+        assert!((p[0].heads[0].mean_m - 0.1).abs() < 1e-12);
+        assert!((p[0].heads[1].mean_m - 0.2).abs() < 1e-12);
+        assert!((p[1].time - 250.0).abs() < 1e-9 && p[1].discharge == Some(0.02));
+        assert!((p[1].heads[0].mean_m - 0.3).abs() < 1e-12);
+        // The plot's numbers: one CSV row per profile and sensor.
+        r.sensor_names = vec!["x1".into(), "x2".into()];
+        r.sensor_x = vec![1.0, 2.0];
+        r.reference_heads = vec![None, None];
+        let case: Case = toml::from_str(include_str!("../../cases/a1.toml")).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        crate::plots::write_plots(dir.path(), &r, &Summary::new(&case)).unwrap();
+        let csv = std::fs::read_to_string(dir.path().join("pressure_head_profiles.csv")).unwrap();
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines.len(), 5, "{csv}");
+        assert!(
+            lines[2].starts_with("200.000000,10.000000,x2,2,2.000000000e-1"),
+            "{csv}"
+        );
+        assert!(
+            lines[3].starts_with("250.000000,20.000000,x1,1,3.000000000e-1"),
+            "{csv}"
+        );
+        assert!(dir.path().join("pressure_head_profile.svg").exists());
+    }
 }

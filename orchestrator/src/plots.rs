@@ -1,6 +1,7 @@
-//! SVG plots of a run: the bottom pressure-head profile at the end, and B(t).
+//! SVG plots of a run: the bottom pressure-head profile at the end of each discharge step
+//! (with its numbers in a CSV beside it), and B(t).
 
-use crate::outputs::{Report, Summary};
+use crate::outputs::{Report, StepProfile, Summary};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -19,64 +20,91 @@ fn range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
 
 pub fn write_plots(dir: &Path, report: &Report, summary: &Summary) -> Result<(), String> {
     std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
-    let heads = report.rows.last().and_then(|r| r.heads.clone());
-    if let Some(heads) = heads {
-        let points: Vec<(f64, f64)> = report.sensor_x.iter().copied().zip(heads).collect();
-        let refs: Vec<(f64, f64)> = report
-            .sensor_x
-            .iter()
-            .zip(&report.reference_heads)
-            .filter_map(|(x, r)| r.map(|h| (*x, h)))
-            .collect();
-        if let (Some(xr), Some(yr)) = (
-            range(points.iter().map(|p| p.0)),
-            range(points.iter().chain(&refs).map(|p| p.1).chain([0.0])),
-        ) {
-            let path = dir.join("pressure_head_profile.svg");
-            let root = SVGBackend::new(&path, (800, 500)).into_drawing_area();
-            root.fill(&WHITE).map_err(|e| e.to_string())?;
-            let mut chart = ChartBuilder::on(&root)
-                .caption(
-                    format!(
-                        "{}: bottom pressure head at t = {:.1} s",
-                        summary.case, summary.sim_time_s
-                    ),
-                    ("sans-serif", 20),
-                )
-                .margin(15)
-                .x_label_area_size(40)
-                .y_label_area_size(55)
-                .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-                .map_err(|e| e.to_string())?;
+    let profiles = report.step_profiles();
+    write_profiles_csv(&dir.join("pressure_head_profiles.csv"), report, &profiles)?;
+    let lines: Vec<Vec<(f64, f64, f64)>> = profiles
+        .iter()
+        .map(|p| {
+            report
+                .sensor_x
+                .iter()
+                .zip(&p.heads)
+                .map(|(x, h)| (*x, h.mean_m, h.fluctuation_m))
+                .collect()
+        })
+        .collect();
+    let refs: Vec<(f64, f64)> = report
+        .sensor_x
+        .iter()
+        .zip(&report.reference_heads)
+        .filter_map(|(x, r)| r.map(|h| (*x, h)))
+        .collect();
+    let all = || lines.iter().flatten();
+    if let (Some(xr), Some(yr)) = (
+        range(all().map(|p| p.0)),
+        range(
+            all()
+                .flat_map(|p| [p.1 - p.2, p.1 + p.2])
+                .chain(refs.iter().map(|p| p.1))
+                .chain([0.0]),
+        ),
+    ) {
+        let path = dir.join("pressure_head_profile.svg");
+        let root = SVGBackend::new(&path, (800, 500)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "{}: bottom pressure head, mean over the last {:.0} s of each discharge step",
+                    summary.case, report.head_window_s
+                ),
+                ("sans-serif", 18),
+            )
+            .margin(15)
+            .x_label_area_size(40)
+            .y_label_area_size(55)
+            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("x [m]")
+            .y_desc("head p/(rho g) [m]  (bars: ± one standard deviation)")
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for (k, (profile, line)) in profiles.iter().zip(&lines).enumerate() {
+            let colour = Palette99::pick(k).to_rgba();
+            let label = match profile.discharge {
+                Some(q) => format!("t = {:.1} s, Q = {:.2} L/s", profile.time, q * 1e3),
+                None => format!("t = {:.1} s", profile.time),
+            };
             chart
-                .configure_mesh()
-                .x_desc("x [m]")
-                .y_desc("head p/(rho g) [m]")
-                .draw()
-                .map_err(|e| e.to_string())?;
-            chart
-                .draw_series(LineSeries::new(points.clone(), BLUE.stroke_width(2)))
+                .draw_series(LineSeries::new(
+                    line.iter().map(|p| (p.0, p.1)),
+                    colour.stroke_width(2),
+                ))
                 .map_err(|e| e.to_string())?
-                .label("model")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
             chart
-                .draw_series(points.iter().map(|p| Circle::new(*p, 3, BLUE.filled())))
+                .draw_series(line.iter().map(|p| {
+                    ErrorBar::new_vertical(p.0, p.1 - p.2, p.1, p.1 + p.2, colour.filled(), 6)
+                }))
                 .map_err(|e| e.to_string())?;
-            if !refs.is_empty() {
-                chart
-                    .draw_series(refs.iter().map(|p| Cross::new(*p, 6, RED.stroke_width(2))))
-                    .map_err(|e| e.to_string())?
-                    .label("measured")
-                    .legend(|(x, y)| Cross::new((x + 10, y), 6, RED));
-            }
-            chart
-                .configure_series_labels()
-                .border_style(BLACK)
-                .background_style(WHITE)
-                .draw()
-                .map_err(|e| e.to_string())?;
-            root.present().map_err(|e| e.to_string())?;
         }
+        if !refs.is_empty() {
+            chart
+                .draw_series(refs.iter().map(|p| Cross::new(*p, 6, RED.stroke_width(2))))
+                .map_err(|e| e.to_string())?
+                .label("measured")
+                .legend(|(x, y)| Cross::new((x + 10, y), 6, RED));
+        }
+        chart
+            .configure_series_labels()
+            .border_style(BLACK)
+            .background_style(WHITE)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())?;
     }
     let series: Vec<(f64, f64)> = report
         .rows
@@ -112,4 +140,33 @@ pub fn write_plots(dir: &Path, report: &Report, summary: &Summary) -> Result<(),
         root.present().map_err(|e| e.to_string())?;
     }
     Ok(())
+}
+
+/// The profiles of the plot as numbers: one row per discharge step and sensor.
+fn write_profiles_csv(
+    path: &Path,
+    report: &Report,
+    profiles: &[StepProfile],
+) -> Result<(), String> {
+    let mut text = String::from(
+        "time_s,discharge_l_s,sensor,x_m,head_mean_m,head_fluctuation_m,head_drift_m\n",
+    );
+    for p in profiles {
+        let q = p
+            .discharge
+            .map(|q| format!("{:.6}", q * 1e3))
+            .unwrap_or_default();
+        for ((name, x), h) in report
+            .sensor_names
+            .iter()
+            .zip(&report.sensor_x)
+            .zip(&p.heads)
+        {
+            text += &format!(
+                "{:.6},{q},{name},{x},{:.9e},{:.9e},{:.9e}\n",
+                p.time, h.mean_m, h.fluctuation_m, h.drift_m
+            );
+        }
+    }
+    std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))
 }

@@ -61,6 +61,16 @@ pub struct SensorRecord {
     pub name: String,
     #[serde(default)]
     pub head_m: Option<f64>,
+    /// Mean over the run's last steady-state window (summaries before it was written lack it).
+    #[serde(default)]
+    pub head_mean_m: Option<f64>,
+}
+
+impl SensorRecord {
+    /// The head a table shows: the window mean, or the last sample when there is none.
+    pub fn reported_head(&self) -> Option<f64> {
+        self.head_mean_m.or(self.head_m)
+    }
 }
 
 /// What the table takes from a case file.
@@ -141,7 +151,7 @@ pub struct RunRow {
     pub sim_time_s: Option<f64>,
     /// B [m]; None for a run without a solid that reports it.
     pub advance_of_failure_m: Option<f64>,
-    /// The case's table sensors and their last head [m].
+    /// The case's table sensors and their steady head (mean over the last window) [m].
     pub heads: Vec<(String, Option<f64>)>,
     pub water_balance_error: Option<f64>,
     pub fluid_steps: Option<u64>,
@@ -174,7 +184,7 @@ impl RunRow {
                         .sensors
                         .iter()
                         .find(|r| &r.name == n)
-                        .and_then(|r| r.head_m);
+                        .and_then(SensorRecord::reported_head);
                     (n.clone(), h)
                 })
                 .collect(),
@@ -748,6 +758,17 @@ note: b1a: the case file marks no sensor `published` (CASES.md publishes none fo
         assert_eq!(r.head("x2.20"), Some(Some(0.31234)));
         assert_eq!(r.stop, Some(Stop::Steady));
         assert_eq!(r.step_ratio(), Some(10.0));
+    }
+
+    #[test]
+    fn the_table_shows_the_window_mean_head_when_the_summary_has_one() {
+        let with_mean = A1.replace(
+            r#""head_m":0.31234}"#,
+            r#""head_m":0.31234,"head_mean_m":0.3001,"head_fluctuation_m":0.02}"#,
+        );
+        assert_ne!(with_mean, A1);
+        let r = RunRow::from_summary(&a1_facts(), &summary(&with_mean));
+        assert_eq!(r.head("x2.20"), Some(Some(0.3001)));
     }
 
     #[test]

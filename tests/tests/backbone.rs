@@ -202,6 +202,10 @@ fn replay_reproduces_the_solid_and_catches_a_changed_one() {
     let json_end = text.rfind('}').unwrap();
     let r: serde_json::Value = serde_json::from_str(&text[..=json_end]).unwrap();
     assert_eq!(r["calls"], r["identical_replies"]);
+    assert!(
+        !String::from_utf8_lossy(&o.stderr).contains("the component's log is in"),
+        "a replay that matches leaves no log behind"
+    );
 
     let changed = format!("env ODE_PERTURB=1e-9 {ode}");
     let o = run_orchestrator(&[
@@ -219,6 +223,12 @@ fn replay_reproduces_the_solid_and_catches_a_changed_one() {
         Some(1),
         "a changed component differs: {text}"
     );
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let kept = stderr
+        .lines()
+        .find_map(|l| l.strip_prefix("the component's log is in "))
+        .unwrap_or_else(|| panic!("a replay that differs names the component's log: {stderr}"));
+    assert!(std::path::Path::new(kept.trim()).is_dir(), "{kept}");
     let json_end = text.rfind('}').unwrap();
     let r: serde_json::Value = serde_json::from_str(&text[..=json_end]).unwrap();
     let max_abs = r["differences"]["x"]["max_abs"].as_f64().unwrap();
