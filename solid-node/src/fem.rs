@@ -72,8 +72,15 @@ pub struct Numerics {
     pub picard_tolerance: f64,
     /// Iteration cap; reaching it without convergence is a failure.
     pub picard_max_iterations: u32,
-    /// Velocity below which changes are measured absolutely [m/s] (a resting body has
-    /// velocities near round-off, where a relative criterion means nothing).
+    /// Velocity below which changes are measured absolutely [m/s]: the velocity change is
+    /// divided by max(rms velocity, this), so a body creeping slower than it converges once
+    /// its changes are below `picard_tolerance` times it (1e-7 m/s rms by default, 1e-8 m in a
+    /// step). 1e-3 by default: near rest after a slide (rms speed 2e-5 m/s, the creep of the
+    /// regularised law) the implicit Newton iteration moves by about 1e-7 m/s an iteration and
+    /// could not reach 1e-4 of the creep speed itself (the old floor, 1e-6); every implicit
+    /// attempt then failed and the lagged fallback took over, slower (1-5 s a step against
+    /// 0.01-0.05 s) and less exact (a surface node sliding at 9 mm/s on the recorded
+    /// t = 135.5 s step, where the implicit solution is at rest).
     pub velocity_floor: f64,
     /// Pressure below which changes are measured absolutely [Pa].
     pub pressure_floor: f64,
@@ -167,7 +174,7 @@ impl Default for Numerics {
             bossak_alpha: -0.3,
             picard_tolerance: 1e-4,
             picard_max_iterations: 60,
-            velocity_floor: 1e-6,
+            velocity_floor: 1e-3,
             pressure_floor: 1.0,
             picard_before_newton: 0,
             picard_fallback_factor: 5,

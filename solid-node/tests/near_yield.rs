@@ -190,7 +190,8 @@ fn a_failing_body_starts_its_next_steps_lagged() {
 /// converge. The convergence forecast ends that Picard attempt once its rate shows it
 /// cannot reach the tolerance (measured: 387 discarded iterations become 123), and the step's
 /// solution is the same (the halves are computed alike). With the damped lagged attempts
-/// (`line_search` off): with the line search this step converges whole.
+/// (`line_search` off): with the line search this step converges whole. With the velocity
+/// floor of that time (1e-6 m/s; the default of 1e-3 m/s converges this step whole too).
 #[test]
 fn the_convergence_forecast_ends_a_hopeless_picard_attempt_and_keeps_the_solution() {
     let run = |forecast: bool| {
@@ -200,6 +201,7 @@ fn the_convergence_forecast_ends_a_hopeless_picard_attempt_and_keeps_the_solutio
             &[
                 ("convergence_forecast", forecast.into()),
                 ("line_search", false.into()),
+                ("velocity_floor", 1e-6.into()),
             ],
         );
         let last = model.body().unwrap().last;
@@ -252,16 +254,55 @@ fn an_attempt_that_moves_away_first_is_not_cut_by_the_stagnation_window() {
 /// 16 pieces the attempts run to their whole caps (no stagnation window, no convergence
 /// forecast), and the step converges. With the early exits also at the last halving this
 /// step failed and ended the run. With the damped lagged attempts (`line_search` off); with
-/// the line search the step is whole, see below.
+/// the line search the step is whole, see below. With the velocity floor of that time (1e-6
+/// m/s): with the default, the step converges at once (see the next test).
 #[test]
 fn the_last_halving_gives_every_attempt_its_whole_cap() {
     let model = step_from(
         "a2_1_last_halving_t135.5.bin",
         135.5,
-        &[("line_search", false.into())],
+        &[
+            ("line_search", false.into()),
+            ("velocity_floor", 1e-6.into()),
+        ],
     );
     let last = reported(&model);
     assert_eq!(last.substeps, 16);
+}
+
+/// The same near-rest step (A2.1, t = 135.5 s, slide stopped, rms speed 2.3e-5 m/s) with the
+/// default velocity floor (1e-3 m/s): velocity changes are then measured against 1e-3 m/s,
+/// so the iteration stops once they are below 1e-7 m/s rms (1e-8 m in the step) instead of
+/// 1e-4 of the creep speed itself. The implicit Newton attempt converges in 4 iterations to
+/// a body at rest (measured: largest speed 5.65e-5 m/s). With the floor at 1e-6 m/s the
+/// implicit attempts could not reach 1e-4 of a 2e-5 m/s creep, the step fell back to the
+/// lagged yield stress, and that solution slides a surface node at 9.2e-3 m/s: the fallback,
+/// not the body, made it move.
+/// The state was recorded with a lagged countdown running; it is cleared, to take the step
+/// as the default (`lagged_steps_after_failure` = 0) does.
+#[test]
+fn a_body_at_rest_converges_implicitly_with_the_default_velocity_floor() {
+    let run = |floor: f64| {
+        let state = std::fs::read(format!("{DATA}/a2_1_last_halving_t135.5.bin")).unwrap();
+        let mut model = restored(&[("velocity_floor", floor.into())], &state);
+        let body = model.body_mut().unwrap();
+        body.lagged_steps_left = 0;
+        body.lagged_period = 0;
+        model.do_step(135.5, 0.1).unwrap();
+        model
+    };
+    let (default, tight) = (run(1e-3), run(1e-6));
+    let (d, t) = (reported(&default), reported(&tight));
+    assert_eq!((d.substeps, d.fallbacks), (1, 0));
+    assert_eq!(d.converged_by, Some(AttemptKind::Newton));
+    assert!(d.picard_iterations <= 10, "{}", d.picard_iterations);
+    assert!(
+        largest_speed(&default) < 1e-4,
+        "{}",
+        largest_speed(&default)
+    );
+    assert_eq!(t.fallbacks, 1);
+    assert!(largest_speed(&tight) > 5e-3, "{}", largest_speed(&tight));
 }
 
 fn largest_difference(a: &SolidModel, b: &SolidModel) -> f64 {
