@@ -157,6 +157,35 @@ impl Report {
         self.head_trends_between(since, f64::INFINITY)
     }
 
+    /// [`Report::head_trends_between`] over the whole window of `head_window_s` that ends at
+    /// `end`; `None` when the rows do not reach back that far (a run shorter than the window:
+    /// a mean over part of it, the filling flume included, is no steady head).
+    pub fn window_trends(&self, end: f64) -> Option<Vec<HeadTrend>> {
+        let since = end - self.head_window_s;
+        let covered = self.rows.first().is_some_and(|r| r.time <= since + 1e-9);
+        covered
+            .then(|| self.head_trends_between(since, end))
+            .flatten()
+    }
+
+    /// The heads of the last row at or before `end`, as trends of one sample (no
+    /// fluctuation, no drift).
+    fn sampled_heads(&self, end: f64) -> Option<Vec<HeadTrend>> {
+        let row = self.rows.iter().rev().find(|r| r.time <= end + 1e-9)?;
+        Some(
+            row.heads
+                .as_ref()?
+                .iter()
+                .map(|&h| HeadTrend {
+                    mean_m: h,
+                    fluctuation_m: 0.0,
+                    drift_m: 0.0,
+                    drift_error_m: 0.0,
+                })
+                .collect(),
+        )
+    }
+
     /// [`Report::head_trends`] over the rows from `since` to `until`.
     pub fn head_trends_between(&self, since: f64, until: f64) -> Option<Vec<HeadTrend>> {
         let window: Vec<(f64, &[f64])> = self
@@ -249,7 +278,8 @@ pub struct StepProfile {
 
 impl Report {
     /// One profile per discharge step the run reached the end of, and one at the run's end
-    /// when it stopped inside a step (at its steady state, say).
+    /// when it stopped inside a step (at its steady state, say). Each is the window mean
+    /// ([`Report::window_trends`]), or the last sample when the run is shorter than the window.
     pub fn step_profiles(&self) -> Vec<StepProfile> {
         let Some(last) = self.rows.last() else {
             return Vec::new();
@@ -262,7 +292,7 @@ impl Report {
             }
             let end = self.rows.iter().rev().find(|r| r.time <= t + eps);
             if let Some(end) = end.map(|r| r.time) {
-                if let Some(heads) = self.head_trends_between(end - self.head_window_s, end) {
+                if let Some(heads) = self.window_trends(end).or_else(|| self.sampled_heads(end)) {
                     profiles.push(StepProfile {
                         time: end,
                         discharge: Some(q),
@@ -273,7 +303,10 @@ impl Report {
         }
         let ended_inside = profiles.last().is_none_or(|p| p.time < last.time - eps);
         if ended_inside {
-            if let Some(heads) = self.head_trends(last.time - self.head_window_s) {
+            let heads = self
+                .window_trends(last.time)
+                .or_else(|| self.sampled_heads(last.time));
+            if let Some(heads) = heads {
                 profiles.push(StepProfile {
                     time: last.time,
                     discharge: discharge_at(&self.hydrograph, last.time),
@@ -367,7 +400,8 @@ pub struct SensorHead {
     /// The head of the last row [m].
     pub head_m: Option<f64>,
     /// Mean head over the last `head_window_s` of the run [m]: the steady head reported in
-    /// tables (a single sample of a head that fluctuates is not).
+    /// tables (a single sample of a head that fluctuates is not). None for a run shorter
+    /// than the window.
     pub head_mean_m: Option<f64>,
     /// Standard deviation of the head about its trend over that window [m].
     pub head_fluctuation_m: Option<f64>,
@@ -449,7 +483,7 @@ impl Summary {
                     s.head_m = Some(*v);
                 }
             }
-            if let Some(trends) = report.head_trends(last.time - report.head_window_s) {
+            if let Some(trends) = report.window_trends(last.time) {
                 for (s, h) in self.sensors.iter_mut().zip(trends) {
                     s.head_mean_m = Some(h.mean_m);
                     s.head_fluctuation_m = Some(h.fluctuation_m);
@@ -682,5 +716,37 @@ mod tests {
             "{csv}"
         );
         assert!(dir.path().join("pressure_head_profile.svg").exists());
+    }
+
+    #[test]
+    fn a_run_shorter_than_the_window_has_no_mean_and_plots_its_last_sample() {
+        // 0-5 s of a filling flume: the head rises 0 -> 0.5 m; the window is 10 s.
+        let mut r = Report {
+            head_window_s: 10.0,
+            ..Default::default()
+        };
+        for k in 0..=50 {
+            let t = k as f64 * 0.1;
+            r.push(Row {
+                time: t,
+                heads: Some(vec![0.1 * t]),
+                ..Default::default()
+            });
+        }
+        assert_eq!(r.window_trends(5.0), None);
+        let p = r.step_profiles();
+        assert_eq!(p.len(), 1);
+        assert!((p[0].heads[0].mean_m - 0.5).abs() < 1e-12, "{p:?}");
+        assert_eq!(p[0].heads[0].fluctuation_m, 0.0);
+        let case: Case = toml::from_str(include_str!("../../cases/a1.toml")).unwrap();
+        let mut one_sensor = r.clone();
+        for row in &mut one_sensor.rows {
+            let h = row.heads.as_ref().unwrap()[0];
+            row.heads = Some(vec![h; case.sensors.len()]);
+        }
+        let mut s = Summary::new(&case);
+        s.complete(one_sensor);
+        assert_eq!(s.sensors[0].head_mean_m, None);
+        assert!((s.sensors[0].head_m.unwrap() - 0.5).abs() < 1e-12);
     }
 }

@@ -132,21 +132,22 @@ fn table_runs_two_short_cases_and_their_logs_carry_foxglove_frames() {
     assert_eq!(head_columns, 2 + 19);
     assert_eq!(rm["status"], "failed");
     assert!(rm["error"].contains("missing.toml"), "{}", rm["error"]);
-    // The heads are those of each run's summary.json.
+    // The heads are those of each run's summary.json: the window mean, or (these runs are
+    // shorter than the 10 s window, so they have none) the last sample.
     for (row, case, sensor) in [
         (ra, "a1", "x2.20"),
         (ra, "a1", "x2.70"),
         (rb, "b1a", "x0.50"),
     ] {
         let s = summary(&root.join(case));
-        let want = s["sensors"]
+        let reading = s["sensors"]
             .as_array()
             .unwrap()
             .iter()
             .find(|x| x["name"] == sensor)
-            .unwrap()["head_m"]
-            .as_f64()
             .unwrap();
+        assert!(reading["head_mean_m"].is_null(), "{reading}");
+        let want = reading["head_m"].as_f64().unwrap();
         let got: f64 = row[&format!("head_{sensor}_m")].parse().unwrap();
         assert!(
             (got - want).abs() <= 1e-12 * want.abs(),
