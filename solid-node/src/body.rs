@@ -505,6 +505,16 @@ impl Body {
             self.update_free_surface();
             if self.config.area_correction {
                 self.correct_area();
+                // The correction moves the surface nodes (and puts back on the bottom or an
+                // obstacle those it pushed in) after the distortion test: a sliver at the
+                // surface can turn inside out, and the mesh handed on must hold none (the
+                // mapper rejects it: an a_hydrograph run failed so at t = 493.6 s).
+                if self.has_inverted_element() {
+                    self.remesh()?;
+                    stats.remeshed = true;
+                    self.update_constraints();
+                    self.update_free_surface();
+                }
             }
         }
         stats.remesh_seconds = t0.elapsed().as_secs_f64();
@@ -545,6 +555,13 @@ impl Body {
                 }
             }
         }
+    }
+
+    /// Whether a triangle has a zero or negative (clockwise) area.
+    pub fn has_inverted_element(&self) -> bool {
+        self.triangles.iter().any(|t| {
+            !(mesh::signed_area(self.nodes[t[0]], self.nodes[t[1]], self.nodes[t[2]]) > 0.0)
+        })
     }
 
     fn is_distorted(&self) -> bool {

@@ -45,6 +45,13 @@ fn collapse(body: &mut Body, duration: f64, dt: f64) -> Collapse {
         if let Err(e) = body.advance(dt) {
             panic!("step at t = {} s failed: {e}", k as f64 * dt);
         }
+        // The mesh a step hands on (to the mapper) holds no inverted triangle, the area
+        // correction at the surface included.
+        assert!(
+            !body.has_inverted_element(),
+            "inverted triangle after the step at t = {} s",
+            k as f64 * dt
+        );
         worst = worst.max((body.area() - a0).abs() / a0);
     }
     let runout = body.nodes.iter().map(|p| p[0]).fold(f64::MIN, f64::max) - 0.4;
