@@ -188,12 +188,16 @@ impl Report {
 
     /// [`Report::head_trends`] over the rows from `since` to `until`.
     pub fn head_trends_between(&self, since: f64, until: f64) -> Option<Vec<HeadTrend>> {
-        let window: Vec<(f64, &[f64])> = self
+        // From the end: the steady test asks this at every coupling step, of the last rows.
+        let mut window: Vec<(f64, &[f64])> = self
             .rows
             .iter()
-            .filter(|r| r.time >= since - 1e-9 && r.time <= until + 1e-9)
+            .rev()
+            .skip_while(|r| r.time > until + 1e-9)
+            .take_while(|r| r.time >= since - 1e-9)
             .filter_map(|r| r.heads.as_deref().map(|h| (r.time, h)))
             .collect();
+        window.reverse();
         let sensors = window.first()?.1.len();
         if window.len() < 3 || window.iter().any(|(_, h)| h.len() != sensors) {
             return None;
@@ -568,11 +572,16 @@ mod tests {
 
     /// Rows every 0.1 s over [0, 20] s, one sensor, no other quantity reported.
     fn report(head: impl Fn(f64) -> f64) -> Report {
+        report_until(20.0, head)
+    }
+
+    /// Rows every 0.1 s over [0, end] s, one sensor, a 10 s window.
+    fn report_until(end: f64, head: impl Fn(f64) -> f64) -> Report {
         let mut r = Report {
             head_window_s: 10.0,
             ..Default::default()
         };
-        for k in 0..=200 {
+        for k in 0..=(end * 10.0).round() as usize {
             let t = k as f64 * 0.1;
             r.push(Row {
                 time: t,
@@ -721,18 +730,7 @@ mod tests {
     #[test]
     fn a_run_shorter_than_the_window_has_no_mean_and_plots_its_last_sample() {
         // 0-5 s of a filling flume: the head rises 0 -> 0.5 m; the window is 10 s.
-        let mut r = Report {
-            head_window_s: 10.0,
-            ..Default::default()
-        };
-        for k in 0..=50 {
-            let t = k as f64 * 0.1;
-            r.push(Row {
-                time: t,
-                heads: Some(vec![0.1 * t]),
-                ..Default::default()
-            });
-        }
+        let r = report_until(5.0, |t| 0.1 * t);
         assert_eq!(r.window_trends(5.0), None);
         let p = r.step_profiles();
         assert_eq!(p.len(), 1);

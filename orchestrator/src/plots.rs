@@ -2,6 +2,8 @@
 //! (with its numbers in a CSV beside it), and B(t).
 
 use crate::outputs::{Report, StepProfile, Summary};
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -16,6 +18,31 @@ fn range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     }
     let pad = ((hi - lo) * 0.05).max(1e-3);
     Some((lo - pad, hi + pad))
+}
+
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A chart on `root` with its caption (text, font size), ranges and labelled axes drawn.
+fn axes<'a, 'b>(
+    root: &'a DrawingArea<SVGBackend<'b>, Shift>,
+    (caption, font): (&str, u32),
+    (x, y): ((f64, f64), (f64, f64)),
+    (x_desc, y_desc): (&str, &str),
+) -> Result<Chart<'a, 'b>, String> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", font))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d(x.0..x.1, y.0..y.1)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    Ok(chart)
 }
 
 pub fn write_plots(dir: &Path, report: &Report, summary: &Summary) -> Result<(), String> {
@@ -52,25 +79,19 @@ pub fn write_plots(dir: &Path, report: &Report, summary: &Summary) -> Result<(),
         let path = dir.join("pressure_head_profile.svg");
         let root = SVGBackend::new(&path, (800, 500)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!(
-                    "{}: bottom pressure head, mean over the last {:.0} s of each discharge step",
-                    summary.case, report.head_window_s
-                ),
-                ("sans-serif", 18),
-            )
-            .margin(15)
-            .x_label_area_size(40)
-            .y_label_area_size(55)
-            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("x [m]")
-            .y_desc("head p/(rho g) [m]  (bars: ± one standard deviation)")
-            .draw()
-            .map_err(|e| e.to_string())?;
+        let caption = format!(
+            "{}: bottom pressure head, mean over the last {:.0} s of each discharge step",
+            summary.case, report.head_window_s
+        );
+        let mut chart = axes(
+            &root,
+            (&caption, 18),
+            (xr, yr),
+            (
+                "x [m]",
+                "head p/(rho g) [m]  (bars: ± one standard deviation)",
+            ),
+        )?;
         for (k, (profile, line)) in profiles.iter().zip(&lines).enumerate() {
             let colour = Palette99::pick(k).to_rgba();
             let label = match profile.discharge {
@@ -118,22 +139,8 @@ pub fn write_plots(dir: &Path, report: &Report, summary: &Summary) -> Result<(),
         let path = dir.join("advance_of_failure.svg");
         let root = SVGBackend::new(&path, (800, 400)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("{}: advance of failure B(t)", summary.case),
-                ("sans-serif", 20),
-            )
-            .margin(15)
-            .x_label_area_size(40)
-            .y_label_area_size(55)
-            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("t [s]")
-            .y_desc("B [m]")
-            .draw()
-            .map_err(|e| e.to_string())?;
+        let caption = format!("{}: advance of failure B(t)", summary.case);
+        let mut chart = axes(&root, (&caption, 20), (xr, yr), ("t [s]", "B [m]"))?;
         chart
             .draw_series(LineSeries::new(series, RED.stroke_width(2)))
             .map_err(|e| e.to_string())?;

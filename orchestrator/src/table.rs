@@ -111,9 +111,9 @@ impl CaseFacts {
 /// to 1e-6 L/s (so that 0.00593 m3/s reads 5.93); None when the fluid section has no
 /// hydrograph.
 pub fn peak_discharge_l_s(case: &Case) -> Option<f64> {
-    let rows = case.fluid.as_ref()?.get("hydrograph")?.as_array()?;
-    rows.iter()
-        .filter_map(|r| r.as_array()?.get(1).and_then(toml_number))
+    crate::outputs::hydrograph(case)
+        .into_iter()
+        .map(|(_, q)| q)
         .fold(None, |m: Option<f64>, q| Some(m.map_or(q, |m| m.max(q))))
         .map(|q| (q * 1e9).round() / 1e6)
 }
