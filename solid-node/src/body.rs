@@ -878,21 +878,29 @@ impl BodyConfig {
     }
 }
 
-/// A step converged by implicit Newton in this many iterations or fewer is a body near rest,
-/// where the cheap LDLT attempt converges again.
-pub const NEAR_REST_ITERATIONS: u32 = 3;
+/// A step converged by implicit Newton in this many iterations or fewer, without the LDLT
+/// attempt, is a body near rest, where the cheap LDLT attempt converges again. With the
+/// complete Newton tangent a sliding A2.1 step converges in 3 iterations, one at rest in 1.
+pub const NEAR_REST_ITERATIONS: u32 = 2;
 
 /// Whether the step after one with these attempts leaves out the cheap LDLT attempt: yes
-/// when the LDLT attempt did not converge (or was left out) and the attempt that did needed
-/// more than [`NEAR_REST_ITERATIONS`] (a flowing body), no after an LDLT success or a quick
-/// Newton one (a body coming to rest).
+/// when the LDLT attempt was made and did not converge (a flowing body: its tangent lacks
+/// the pressure and PSPG terms of the yield law), or was left out and the attempt that
+/// converged needed more than [`NEAR_REST_ITERATIONS`]; no after an LDLT success or a quick
+/// Newton one without it (a body coming to rest).
 fn skips_ldlt_next(attempts: &[fem::AttemptRecord]) -> bool {
+    let ldlt_failed = attempts
+        .first()
+        .is_some_and(|a| a.kind == fem::AttemptKind::Ldlt && !a.converged);
     match attempts.last() {
         Some(a) if a.kind == fem::AttemptKind::Ldlt => false,
+        _ if ldlt_failed => true,
         Some(a)
             if matches!(
                 a.kind,
-                fem::AttemptKind::Newton | fem::AttemptKind::AdaptiveNewton
+                fem::AttemptKind::Newton
+                    | fem::AttemptKind::AdaptiveNewton
+                    | fem::AttemptKind::ExactNewton
             ) && a.iterations <= NEAR_REST_ITERATIONS =>
         {
             false
@@ -905,7 +913,8 @@ fn skips_ldlt_next(attempts: &[fem::AttemptRecord]) -> bool {
 /// The iterations of a step by kind of attempt, for the step notes:
 /// "ldlt 4, newton 11, adaptive 29, lagged 6" (kinds with no iteration left out).
 pub fn attempt_summary(stats: &StepStats) -> String {
-    const NAMES: [&str; fem::ATTEMPT_KINDS] = ["ldlt", "newton", "adaptive", "lagged", "picard"];
+    const NAMES: [&str; fem::ATTEMPT_KINDS] =
+        ["ldlt", "newton", "adaptive", "lagged", "picard", "exact"];
     let parts: Vec<String> = NAMES
         .iter()
         .zip(stats.attempt_iterations)
@@ -966,7 +975,7 @@ mod tests {
     #[test]
     fn the_step_note_names_the_iterations_of_each_attempt() {
         let stats = super::StepStats {
-            attempt_iterations: [4, 11, 0, 6, 0],
+            attempt_iterations: [4, 11, 0, 6, 0, 0],
             ..Default::default()
         };
         assert_eq!(
@@ -998,7 +1007,12 @@ mod tests {
             attempt(AdaptiveNewton, 20, false),
             attempt(Lagged, 14, true)
         ]));
-        // A quick Newton success: the body comes to rest, try LDLT again.
+        // LDLT failed and Newton converged quickly: a flowing body all the same.
+        assert!(skips_ldlt_next(&[
+            attempt(Ldlt, 4, false),
+            attempt(Newton, 1, true)
+        ]));
+        // A quick Newton success without LDLT: the body comes to rest, try LDLT again.
         assert!(!skips_ldlt_next(&[attempt(
             Newton,
             NEAR_REST_ITERATIONS,

@@ -143,6 +143,10 @@ pub struct NumericsParams {
     /// GMRES solve, factorising anew when GMRES slows (see
     /// `fem::Numerics::reuse_factorisation`).
     pub reuse_factorisation: bool,
+    /// Try Newton with the exact tangent (the PSPG time scale's dependence on the
+    /// viscosity included) first, ending it as soon as its change grows (see
+    /// `fem::Numerics::pspg_tangent`).
+    pub pspg_tangent: bool,
 }
 
 impl Default for NumericsParams {
@@ -167,6 +171,7 @@ impl Default for NumericsParams {
             convergence_forecast: n.convergence_forecast,
             line_search: n.line_search,
             reuse_factorisation: n.reuse_factorisation,
+            pspg_tangent: n.pspg_tangent,
         }
     }
 }
@@ -417,6 +422,7 @@ pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
             convergence_forecast: p.numerics.convergence_forecast,
             line_search: p.numerics.line_search,
             reuse_factorisation: p.numerics.reuse_factorisation,
+            pspg_tangent: p.numerics.pspg_tangent,
             ..Numerics::default()
         },
         max_step_halvings: p.numerics.max_step_halvings,

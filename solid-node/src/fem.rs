@@ -156,6 +156,15 @@ pub struct Numerics {
     /// The implicit attempts keep the damping: with the line search they converged less
     /// often on recorded steps.
     pub line_search: bool,
+    /// Newton's tangent includes the dependence of the PSPG time scale tau on mu (non-
+    /// symmetric, so only on LU). With it Newton converges quadratically in sliding material:
+    /// on recorded A2.1 steps of the slide it takes 3 iterations where the tangent without
+    /// it took 9-24, converging linearly by a factor 0.6-0.75 an iteration. Near rest and
+    /// near yield its basin is small (the regularised law's derivative is huge at small
+    /// strain rates), so [`solve_step`] makes it an attempt of its own, first after the
+    /// cheap LDLT one, that ends as soon as its change grows; the attempts after it leave
+    /// the term out. false: no such attempt.
+    pub pspg_tangent: bool,
 }
 
 /// The shortest step of [`Numerics::line_search`].
@@ -186,6 +195,7 @@ impl Default for Numerics {
             convergence_forecast: true,
             line_search: true,
             reuse_factorisation: true,
+            pspg_tangent: true,
             newton_weight: 1.0,
             linear_solver: LinearSolver::Auto,
             lag_yield_pressure: false,
@@ -277,10 +287,13 @@ pub enum AttemptKind {
     Lagged,
     /// Plain Picard with the yield stress lagged, attempt (4).
     LaggedPicard,
+    /// Implicit Newton with the exact tangent ([`Numerics::pspg_tangent`]), tried before
+    /// (1); last in the numbering so that the older kinds keep theirs.
+    ExactNewton,
 }
 
 /// The number of [`AttemptKind`]s.
-pub const ATTEMPT_KINDS: usize = 5;
+pub const ATTEMPT_KINDS: usize = 6;
 
 impl AttemptKind {
     fn of(numerics: &Numerics, cheap: bool) -> Self {
@@ -292,6 +305,8 @@ impl AttemptKind {
             AttemptKind::Lagged
         } else if numerics.adaptive_newton_weight {
             AttemptKind::AdaptiveNewton
+        } else if numerics.pspg_tangent {
+            AttemptKind::ExactNewton
         } else {
             AttemptKind::Newton
         }
@@ -573,7 +588,12 @@ fn solve_step_attempts(
         } else {
             numerics.linear_solver
         },
+        pspg_tangent: false,
         ..*numerics
+    };
+    let exact = Numerics {
+        pspg_tangent: true,
+        ..implicit
     };
     // With the yield stress lagged, the LDLT system is the complete Newton system but for the
     // PSPG inertia term, which it iterates on the right-hand side: the lagged attempts of
@@ -596,9 +616,15 @@ fn solve_step_attempts(
         ..lagged
     };
     let (first, rest) = if start.lagged {
-        (lagged, [lagged_adaptive, implicit_adaptive, implicit])
+        (
+            lagged,
+            [lagged_adaptive, exact, implicit_adaptive, implicit],
+        )
     } else {
-        (implicit, [implicit, implicit_adaptive, lagged_adaptive])
+        (
+            implicit,
+            [exact, implicit, implicit_adaptive, lagged_adaptive],
+        )
     };
     let mut attempts = Vec::with_capacity(6);
     // Whether attempts[0] is the cheap LDLT attempt.
@@ -615,7 +641,10 @@ fn solve_step_attempts(
         });
     }
     for a in rest {
-        if !attempts.contains(&a) {
+        let wanted = numerics.pspg_tangent || !a.pspg_tangent;
+        // The exact attempt only where it differs: on LU.
+        let differs = !a.pspg_tangent || a.linear_solver != LinearSolver::Ldlt;
+        if wanted && differs && !attempts.contains(&a) {
             attempts.push(a);
         }
     }
@@ -795,6 +824,8 @@ fn solve_step_with(
     // With the yield stress fixed for the step (lagged), the momentum balance is the
     // stationarity of a convex dissipation: a line search is well founded there.
     let line_searched = numerics.line_search && numerics.lag_yield_pressure;
+    // The exact-tangent attempt (see `Numerics::pspg_tangent`).
+    let exact = numerics.pspg_tangent && numerics.linear_solver != LinearSolver::Ldlt;
     let mut reused: Option<ReusedFactor> = None;
     let mut merit_scale: Option<Vec<f64>> = None;
     let mut merit_last: Option<f64> = None;
@@ -821,15 +852,20 @@ fn solve_step_with(
             .enumerate()
             .map(|(e, ((el, tri), &mu))| {
                 let tangent = use_newton.then(|| {
-                    viscous_tangent(
+                    let mut t = viscous_tangent(
                         problem,
                         el,
                         *tri,
                         &velocity,
                         yield_pressure,
+                        &pressure,
                         !numerics.lag_yield_pressure && !symmetric,
                         weight,
-                    )
+                    );
+                    if !numerics.pspg_tangent {
+                        t.dmu = [0.0; 9];
+                    }
+                    t
                 });
                 element_system(
                     problem,
@@ -1035,6 +1071,11 @@ fn solve_step_with(
             if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
                 eprintln!("  line search: residual {r0:.3e} -> {r:.3e} at {relaxation}");
             }
+        } else if use_newton && change > previous_change && exact {
+            // Outside the exact Newton's basin (near rest, where the derivative of the
+            // regularised law is huge at small strain rates, it grows from the first
+            // iteration on): the next attempt, with the partial tangent, takes over.
+            break;
         } else if use_newton && change > previous_change {
             relaxation = (0.5 * relaxation).max(0.125);
             if numerics.adaptive_newton_weight {
@@ -1543,7 +1584,7 @@ fn element_system(
     c_mass: f64,
     c_acc: f64,
     dt: f64,
-    tangent: Option<([[f64; 9]; 9], [f64; 9])>,
+    tangent: Option<Tangent>,
     symmetric: bool,
     iterate: Option<&[[f64; 2]]>,
 ) -> ([[f64; 9]; 9], [f64; 9]) {
@@ -1560,6 +1601,14 @@ fn element_system(
     for &n in &tri {
         for c in 0..2 {
             f_mean[c] += problem.nodal_force[n][c] / 3.0;
+        }
+    }
+    // f + rho (c_mass u^n + c_acc a^n): the known part of the element's momentum residual.
+    let mut known = f_mean;
+    for &n in &tri {
+        for c in 0..2 {
+            known[c] +=
+                rho * (c_mass * prev.velocity[n][c] + c_acc * prev.acceleration[n][c]) / 3.0;
         }
     }
     for i in 0..3 {
@@ -1592,47 +1641,87 @@ fn element_system(
             }
             k[3 * i + 2][3 * j + 2] += -tau * a * bij;
         }
-        // -tau int grad q_i . (f + rho (c_mass u^n + c_acc a^n)), the known part of the residual.
-        let mut known = f_mean;
-        for &n in &tri {
-            for c in 0..2 {
-                known[c] +=
-                    rho * (c_mass * prev.velocity[n][c] + c_acc * prev.acceleration[n][c]) / 3.0;
-            }
-        }
         f[3 * i + 2] += -tau * a * (b[i][0] * known[0] + b[i][1] * known[1]);
     }
-    if let Some((e, ex)) = tangent {
+    if let Some(t) = tangent {
         for r in 0..9 {
-            f[r] += ex[r];
+            f[r] += t.ex[r];
             for c in 0..9 {
-                k[r][c] += e[r][c];
+                k[r][c] += t.e[r][c];
+            }
+        }
+        // The PSPG rows depend on mu through tau: R_i = -tau a grad q_i . r, with r = grad p +
+        // rho c_mass u_mean - known the element's momentum residual (the viscous term of P1
+        // vanishes). Their Newton derivative -a (grad q_i . r) dtau/dmu dmu/dx is not
+        // symmetric, so the symmetric system leaves it out. Without it Newton converges only
+        // linearly (by a factor 0.6-0.75 an iteration on recorded A2.1 sliding steps) where
+        // yielded and rigid elements meet, mu spanning five decades.
+        if !symmetric {
+            let mut r = [0.0; 2];
+            for (j, bj) in b.iter().enumerate() {
+                for c in 0..2 {
+                    r[c] += bj[c] * t.xk[3 * j + 2] + rho * c_mass * t.xk[3 * j + c] / 3.0;
+                }
+            }
+            let r = [r[0] - known[0], r[1] - known[1]];
+            let dtau_dmu = -tau * tau * 4.0 / h2;
+            let dmu_x: f64 = (0..9).map(|c| t.dmu[c] * t.xk[c]).sum();
+            for (i, bi) in b.iter().enumerate() {
+                let s_i = -a * (bi[0] * r[0] + bi[1] * r[1]) * dtau_dmu;
+                for c in 0..9 {
+                    k[3 * i + 2][c] += s_i * t.dmu[c];
+                }
+                f[3 * i + 2] += s_i * dmu_x;
             }
         }
     }
     (k, f)
 }
 
+/// Newton's correction of an element: the extra matrix `e` of the viscous term and `ex` = E
+/// x_k (what it adds to the right-hand side, so that the solve gives x_{k+1} directly), the
+/// derivative `dmu` of the element's apparent viscosity with respect to its nine unknowns
+/// (velocity part times the Newton weight; the pressure part only when the yield stress is
+/// coupled), and `xk` the unknowns at the iterate.
+struct Tangent {
+    e: [[f64; 9]; 9],
+    ex: [f64; 9],
+    dmu: [f64; 9],
+    xk: [f64; 9],
+}
+
 /// Newton's correction of the viscous term: with tau = 2 mu(gamma_dot) eps, the tangent is
-/// 2 mu I + 4 (mu'(gamma_dot) / gamma_dot) eps (x) eps. Returns E (the extra matrix) and
-/// E x_k (what it adds to the right-hand side, so that the solve gives x_{k+1} directly).
+/// 2 mu I + 4 (mu'(gamma_dot) / gamma_dot) eps (x) eps. `yield_pressure` gives the yield
+/// stress (the iterate, or the step's start when lagged), `pressure` the iterate.
+#[allow(clippy::too_many_arguments)]
 fn viscous_tangent(
     problem: &Problem,
     el: &Element,
     tri: [usize; 3],
     velocity: &[[f64; 2]],
+    yield_pressure: &[f64],
     pressure: &[f64],
     pressure_coupled: bool,
     newton_weight: f64,
-) -> ([[f64; 9]; 9], [f64; 9]) {
-    let mut e = [[0.0; 9]; 9];
-    let mut ex = [0.0; 9];
+) -> Tangent {
+    let mut xk = [0.0; 9];
+    for i in 0..3 {
+        xk[3 * i] = velocity[tri[i]][0];
+        xk[3 * i + 1] = velocity[tri[i]][1];
+        xk[3 * i + 2] = pressure[tri[i]];
+    }
+    let mut t = Tangent {
+        e: [[0.0; 9]; 9],
+        ex: [0.0; 9],
+        dmu: [0.0; 9],
+        xk,
+    };
     let [exx, ezz, exz] = strain_rate(el, tri, velocity);
     let gd = shear_rate(exx, ezz, exz);
     if !(gd > 1e-14) {
-        return (e, ex);
+        return t;
     }
-    let p_mean = (pressure[tri[0]] + pressure[tri[1]] + pressure[tri[2]]) / 3.0;
+    let p_mean = (yield_pressure[tri[0]] + yield_pressure[tri[1]] + yield_pressure[tri[2]]) / 3.0;
     let tau0 = problem.rheology.yield_stress(p_mean);
     let x = problem.rheology.regularisation * gd;
     // d/dg [(1 - e^-mg)/g] = (x e^-x - (1 - e^-x)) / g^2, x = m g; the series -x^2/2 + x^3/3
@@ -1652,12 +1741,6 @@ fn viscous_tangent(
             w[3 * i + a] = el.grad[i][0] * eps[a][0] + el.grad[i][1] * eps[a][1];
         }
     }
-    let mut xk = [0.0; 9];
-    for i in 0..3 {
-        xk[3 * i] = velocity[tri[i]][0];
-        xk[3 * i + 1] = velocity[tri[i]][1];
-        xk[3 * i + 2] = pressure[tri[i]];
-    }
     // d mu / d p'_j = tan(phi') (1 - e^-x) / g / 3 for each node j (the yield stress uses the
     // element mean of p'_s), zero in tension where the yield stress is clipped.
     let dmu_dp = if pressure_coupled && p_mean > 0.0 {
@@ -1670,7 +1753,7 @@ fn viscous_tangent(
             continue;
         }
         for c in 0..9 {
-            e[r][c] = if c % 3 == 2 {
+            t.e[r][c] = if c % 3 == 2 {
                 2.0 * el.area * w[r] * dmu_dp
             } else {
                 coef * w[r] * w[c]
@@ -1678,9 +1761,17 @@ fn viscous_tangent(
         }
     }
     for r in 0..9 {
-        ex[r] = (0..9).map(|c| e[r][c] * xk[c]).sum();
+        t.ex[r] = (0..9).map(|c| t.e[r][c] * t.xk[c]).sum();
     }
-    (e, ex)
+    // d gamma_dot / d u_(i,a) = 2 w_(i,a) / gamma_dot.
+    for c in 0..9 {
+        t.dmu[c] = if c % 3 == 2 {
+            dmu_dp
+        } else {
+            newton_weight * dmu * 2.0 * w[c] / gd
+        };
+    }
+    t
 }
 
 /// Effective pressure of a body at rest: the least-squares solution of grad p' = f, i.e.
@@ -1748,8 +1839,158 @@ pub fn rest_pressure(
 
 #[cfg(test)]
 mod tests {
-    use super::{gmres, sparse_matvec};
+    use super::{
+        element, element_system, gmres, sparse_matvec, strain_rate, viscous_tangent, Previous,
+        Problem,
+    };
+    use crate::rheology::{shear_rate, Rheology};
     use faer::sparse::{SparseColMat, Triplet};
+
+    /// Newton's element matrix K + E is the derivative of the element residual R(x) =
+    /// K(mu(x)) x - f(mu(x)), mu the regularised law at the iterate x (strain rate and mean
+    /// p'_s). Central differences (steps of 1e-4 of each unknown's scale) agree with every
+    /// entry to 5e-6 of the largest entry of its block (momentum or continuity rows,
+    /// velocity or pressure columns), on an element in the yield transition (m gamma_dot
+    /// about 1). Measured 8.6e-7, which is the differences' own error: 8.6e-6 at steps ten
+    /// times smaller (round-off), 4.6e-6 at ten times larger (truncation). Without the PSPG
+    /// time scale's derivative the continuity rows miss by 0.45 of theirs: the test sees
+    /// that term.
+    #[test]
+    fn the_exact_tangent_is_the_derivative_of_the_element_residual() {
+        let nodes = [[0.0, 0.0], [0.03, 0.004], [0.011, 0.027]];
+        let tri = [0, 1, 2];
+        let rheology = Rheology {
+            fluidised_viscosity: 50.0,
+            regularisation: 1.0e4,
+            tan_friction: 41f64.to_radians().tan(),
+            cohesion: 0.0,
+        };
+        let problem = Problem {
+            nodes: &nodes,
+            triangles: &[tri],
+            fixed: &[[false; 2]; 3],
+            pressure_fixed: &[false; 3],
+            density: 1490.0,
+            rheology,
+            nodal_force: &[[1.0e3, -1.46e4], [1.2e3, -1.46e4], [0.9e3, -1.46e4]],
+            element_force: &[[2.0e3, 4.0e3]],
+        };
+        let prev = Previous {
+            velocity: &[[1.0e-3, -2.0e-4], [1.2e-3, -1.0e-4], [0.9e-3, -3.0e-4]],
+            acceleration: &[[1.0e-3, 0.0], [2.0e-3, -1.0e-3], [0.0, 5.0e-4]],
+            pressure: &[600.0, 450.0, 700.0],
+        };
+        let el = element(&nodes, tri).unwrap();
+        let (c_mass, c_acc, dt) = (15.0, -0.4, 0.1);
+        let x0 = [
+            1.0e-3, -2.0e-4, 620.0, 1.00043e-3, -2.008e-4, 470.0, 1.00083e-3, -1.983e-4, 690.0,
+        ];
+        let split = |x: &[f64; 9]| {
+            let u: Vec<[f64; 2]> = (0..3).map(|i| [x[3 * i], x[3 * i + 1]]).collect();
+            let p: Vec<f64> = (0..3).map(|i| x[3 * i + 2]).collect();
+            (u, p)
+        };
+        let mu_at = |u: &[[f64; 2]], p: &[f64]| {
+            let [exx, ezz, exz] = strain_rate(&el, tri, u);
+            let gd = shear_rate(exx, ezz, exz);
+            (
+                rheology.apparent_viscosity((p[0] + p[1] + p[2]) / 3.0, gd),
+                gd,
+            )
+        };
+        let residual = |x: &[f64; 9]| {
+            let (u, p) = split(x);
+            let (mu, _) = mu_at(&u, &p);
+            let (k, f) = element_system(
+                &problem,
+                &prev,
+                &el,
+                tri,
+                mu,
+                [2.0e3, 4.0e3],
+                c_mass,
+                c_acc,
+                dt,
+                None,
+                false,
+                None,
+            );
+            let mut r = [0.0; 9];
+            for a in 0..9 {
+                r[a] = (0..9).map(|b| k[a][b] * x[b]).sum::<f64>() - f[a];
+            }
+            r
+        };
+        let (u0, p0) = split(&x0);
+        let (mu0, gd0) = mu_at(&u0, &p0);
+        let m_gd = rheology.regularisation * gd0;
+        assert!((0.5..3.0).contains(&m_gd), "m gamma_dot {m_gd}");
+        let jacobian = |with_pspg: bool| {
+            let mut t = viscous_tangent(&problem, &el, tri, &u0, &p0, &p0, true, 1.0);
+            if !with_pspg {
+                t.dmu = [0.0; 9];
+            }
+            element_system(
+                &problem,
+                &prev,
+                &el,
+                tri,
+                mu0,
+                [2.0e3, 4.0e3],
+                c_mass,
+                c_acc,
+                dt,
+                Some(t),
+                false,
+                None,
+            )
+            .0
+        };
+        let scale = |c: usize| if c % 3 == 2 { 1.0 } else { 1.0e-5 };
+        // Central differences of R, column by column.
+        let mut fd = [[0.0; 9]; 9];
+        for c in 0..9 {
+            let h = 1e-4 * scale(c);
+            let (mut xp, mut xm) = (x0, x0);
+            xp[c] += h;
+            xm[c] -= h;
+            let (rp, rm) = (residual(&xp), residual(&xm));
+            for r in 0..9 {
+                fd[r][c] = (rp[r] - rm[r]) / (2.0 * h);
+            }
+        }
+        // The largest entry of each row block (momentum rows, continuity rows) in each
+        // column block (velocity, pressure), times that column's scale.
+        let block_max = |m: &[[f64; 9]; 9], rows: usize, cols: usize| {
+            let mut top: f64 = 0.0;
+            for r in (0..9).filter(|r| (r % 3 == 2) == (rows == 2)) {
+                for c in (0..9).filter(|c| (c % 3 == 2) == (cols == 2)) {
+                    top = top.max(m[r][c].abs());
+                }
+            }
+            top
+        };
+        let worst = |j: &[[f64; 9]; 9]| {
+            let mut worst: f64 = 0.0;
+            for rows in [0, 2] {
+                for cols in [0, 2] {
+                    let top = block_max(&fd, rows, cols);
+                    for r in (0..9).filter(|r| (r % 3 == 2) == (rows == 2)) {
+                        for c in (0..9).filter(|c| (c % 3 == 2) == (cols == 2)) {
+                            worst = worst.max((j[r][c] - fd[r][c]).abs() / top);
+                        }
+                    }
+                }
+            }
+            worst
+        };
+        let (exact, partial) = (worst(&jacobian(true)), worst(&jacobian(false)));
+        eprintln!(
+            "largest relative misfit: exact {exact:.2e}, without the PSPG term {partial:.2e}"
+        );
+        assert!(exact < 5e-6, "exact tangent misfit {exact:.3e}");
+        assert!(partial > 1e-3, "partial tangent misfit {partial:.3e}");
+    }
 
     /// A non-symmetric, diagonally dominant tridiagonal matrix with a convection-like skew
     /// part, and its dense form.

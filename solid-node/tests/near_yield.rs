@@ -148,11 +148,20 @@ fn the_stagnation_window_cuts_the_diverging_attempt_short_and_keeps_the_solution
 /// coupled run (B = 0.49 m), recorded with its lagged countdown cleared. The lagged attempt
 /// converges, and the next steps start lagged (a few iterations each instead of the failed
 /// implicit attempts first). The countdown is part of the state, so a restored run continues
-/// identically.
+/// identically. Without the exact-tangent attempt (`pspg_tangent` off): with it this step
+/// converges implicitly (see `the_exact_tangent_converges_sliding_steps_in_a_few_iterations`).
 #[test]
 fn a_failing_body_starts_its_next_steps_lagged() {
     let state = std::fs::read(format!("{DATA}/a2_1_failing_t48.4.bin")).unwrap();
-    let fresh = |state: &[u8]| restored(&[("lagged_steps_after_failure", 10.into())], state);
+    let fresh = |state: &[u8]| {
+        restored(
+            &[
+                ("lagged_steps_after_failure", 10.into()),
+                ("pspg_tangent", false.into()),
+            ],
+            state,
+        )
+    };
     let mut model = fresh(&state);
     model.do_step(48.4, 0.1).unwrap();
     let first = model.body().unwrap().last;
@@ -431,4 +440,51 @@ fn a_flowing_body_leaves_out_the_ldlt_attempt_and_a_restored_one_too() {
     let second = reported(&model);
     assert_eq!(second.attempt_iterations[AttemptKind::Ldlt as usize], 0);
     assert_eq!(model.get_state().unwrap(), restored.get_state().unwrap());
+}
+
+/// Newton with the exact tangent (the PSPG time scale's dependence on mu included) on two
+/// sliding A2.1 steps (lagged countdowns cleared, as the default takes them), against the
+/// attempts without it:
+/// - t = 64.0 s: both converge implicitly to the same velocities (within 1e-3 of the
+///   largest speed, 1.745e-2 m/s): the exact attempt in 6 iterations, without it plain
+///   Newton fails (16) and the adaptive weight converges in 44 (measured);
+/// - t = 48.4 s: without it every implicit attempt fails and the step falls back to the
+///   lagged yield stress (largest speed 2.18e-2 m/s); the exact attempt converges
+///   implicitly (measured: 5 iterations, largest speed 2.585e-2 m/s).
+#[test]
+fn the_exact_tangent_converges_sliding_steps_in_a_few_iterations() {
+    let exact_of = |s: &StepStats| s.attempt_iterations[AttemptKind::ExactNewton as usize];
+    let run = |file: &str, t: f64, pspg: bool| {
+        let state = std::fs::read(format!("{DATA}/{file}")).unwrap();
+        let mut model = restored(&[("pspg_tangent", pspg.into())], &state);
+        let body = model.body_mut().unwrap();
+        body.lagged_steps_left = 0;
+        body.lagged_period = 0;
+        model.do_step(t, 0.1).unwrap();
+        model
+    };
+    let plateau = |pspg: bool| run("a2_1_plateau_t64.0.bin", 64.0, pspg);
+    let (exact, partial) = (plateau(true), plateau(false));
+    let (e, p) = (reported(&exact), reported(&partial));
+    assert_eq!((e.fallbacks, e.substeps), (0, 1));
+    assert_eq!(e.converged_by, Some(AttemptKind::ExactNewton));
+    assert!(exact_of(&e) <= 8, "{}", exact_of(&e));
+    assert_eq!((p.fallbacks, p.substeps), (0, 1));
+    assert_eq!(exact_of(&p), 0);
+    assert!(
+        3 * e.picard_iterations < p.picard_iterations,
+        "{} against {}",
+        e.picard_iterations,
+        p.picard_iterations
+    );
+    let difference = largest_difference(&exact, &partial);
+    let speed = largest_speed(&partial);
+    assert!(difference < 1e-3 * speed, "{difference} against {speed}");
+
+    let failing = |pspg: bool| run("a2_1_failing_t48.4.bin", 48.4, pspg);
+    let (e, p) = (reported(&failing(true)), reported(&failing(false)));
+    assert_eq!((e.fallbacks, e.substeps), (0, 1));
+    assert_eq!(e.converged_by, Some(AttemptKind::ExactNewton));
+    assert!(exact_of(&e) <= 8, "{}", exact_of(&e));
+    assert_eq!(p.fallbacks, 1, "without it the implicit attempts fail");
 }
