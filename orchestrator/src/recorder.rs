@@ -16,6 +16,8 @@ pub enum RecordError {
     },
     #[error("writing the log: {0}")]
     Mcap(#[from] mcap::McapError),
+    #[error("the log's writer thread stopped")]
+    Writer,
 }
 
 /// JSON Schema of the CBOR call envelope (CBOR's data model is JSON's plus byte strings);
@@ -23,50 +25,53 @@ pub enum RecordError {
 const REQUEST_SCHEMA: &str = r#"{"title":"dam.Request","description":"CBOR call envelope, see schemas/WIRE.md","type":"object","properties":{"v":{"type":"integer"},"seq":{"type":"integer"},"sim_time":{"type":"number"},"call":{"type":"object","properties":{"op":{"type":"string"}}}},"required":["v","seq","sim_time","call"]}"#;
 const REPLY_SCHEMA: &str = r#"{"title":"dam.Reply","description":"CBOR reply envelope, see schemas/WIRE.md","type":"object","properties":{"v":{"type":"integer"},"seq":{"type":"integer"},"ok":{"type":"object"},"error":{"type":"object","properties":{"kind":{"type":"string"},"message":{"type":"string"}}}},"required":["v","seq"]}"#;
 
+/// The log of a run. Messages are handed to a writer thread, which owns the MCAP writer:
+/// compressing a coupling step's chunk (zstd, the step's 2 MB of calls and replies in Case
+/// A) then overlaps with the components' next step instead of holding the coupling loop.
+/// Sequence numbers are given here, in call order, so the log is the same as written
+/// in-line. A bounded queue holds the writer back to [`QUEUE_MESSAGES`] messages behind.
 pub struct Recorder {
+    queue: Option<std::sync::mpsc::SyncSender<Command>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+    /// The writer thread's first error, reported at the next flush.
+    error: std::sync::Arc<std::sync::Mutex<Option<RecordError>>>,
+    sequence: u32,
+    pub bytes_written: u64,
+}
+
+/// Messages the writer thread may be behind by (a few coupling steps).
+pub const QUEUE_MESSAGES: usize = 128;
+
+enum Command {
+    Traffic {
+        role: String,
+        direction: &'static str,
+        sequence: u32,
+        time_ns: u64,
+        bytes: Vec<u8>,
+    },
+    Json {
+        topic: String,
+        schema_name: String,
+        schema: String,
+        sequence: u32,
+        time_ns: u64,
+        bytes: Vec<u8>,
+    },
+    Flush,
+    Finish(std::sync::mpsc::Sender<Result<(), RecordError>>),
+}
+
+/// The writer thread's side: the MCAP writer and its channel ids.
+struct LogWriter {
     writer: mcap::Writer<BufWriter<File>>,
     request_schema: u16,
     reply_schema: u16,
     channels: HashMap<(String, &'static str), u16>,
     json_channels: HashMap<String, u16>,
-    sequence: u32,
-    /// The first error met inside a traffic callback, reported at the next flush.
-    deferred: Option<RecordError>,
-    pub bytes_written: u64,
 }
 
-impl Recorder {
-    pub fn create(
-        path: &Path,
-        compression: Option<mcap::Compression>,
-    ) -> Result<Self, RecordError> {
-        let file = File::create(path).map_err(|source| RecordError::Create {
-            path: path.display().to_string(),
-            source,
-        })?;
-        let mut writer = mcap::WriteOptions::new()
-            .compression(compression)
-            .profile("")
-            .library(concat!(
-                "rockfill-dam orchestrator ",
-                env!("CARGO_PKG_VERSION")
-            ))
-            .create(BufWriter::with_capacity(1 << 20, file))?;
-        let request_schema =
-            writer.add_schema("dam.Request", "jsonschema", REQUEST_SCHEMA.as_bytes())?;
-        let reply_schema = writer.add_schema("dam.Reply", "jsonschema", REPLY_SCHEMA.as_bytes())?;
-        Ok(Recorder {
-            writer,
-            request_schema,
-            reply_schema,
-            channels: HashMap::new(),
-            json_channels: HashMap::new(),
-            sequence: 0,
-            deferred: None,
-            bytes_written: 0,
-        })
-    }
-
+impl LogWriter {
     fn channel(&mut self, role: &str, direction: &'static str) -> Result<u16, RecordError> {
         if let Some(id) = self.channels.get(&(role.to_string(), direction)) {
             return Ok(*id);
@@ -90,25 +95,167 @@ impl Recorder {
         Ok(id)
     }
 
-    /// Record one message; errors are kept and returned by the next [`Self::flush`].
-    pub fn record(&mut self, t: &Traffic<'_>) {
-        if let Err(e) = self.try_record(t) {
-            self.deferred.get_or_insert(e);
+    fn json_channel(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema: &str,
+    ) -> Result<u16, RecordError> {
+        if let Some(id) = self.json_channels.get(topic) {
+            return Ok(*id);
+        }
+        let sid = self
+            .writer
+            .add_schema(schema_name, "jsonschema", schema.as_bytes())?;
+        let id = self
+            .writer
+            .add_channel(sid, topic, "json", &BTreeMap::new())?;
+        self.json_channels.insert(topic.to_string(), id);
+        Ok(id)
+    }
+
+    fn write(
+        &mut self,
+        channel_id: u16,
+        sequence: u32,
+        time_ns: u64,
+        bytes: &[u8],
+    ) -> Result<(), RecordError> {
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence,
+            log_time: time_ns,
+            publish_time: time_ns,
+        };
+        self.writer.write_to_known_channel(&header, bytes)?;
+        Ok(())
+    }
+
+    fn apply(&mut self, command: Command) -> Result<(), RecordError> {
+        match command {
+            Command::Traffic {
+                role,
+                direction,
+                sequence,
+                time_ns,
+                bytes,
+            } => {
+                let id = self.channel(&role, direction)?;
+                self.write(id, sequence, time_ns, &bytes)
+            }
+            Command::Json {
+                topic,
+                schema_name,
+                schema,
+                sequence,
+                time_ns,
+                bytes,
+            } => {
+                let id = self.json_channel(&topic, &schema_name, &schema)?;
+                self.write(id, sequence, time_ns, &bytes)
+            }
+            Command::Flush => Ok(self.writer.flush()?),
+            // Handled by the loop.
+            Command::Finish(_) => Ok(()),
+        }
+    }
+}
+
+impl Recorder {
+    pub fn create(
+        path: &Path,
+        compression: Option<mcap::Compression>,
+    ) -> Result<Self, RecordError> {
+        let file = File::create(path).map_err(|source| RecordError::Create {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let mut writer = mcap::WriteOptions::new()
+            .compression(compression)
+            .profile("")
+            .library(concat!(
+                "rockfill-dam orchestrator ",
+                env!("CARGO_PKG_VERSION")
+            ))
+            .create(BufWriter::with_capacity(1 << 20, file))?;
+        let request_schema =
+            writer.add_schema("dam.Request", "jsonschema", REQUEST_SCHEMA.as_bytes())?;
+        let reply_schema = writer.add_schema("dam.Reply", "jsonschema", REPLY_SCHEMA.as_bytes())?;
+        let mut log = LogWriter {
+            writer,
+            request_schema,
+            reply_schema,
+            channels: HashMap::new(),
+            json_channels: HashMap::new(),
+        };
+        let error = std::sync::Arc::new(std::sync::Mutex::new(None));
+        let thread_error = error.clone();
+        let (queue, commands) = std::sync::mpsc::sync_channel::<Command>(QUEUE_MESSAGES);
+        let thread = std::thread::Builder::new()
+            .name("mcap-writer".into())
+            .spawn(move || {
+                let keep = |e: RecordError| {
+                    if let Ok(mut slot) = thread_error.lock() {
+                        slot.get_or_insert(e);
+                    }
+                };
+                for command in commands {
+                    if let Command::Finish(done) = command {
+                        let _ =
+                            done.send(log.writer.finish().map(|_| ()).map_err(RecordError::from));
+                        return;
+                    }
+                    if let Err(e) = log.apply(command) {
+                        keep(e);
+                    }
+                }
+                // The recorder went away without finishing: close the file properly all
+                // the same (the writer's drop would, without reporting).
+                if let Err(e) = log.writer.finish() {
+                    keep(e.into());
+                }
+            })
+            .map_err(|source| RecordError::Create {
+                path: path.display().to_string(),
+                source,
+            })?;
+        Ok(Recorder {
+            queue: Some(queue),
+            thread: Some(thread),
+            error,
+            sequence: 0,
+            bytes_written: 0,
+        })
+    }
+
+    fn send(&mut self, command: Command) {
+        let sent = self.queue.as_ref().map(|q| q.send(command).is_ok());
+        if sent != Some(true) {
+            self.keep(RecordError::Writer);
         }
     }
 
-    fn try_record(&mut self, t: &Traffic<'_>) -> Result<(), RecordError> {
-        let channel_id = self.channel(t.role, t.direction)?;
+    fn keep(&self, e: RecordError) {
+        if let Ok(mut slot) = self.error.lock() {
+            slot.get_or_insert(e);
+        }
+    }
+
+    fn take_error(&self) -> Option<RecordError> {
+        self.error.lock().ok().and_then(|mut slot| slot.take())
+    }
+
+    /// Record one message; errors are kept and returned by the next [`Self::flush`].
+    pub fn record(&mut self, t: &Traffic<'_>) {
         self.sequence = self.sequence.wrapping_add(1);
-        let header = mcap::records::MessageHeader {
-            channel_id,
-            sequence: self.sequence,
-            log_time: t.send_time_ns,
-            publish_time: t.send_time_ns,
-        };
-        self.writer.write_to_known_channel(&header, t.bytes)?;
         self.bytes_written += t.bytes.len() as u64;
-        Ok(())
+        self.send(Command::Traffic {
+            role: t.role.to_string(),
+            direction: t.direction,
+            sequence: self.sequence,
+            time_ns: t.send_time_ns,
+            bytes: t.bytes.to_vec(),
+        });
     }
 
     /// A derived channel of JSON messages (time series, Foxglove messages); returns the
@@ -121,47 +268,62 @@ impl Recorder {
         log_time: u64,
         value: &serde_json::Value,
     ) -> Result<u64, RecordError> {
-        let id = match self.json_channels.get(topic) {
-            Some(id) => *id,
-            None => {
-                let sid = self
-                    .writer
-                    .add_schema(schema_name, "jsonschema", schema.as_bytes())?;
-                let id = self
-                    .writer
-                    .add_channel(sid, topic, "json", &BTreeMap::new())?;
-                self.json_channels.insert(topic.to_string(), id);
-                id
-            }
-        };
         self.sequence = self.sequence.wrapping_add(1);
         let data = serde_json::to_vec(value).unwrap_or_default();
-        let header = mcap::records::MessageHeader {
-            channel_id: id,
+        let n = data.len() as u64;
+        self.bytes_written += n;
+        self.send(Command::Json {
+            topic: topic.to_string(),
+            schema_name: schema_name.to_string(),
+            schema: schema.to_string(),
             sequence: self.sequence,
-            log_time,
-            publish_time: log_time,
-        };
-        self.writer.write_to_known_channel(&header, &data)?;
-        self.bytes_written += data.len() as u64;
-        Ok(data.len() as u64)
+            time_ns: log_time,
+            bytes: data,
+        });
+        Ok(n)
     }
 
-    /// End the current chunk and write it out, so that a crash loses no completed step.
+    /// End the current chunk and have it written out, so that a crash of a component loses
+    /// no completed step. The writer thread does it behind the run; an error it met is
+    /// returned here (the first one, at the next flush after it).
     pub fn flush(&mut self) -> Result<(), RecordError> {
-        if let Some(e) = self.deferred.take() {
+        if let Some(e) = self.take_error() {
             return Err(e);
         }
-        self.writer.flush()?;
+        self.send(Command::Flush);
         Ok(())
     }
 
+    /// Write out everything queued and close the log (its summary and index).
     pub fn finish(mut self) -> Result<(), RecordError> {
-        if let Some(e) = self.deferred.take() {
-            return Err(e);
+        let result = self.close();
+        match self.take_error() {
+            Some(e) => Err(e),
+            None => result,
         }
-        self.writer.finish()?;
-        Ok(())
+    }
+
+    fn close(&mut self) -> Result<(), RecordError> {
+        let Some(queue) = self.queue.take() else {
+            return Ok(());
+        };
+        let (done, result) = std::sync::mpsc::channel();
+        let finished = if queue.send(Command::Finish(done)).is_ok() {
+            result.recv().unwrap_or(Err(RecordError::Writer))
+        } else {
+            Err(RecordError::Writer)
+        };
+        drop(queue);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+        finished
+    }
+}
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        let _ = self.close();
     }
 }
 
@@ -207,4 +369,86 @@ pub fn read_log(path: &Path) -> Result<(Vec<LoggedMessage>, bool), String> {
         }
     }
     Ok((out, complete))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{read_log, Recorder};
+    use schemas::bus::Traffic;
+
+    /// The writer thread writes what it is given, in the order given, byte for byte: calls
+    /// and replies of two roles interleaved with a JSON channel, across flushes, more
+    /// messages than the queue holds. Sequence numbers and times are those of the calls.
+    #[test]
+    fn the_log_holds_every_message_in_call_order() {
+        let dir = std::env::temp_dir().join(format!("dam-recorder-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("run.mcap");
+        let mut recorder = Recorder::create(&path, Some(mcap::Compression::Zstd)).unwrap();
+        let mut expected = Vec::new();
+        let n = 3 * super::QUEUE_MESSAGES;
+        for k in 0..n {
+            let role = if k % 3 == 0 { "solid" } else { "fluid" };
+            let direction = if k % 2 == 0 { "call" } else { "reply" };
+            // Sizes from empty to 300 kB (a fluid field), contents that tell them apart.
+            let bytes: Vec<u8> = (0..(k * 997) % 300_000).map(|i| (i + k) as u8).collect();
+            recorder.record(&Traffic {
+                role,
+                direction,
+                op: "do_step",
+                send_time_ns: 1_000 + k as u64,
+                sim_time: 0.1 * k as f64,
+                bytes: &bytes,
+            });
+            expected.push((format!("/{role}/{direction}"), 1_000 + k as u64, bytes));
+            if k % 40 == 0 {
+                let value = serde_json::json!({ "k": k });
+                recorder
+                    .json("/report/timeseries", "row", "{}", 5_000 + k as u64, &value)
+                    .unwrap();
+                expected.push((
+                    "/report/timeseries".into(),
+                    5_000 + k as u64,
+                    serde_json::to_vec(&value).unwrap(),
+                ));
+                recorder.flush().unwrap();
+            }
+        }
+        let total: u64 = expected.iter().map(|(_, _, b)| b.len() as u64).sum();
+        assert_eq!(recorder.bytes_written, total);
+        recorder.finish().unwrap();
+        let (messages, complete) = read_log(&path).unwrap();
+        assert!(complete, "the log should be closed properly");
+        assert_eq!(messages.len(), expected.len());
+        for (m, (topic, time, bytes)) in messages.iter().zip(&expected) {
+            assert_eq!(&m.topic, topic);
+            assert_eq!(m.log_time, *time);
+            assert_eq!(&m.data, bytes);
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A recorder dropped without `finish` (a run ending on an error) still closes its log.
+    #[test]
+    fn a_dropped_recorder_closes_its_log() {
+        let dir = std::env::temp_dir().join(format!("dam-recorder-drop-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("run.mcap");
+        {
+            let mut recorder = Recorder::create(&path, None).unwrap();
+            recorder.record(&Traffic {
+                role: "fluid",
+                direction: "call",
+                op: "get",
+                send_time_ns: 7,
+                sim_time: 0.0,
+                bytes: b"abc",
+            });
+        }
+        let (messages, complete) = read_log(&path).unwrap();
+        assert!(complete);
+        assert_eq!(messages.len(), 1);
+        assert_eq!(messages[0].data, b"abc");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
