@@ -880,7 +880,8 @@ impl BodyConfig {
 
 /// A step converged by implicit Newton in this many iterations or fewer, without the LDLT
 /// attempt, is a body near rest, where the cheap LDLT attempt converges again. With the
-/// complete Newton tangent a sliding A2.1 step converges in 3 iterations, one at rest in 1.
+/// exact tangent (`fem::Numerics::pspg_tangent`) a sliding A2.1 step converges in 3
+/// iterations, one at rest in 1.
 pub const NEAR_REST_ITERATIONS: u32 = 2;
 
 /// Whether the step after one with these attempts leaves out the cheap LDLT attempt: yes

@@ -41,16 +41,17 @@ pub enum FemError {
 pub enum LinearSolver {
     /// First a few iterations of [`LinearSolver::Ldlt`] (cheap, and enough for a body far
     /// from yield, which converges in one or two), then, if they have not converged,
-    /// [`LinearSolver::Lu`] with the complete Newton tangent. Default: a resting body costs
+    /// [`LinearSolver::Lu`] with the non-symmetric Newton tangents. Default: a resting body costs
     /// what LDLT costs (Case B: 65 ms a step, against 305 ms with LU), a body near yield or
     /// failing what LU costs.
     #[default]
     Auto,
-    /// Sparse LU with partial pivoting of the full system, with the complete Newton tangent
-    /// (including the derivative of mu_app with respect to p'_s through the yield stress).
-    /// Near yield, where the pressure-dependent yield stress couples velocity and pressure
-    /// strongly, only the complete tangent converges in tens of iterations (a seepage-loaded
-    /// Case A step: 26 iterations, against 272 and a fallback with LDLT).
+    /// Sparse LU with partial pivoting of the full system, with the Newton tangent including
+    /// the derivative of mu_app with respect to p'_s through the yield stress (and, in the
+    /// exact attempt, that of the PSPG time scale, [`Numerics::pspg_tangent`]). Near yield,
+    /// where the pressure-dependent yield stress couples velocity and pressure strongly,
+    /// only that tangent converges in tens of iterations (a seepage-loaded Case A step: 26
+    /// iterations, against 272 and a fallback with LDLT).
     Lu,
     /// Sparse LDL^T without pivoting on the symmetric quasi-definite system (velocity block
     /// positive definite, pressure block negative definite). The two non-symmetric terms are
@@ -279,7 +280,7 @@ pub struct AttemptRecord {
 pub enum AttemptKind {
     /// The cheap LDLT partial Newton of `Auto`, attempt (0).
     Ldlt,
-    /// Implicit Newton with the complete tangent, attempt (1).
+    /// Implicit Newton with d mu_app / d p'_s but not dtau/dmu in the tangent, attempt (1).
     Newton,
     /// Implicit Newton with the adaptive Newton weight, attempt (2).
     AdaptiveNewton,
