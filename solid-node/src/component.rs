@@ -147,6 +147,9 @@ pub struct NumericsParams {
     /// viscosity included) first, ending it as soon as its change grows (see
     /// `fem::Numerics::pspg_tangent`).
     pub pspg_tangent: bool,
+    /// The exact-tangent attempt takes a line search instead of ending when its change
+    /// grows (see `fem::Numerics::exact_line_search`; off by default).
+    pub exact_line_search: bool,
 }
 
 impl Default for NumericsParams {
@@ -172,6 +175,7 @@ impl Default for NumericsParams {
             line_search: n.line_search,
             reuse_factorisation: n.reuse_factorisation,
             pspg_tangent: n.pspg_tangent,
+            exact_line_search: n.exact_line_search,
         }
     }
 }
@@ -423,6 +427,7 @@ pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
             line_search: p.numerics.line_search,
             reuse_factorisation: p.numerics.reuse_factorisation,
             pspg_tangent: p.numerics.pspg_tangent,
+            exact_line_search: p.numerics.exact_line_search,
             ..Numerics::default()
         },
         max_step_halvings: p.numerics.max_step_halvings,

@@ -166,6 +166,15 @@ pub struct Numerics {
     /// cheap LDLT one, that ends as soon as its change grows; the attempts after it leave
     /// the term out. false: no such attempt.
     pub pspg_tangent: bool,
+    /// The exact-tangent attempt takes the line search of the lagged attempts (on the
+    /// residual with the yield stress of the current iterate; with the exact Jacobian the
+    /// Newton direction is a descent direction of it) instead of ending when its change
+    /// grows, and is held to the stagnation window. Off by default. On 308 recorded A2.1
+    /// steps: 17 % fewer iterations in all and half the lagged fallbacks (4 of 8 hard steps
+    /// converge implicitly in it, e.g. t = 80.5 s in 19 iterations against 90 and the lagged
+    /// fallback), but the other hard steps cycle at the shortest step and cost 10-25 more
+    /// iterations. Not tried on Case B, where (1e) fails on most steps after the slide.
+    pub exact_line_search: bool,
 }
 
 /// The shortest step of [`Numerics::line_search`].
@@ -197,6 +206,7 @@ impl Default for Numerics {
             line_search: true,
             reuse_factorisation: true,
             pspg_tangent: true,
+            exact_line_search: false,
             newton_weight: 1.0,
             linear_solver: LinearSolver::Auto,
             lag_yield_pressure: false,
@@ -824,9 +834,10 @@ fn solve_step_with(
     let mut best_history: Vec<f64> = Vec::new();
     // With the yield stress fixed for the step (lagged), the momentum balance is the
     // stationarity of a convex dissipation: a line search is well founded there.
-    let line_searched = numerics.line_search && numerics.lag_yield_pressure;
     // The exact-tangent attempt (see `Numerics::pspg_tangent`).
     let exact = numerics.pspg_tangent && numerics.linear_solver != LinearSolver::Ldlt;
+    let exact_search = exact && numerics.exact_line_search;
+    let line_searched = numerics.line_search && (numerics.lag_yield_pressure || exact_search);
     let mut reused: Option<ReusedFactor> = None;
     let mut merit_scale: Option<Vec<f64>> = None;
     let mut merit_last: Option<f64> = None;
@@ -1056,7 +1067,17 @@ fn solve_step_with(
                     .map(|i| pressure[i] + lambda * (new_pressure[i] - pressure[i]))
                     .collect();
                 residual_norm(
-                    problem, prev, &elements, &v, &p, c_mass, c_acc, dt, merit, &is_fixed,
+                    problem,
+                    prev,
+                    &elements,
+                    &v,
+                    &p,
+                    c_mass,
+                    c_acc,
+                    dt,
+                    merit,
+                    &is_fixed,
+                    !numerics.lag_yield_pressure,
                 )
             };
             // The residual at the iterate is the one accepted last iteration (same scaling).
@@ -1072,7 +1093,7 @@ fn solve_step_with(
             if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
                 eprintln!("  line search: residual {r0:.3e} -> {r:.3e} at {relaxation}");
             }
-        } else if use_newton && change > previous_change && exact {
+        } else if use_newton && change > previous_change && exact && !line_searched {
             // Outside the exact Newton's basin (near rest, where the derivative of the
             // regularised law is huge at small strain rates, it grows from the first
             // iteration on): the next attempt, with the partial tangent, takes over.
@@ -1108,7 +1129,7 @@ fn solve_step_with(
                 best_change = change;
                 best_at = iterations;
             } else if use_newton
-                && !line_searched
+                && (!line_searched || exact_search)
                 && numerics.stagnation_window > 0
                 && iterations - best_at.max(STAGNATION_WARMUP) >= numerics.stagnation_window
             {
@@ -1519,8 +1540,14 @@ fn residual_norm(
     dt: f64,
     scale: &[f64],
     fixed_row: &(dyn Fn(usize) -> bool + Sync),
+    yield_from_iterate: bool,
 ) -> f64 {
-    let (viscosity, _) = element_viscosities(problem, elements, velocity, prev.pressure);
+    let yield_pressure = if yield_from_iterate {
+        pressure
+    } else {
+        prev.pressure
+    };
+    let (viscosity, _) = element_viscosities(problem, elements, velocity, yield_pressure);
     let element_residuals: Vec<[f64; 9]> = elements
         .par_iter()
         .zip(problem.triangles.par_iter())

@@ -488,3 +488,36 @@ fn the_exact_tangent_converges_sliding_steps_in_a_few_iterations() {
     assert!(exact_of(&e) <= 8, "{}", exact_of(&e));
     assert_eq!(p.fallbacks, 1, "without it the implicit attempts fail");
 }
+
+/// A step of the second A2.1 slide (t = 80.5 s of a coupled run with the exact-tangent
+/// attempt) where that attempt leaves Newton's basin at once and the older implicit
+/// attempts fail too: by default the step falls back to the lagged yield stress (measured:
+/// 90 iterations, largest speed 1.274e-2 m/s). With `exact_line_search` the exact attempt
+/// backtracks along its Newton direction instead and converges implicitly (measured: 19
+/// iterations, 1.128e-2 m/s).
+#[test]
+fn the_line_search_on_the_exact_attempt_converges_a_step_implicitly() {
+    let run = |search: bool| {
+        step_from(
+            "a2_1_exact_diverges_t80.5.bin",
+            80.5,
+            &[("exact_line_search", search.into())],
+        )
+    };
+    let (searched, default) = (run(true), run(false));
+    let (s, d) = (reported(&searched), reported(&default));
+    assert_eq!(
+        d.fallbacks, 1,
+        "by default the step falls back to the lagged yield stress"
+    );
+    assert_eq!((s.fallbacks, s.substeps), (0, 1));
+    assert_eq!(s.converged_by, Some(AttemptKind::ExactNewton));
+    assert!(s.picard_iterations <= 30, "{}", s.picard_iterations);
+    // The implicit solution creeps slower than the lagged one (by 11 % measured).
+    assert!(
+        largest_speed(&searched) < 0.95 * largest_speed(&default),
+        "{} against {}",
+        largest_speed(&searched),
+        largest_speed(&default)
+    );
+}
