@@ -173,7 +173,8 @@ pub struct Numerics {
     /// steps: 17 % fewer iterations in all and half the lagged fallbacks (4 of 8 hard steps
     /// converge implicitly in it, e.g. t = 80.5 s in 19 iterations against 90 and the lagged
     /// fallback), but the other hard steps cycle at the shortest step and cost 10-25 more
-    /// iterations. Not tried on Case B, where (1e) fails on most steps after the slide.
+    /// iterations. On 50 recorded steps of the B2a.1 slide (t = 20-30 s): 1,226 iterations
+    /// against 1,574, 7 lagged fallbacks against 11, 51 s against 70 s.
     pub exact_line_search: bool,
 }
 
