@@ -885,8 +885,8 @@ impl BodyConfig {
 pub const NEAR_REST_ITERATIONS: u32 = 2;
 
 /// Whether the step after one with these attempts leaves out the cheap LDLT attempt: yes
-/// when the LDLT attempt was made and did not converge (a flowing body: its tangent lacks
-/// the pressure and PSPG terms of the yield law), or was left out and the attempt that
+/// when the LDLT attempt was made and did not converge (a flowing body: its symmetric
+/// tangent lacks d mu_app / d p'_s and dtau / dmu), or was left out and the attempt that
 /// converged needed more than [`NEAR_REST_ITERATIONS`]; no after an LDLT success or a quick
 /// Newton one without it (a body coming to rest).
 fn skips_ldlt_next(attempts: &[fem::AttemptRecord]) -> bool {
