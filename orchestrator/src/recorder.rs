@@ -194,11 +194,7 @@ impl Recorder {
         let thread = std::thread::Builder::new()
             .name("mcap-writer".into())
             .spawn(move || {
-                let keep = |e: RecordError| {
-                    if let Ok(mut slot) = thread_error.lock() {
-                        slot.get_or_insert(e);
-                    }
-                };
+                let keep = |e: RecordError| keep_first(&thread_error, e);
                 for command in commands {
                     if let Command::Finish(done) = command {
                         let _ =
@@ -236,9 +232,7 @@ impl Recorder {
     }
 
     fn keep(&self, e: RecordError) {
-        if let Ok(mut slot) = self.error.lock() {
-            slot.get_or_insert(e);
-        }
+        keep_first(&self.error, e);
     }
 
     fn take_error(&self) -> Option<RecordError> {
@@ -318,6 +312,13 @@ impl Recorder {
             let _ = thread.join();
         }
         finished
+    }
+}
+
+/// Keep `e` unless an earlier error is kept already.
+fn keep_first(slot: &std::sync::Mutex<Option<RecordError>>, e: RecordError) {
+    if let Ok(mut slot) = slot.lock() {
+        slot.get_or_insert(e);
     }
 }
 

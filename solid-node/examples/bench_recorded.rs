@@ -12,6 +12,9 @@
 //! has to build. Prints each step's wall time and attempts, then the median, 90th percentile
 //! and total, split into assembly and linear solve.
 
+#[path = "common/overrides.rs"]
+mod overrides;
+
 use schemas::Model;
 use solid_node::component::SolidModel;
 use std::time::Instant;
@@ -35,19 +38,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut params: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("params.json"))?)?;
-    for o in overrides {
-        let (key, value) = o.split_once('=').ok_or("override must be key=value")?;
-        let value: serde_json::Value =
-            serde_json::from_str(value).unwrap_or(serde_json::Value::String(value.into()));
-        let mut slot = &mut params;
-        for part in key.split('.') {
-            if slot.get(part).is_none() {
-                slot[part] = serde_json::json!({});
-            }
-            slot = &mut slot[part];
-        }
-        *slot = value;
-    }
+    overrides::apply(&mut params, overrides)?;
     let mut states: Vec<(f64, std::path::PathBuf)> = std::fs::read_dir(dir)?
         .filter_map(|e| e.ok())
         .filter_map(|e| {

@@ -7,6 +7,9 @@
 //!
 //! Prints the iterations, the fallbacks, the wall time and the velocity of the step.
 
+#[path = "common/overrides.rs"]
+mod overrides;
+
 use schemas::Model;
 use solid_node::component::SolidModel;
 use std::time::Instant;
@@ -18,19 +21,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut params: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(params_path)?)?;
-    for o in overrides {
-        let (key, value) = o.split_once('=').ok_or("override must be key=value")?;
-        let value: serde_json::Value =
-            serde_json::from_str(value).unwrap_or(serde_json::Value::String(value.into()));
-        let mut slot = &mut params;
-        for part in key.split('.') {
-            if slot.get(part).is_none() {
-                slot[part] = serde_json::json!({});
-            }
-            slot = &mut slot[part];
-        }
-        *slot = value;
-    }
+    overrides::apply(&mut params, overrides)?;
     let state = std::fs::read(state_path)?;
     let mut model = SolidModel::new();
     model.instantiate(&params)?;

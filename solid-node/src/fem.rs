@@ -1575,11 +1575,7 @@ fn residual_norm(
                 x[3 * li + 1] = velocity[i][1];
                 x[3 * li + 2] = pressure[i];
             }
-            let mut r = [0.0; 9];
-            for a in 0..9 {
-                r[a] = (0..9).map(|b| k[a][b] * x[b]).sum::<f64>() - f[a];
-            }
-            r
+            element_residual(&k, &f, x)
         })
         .collect();
     let mut residual = vec![0.0; 3 * problem.nodes.len()];
@@ -1597,6 +1593,15 @@ fn residual_norm(
         .map(|(d, r)| (r * scale[d]).powi(2))
         .sum::<f64>()
         .sqrt()
+}
+
+/// The element residual K x - f of an element system at its unknowns x.
+fn element_residual(k: &[[f64; 9]; 9], f: &[f64; 9], x: [f64; 9]) -> [f64; 9] {
+    let mut r = [0.0; 9];
+    for a in 0..9 {
+        r[a] = (0..9).map(|b| k[a][b] * x[b]).sum::<f64>() - f[a];
+    }
+    r
 }
 
 /// The 9x9 element matrix and right-hand side. Momentum rows: lumped Bossak inertia, viscous
@@ -1869,8 +1874,8 @@ pub fn rest_pressure(
 #[cfg(test)]
 mod tests {
     use super::{
-        element, element_system, gmres, sparse_matvec, strain_rate, viscous_tangent, Previous,
-        Problem,
+        element, element_residual, element_system, gmres, sparse_matvec, strain_rate,
+        viscous_tangent, Previous, Problem,
     };
     use crate::rheology::{shear_rate, Rheology};
     use faer::sparse::{SparseColMat, Triplet};
@@ -1944,11 +1949,7 @@ mod tests {
                 false,
                 None,
             );
-            let mut r = [0.0; 9];
-            for a in 0..9 {
-                r[a] = (0..9).map(|b| k[a][b] * x[b]).sum::<f64>() - f[a];
-            }
-            r
+            element_residual(&k, &f, *x)
         };
         let (u0, p0) = split(&x0);
         let (mu0, gd0) = mu_at(&u0, &p0);
