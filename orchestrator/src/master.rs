@@ -90,8 +90,6 @@ pub struct Master<'c> {
     /// Displacement at which a solid node counts as failed [m] (the solid's parameter).
     failure_threshold: f64,
     timeseries_schema: String,
-    /// Bytes of the derived Foxglove messages written so far (uncompressed).
-    pub foxglove_bytes: u64,
 }
 
 /// The solid's `failure_threshold` when the case does not set it [m] (solid-node's default).
@@ -205,7 +203,6 @@ impl<'c> Master<'c> {
             last_row_was_frame: false,
             failure_threshold,
             timeseries_schema,
-            foxglove_bytes: 0,
         })
     }
 
@@ -485,7 +482,7 @@ impl<'c> Master<'c> {
             &json,
         )?;
         if frame {
-            self.write_frame(t, &frame_fluid, &frame_solid)?;
+            self.write_frame(t, frame_fluid, frame_solid);
         }
         self.last_row_was_frame = frame;
         {
@@ -537,35 +534,32 @@ impl<'c> Master<'c> {
         out
     }
 
-    /// `/foxglove/fluid` and `/foxglove/solid` at simulated time `t`.
+    /// `/foxglove/fluid` and `/foxglove/solid` at simulated time `t`, built by the log's
+    /// writer thread while the components step.
     fn write_frame(
         &mut self,
         t: f64,
-        fluid: &BTreeMap<String, Value>,
-        solid: &BTreeMap<String, Value>,
-    ) -> Result<(), RunError> {
+        fluid: BTreeMap<String, Value>,
+        solid: BTreeMap<String, Value>,
+    ) {
         let now = bus::now_ns();
-        if let Some(grid) = &self.grid {
-            if let Some(msg) = foxglove::fluid_grid(grid, t, fluid) {
-                self.foxglove_bytes += self.recorder.json(
-                    foxglove::FLUID_TOPIC,
-                    "foxglove.Grid",
-                    &foxglove::grid_schema(),
-                    now,
-                    &msg,
-                )?;
-            }
-        }
-        if let Some(msg) = foxglove::solid_scene(t, solid, self.failure_threshold) {
-            self.foxglove_bytes += self.recorder.json(
-                foxglove::SOLID_TOPIC,
-                "foxglove.SceneUpdate",
-                &foxglove::scene_schema(),
+        if let Some(grid) = self.grid.clone() {
+            self.recorder.json_deferred(
+                foxglove::FLUID_TOPIC,
+                "foxglove.Grid",
+                foxglove::grid_schema(),
                 now,
-                &msg,
-            )?;
+                Box::new(move || foxglove::fluid_grid(&grid, t, &fluid)),
+            );
         }
-        Ok(())
+        let failure_threshold = self.failure_threshold;
+        self.recorder.json_deferred(
+            foxglove::SOLID_TOPIC,
+            "foxglove.SceneUpdate",
+            foxglove::scene_schema(),
+            now,
+            Box::new(move || foxglove::solid_scene(t, &solid, failure_threshold)),
+        );
     }
 
     /// The last Foxglove frame from the fields read at the end, unless the last row wrote
@@ -577,7 +571,7 @@ impl<'c> Master<'c> {
         if self.last_row_was_frame {
             return Ok(());
         }
-        self.write_frame(self.sim_time, &fields.fluid, &fields.solid)?;
+        self.write_frame(self.sim_time, fields.fluid.clone(), fields.solid.clone());
         self.last_row_was_frame = true;
         Ok(())
     }

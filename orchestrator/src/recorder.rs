@@ -28,16 +28,22 @@ const REPLY_SCHEMA: &str = r#"{"title":"dam.Reply","description":"CBOR reply env
 /// The log of a run. Messages are handed to a writer thread, which owns the MCAP writer:
 /// compressing a coupling step's chunk (zstd, the step's 2 MB of calls and replies in Case
 /// A) then overlaps with the components' next step instead of holding the coupling loop.
-/// Sequence numbers are given here, in call order, so the log is the same as written
-/// in-line. A bounded queue holds the writer back to [`QUEUE_MESSAGES`] messages behind.
+/// The thread also builds the derived messages handed to it unbuilt ([`Self::json_deferred`]:
+/// a Foxglove frame takes 20-30 ms to encode, which would otherwise hold the loop). The
+/// queue is first in, first out, and the thread numbers the messages as it takes them, so
+/// sequence numbers follow call order and the log is the same as written in-line. A
+/// bounded queue holds the writer back to [`QUEUE_MESSAGES`] messages behind.
 pub struct Recorder {
     queue: Option<std::sync::mpsc::SyncSender<Command>>,
     thread: Option<std::thread::JoinHandle<()>>,
     /// The writer thread's first error, reported at the next flush.
     error: std::sync::Arc<std::sync::Mutex<Option<RecordError>>>,
-    sequence: u32,
-    pub bytes_written: u64,
+    /// Message bytes written so far (uncompressed), counted by the writer thread.
+    written: std::sync::Arc<std::sync::atomic::AtomicU64>,
 }
+
+/// Builds a derived JSON message on the writer thread; None writes nothing.
+pub type BuildJson = Box<dyn FnOnce() -> Option<serde_json::Value> + Send>;
 
 /// Messages the writer thread may be behind by (a few coupling steps).
 pub const QUEUE_MESSAGES: usize = 128;
@@ -46,7 +52,6 @@ enum Command {
     Traffic {
         role: String,
         direction: &'static str,
-        sequence: u32,
         time_ns: u64,
         bytes: Vec<u8>,
     },
@@ -54,9 +59,15 @@ enum Command {
         topic: String,
         schema_name: String,
         schema: String,
-        sequence: u32,
         time_ns: u64,
         bytes: Vec<u8>,
+    },
+    JsonDeferred {
+        topic: String,
+        schema_name: String,
+        schema: String,
+        time_ns: u64,
+        build: BuildJson,
     },
     Flush,
     Finish(std::sync::mpsc::Sender<Result<(), RecordError>>),
@@ -69,6 +80,8 @@ struct LogWriter {
     reply_schema: u16,
     channels: HashMap<(String, &'static str), u16>,
     json_channels: HashMap<String, u16>,
+    sequence: u32,
+    written: std::sync::Arc<std::sync::atomic::AtomicU64>,
 }
 
 impl LogWriter {
@@ -114,20 +127,17 @@ impl LogWriter {
         Ok(id)
     }
 
-    fn write(
-        &mut self,
-        channel_id: u16,
-        sequence: u32,
-        time_ns: u64,
-        bytes: &[u8],
-    ) -> Result<(), RecordError> {
+    fn write(&mut self, channel_id: u16, time_ns: u64, bytes: &[u8]) -> Result<(), RecordError> {
+        self.sequence = self.sequence.wrapping_add(1);
         let header = mcap::records::MessageHeader {
             channel_id,
-            sequence,
+            sequence: self.sequence,
             log_time: time_ns,
             publish_time: time_ns,
         };
         self.writer.write_to_known_channel(&header, bytes)?;
+        self.written
+            .fetch_add(bytes.len() as u64, std::sync::atomic::Ordering::Relaxed);
         Ok(())
     }
 
@@ -136,24 +146,36 @@ impl LogWriter {
             Command::Traffic {
                 role,
                 direction,
-                sequence,
                 time_ns,
                 bytes,
             } => {
                 let id = self.channel(&role, direction)?;
-                self.write(id, sequence, time_ns, &bytes)
+                self.write(id, time_ns, &bytes)
             }
             Command::Json {
                 topic,
                 schema_name,
                 schema,
-                sequence,
                 time_ns,
                 bytes,
             } => {
                 let id = self.json_channel(&topic, &schema_name, &schema)?;
-                self.write(id, sequence, time_ns, &bytes)
+                self.write(id, time_ns, &bytes)
             }
+            Command::JsonDeferred {
+                topic,
+                schema_name,
+                schema,
+                time_ns,
+                build,
+            } => match build() {
+                Some(value) => {
+                    let bytes = serde_json::to_vec(&value).unwrap_or_default();
+                    let id = self.json_channel(&topic, &schema_name, &schema)?;
+                    self.write(id, time_ns, &bytes)
+                }
+                None => Ok(()),
+            },
             Command::Flush => Ok(self.writer.flush()?),
             // Handled by the loop.
             Command::Finish(_) => Ok(()),
@@ -187,7 +209,10 @@ impl Recorder {
             reply_schema,
             channels: HashMap::new(),
             json_channels: HashMap::new(),
+            sequence: 0,
+            written: std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0)),
         };
+        let written = log.written.clone();
         let error = std::sync::Arc::new(std::sync::Mutex::new(None));
         let thread_error = error.clone();
         let (queue, commands) = std::sync::mpsc::sync_channel::<Command>(QUEUE_MESSAGES);
@@ -219,8 +244,7 @@ impl Recorder {
             queue: Some(queue),
             thread: Some(thread),
             error,
-            sequence: 0,
-            bytes_written: 0,
+            written,
         })
     }
 
@@ -241,19 +265,16 @@ impl Recorder {
 
     /// Record one message; errors are kept and returned by the next [`Self::flush`].
     pub fn record(&mut self, t: &Traffic<'_>) {
-        self.sequence = self.sequence.wrapping_add(1);
-        self.bytes_written += t.bytes.len() as u64;
         self.send(Command::Traffic {
             role: t.role.to_string(),
             direction: t.direction,
-            sequence: self.sequence,
             time_ns: t.send_time_ns,
             bytes: t.bytes.to_vec(),
         });
     }
 
-    /// A derived channel of JSON messages (time series, Foxglove messages); returns the
-    /// bytes of the message. The schema is registered with the channel's first message.
+    /// A derived channel of JSON messages (the time series); returns the bytes of the
+    /// message. The schema is registered with the channel's first message.
     pub fn json(
         &mut self,
         topic: &str,
@@ -262,19 +283,36 @@ impl Recorder {
         log_time: u64,
         value: &serde_json::Value,
     ) -> Result<u64, RecordError> {
-        self.sequence = self.sequence.wrapping_add(1);
         let data = serde_json::to_vec(value).unwrap_or_default();
         let n = data.len() as u64;
-        self.bytes_written += n;
         self.send(Command::Json {
             topic: topic.to_string(),
             schema_name: schema_name.to_string(),
             schema: schema.to_string(),
-            sequence: self.sequence,
             time_ns: log_time,
             bytes: data,
         });
         Ok(n)
+    }
+
+    /// Like [`Self::json`], but the message is built by the writer thread, in its turn
+    /// (for the Foxglove frames, whose encoding would hold the loop); `build` returning
+    /// None writes nothing.
+    pub fn json_deferred(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema: String,
+        log_time: u64,
+        build: BuildJson,
+    ) {
+        self.send(Command::JsonDeferred {
+            topic: topic.to_string(),
+            schema_name: schema_name.to_string(),
+            schema,
+            time_ns: log_time,
+            build,
+        });
     }
 
     /// End the current chunk and have it written out, so that a crash of a component loses
@@ -288,12 +326,13 @@ impl Recorder {
         Ok(())
     }
 
-    /// Write out everything queued and close the log (its summary and index).
-    pub fn finish(mut self) -> Result<(), RecordError> {
+    /// Write out everything queued and close the log (its summary and index); returns the
+    /// message bytes written (uncompressed).
+    pub fn finish(mut self) -> Result<u64, RecordError> {
         let result = self.close();
         match self.take_error() {
             Some(e) => Err(e),
-            None => result,
+            None => result.map(|_| self.written.load(std::sync::atomic::Ordering::Relaxed)),
         }
     }
 
@@ -332,6 +371,8 @@ impl Drop for Recorder {
 pub struct LoggedMessage {
     pub topic: String,
     pub log_time: u64,
+    /// The writer's message number, 1, 2, ... in the order written.
+    pub sequence: u32,
     pub data: Vec<u8>,
     /// The channel's message encoding (`cbor`, `json`).
     pub message_encoding: String,
@@ -354,6 +395,7 @@ pub fn read_log(path: &Path) -> Result<(Vec<LoggedMessage>, bool), String> {
             Ok(m) => out.push(LoggedMessage {
                 topic: m.channel.topic.clone(),
                 log_time: m.log_time,
+                sequence: m.sequence,
                 message_encoding: m.channel.message_encoding.clone(),
                 schema: m
                     .channel
@@ -378,8 +420,9 @@ mod tests {
     use schemas::bus::Traffic;
 
     /// The writer thread writes what it is given, in the order given, byte for byte: calls
-    /// and replies of two roles interleaved with a JSON channel, across flushes, more
-    /// messages than the queue holds. Sequence numbers and times are those of the calls.
+    /// and replies of two roles interleaved with a JSON channel and deferred JSON messages
+    /// (one of which builds nothing), across flushes, more messages than the queue holds.
+    /// Times are those of the calls; sequence numbers count the messages written.
     #[test]
     fn the_log_holds_every_message_in_call_order() {
         let dir = std::env::temp_dir().join(format!("dam-recorder-{}", std::process::id()));
@@ -414,14 +457,37 @@ mod tests {
                 ));
                 recorder.flush().unwrap();
             }
+            if k % 50 == 7 {
+                let value = serde_json::json!({ "frame": k, "data": "x".repeat(k) });
+                let built = value.clone();
+                recorder.json_deferred(
+                    "/foxglove/fluid",
+                    "frame",
+                    "{}".into(),
+                    9_000 + k as u64,
+                    Box::new(move || Some(built)),
+                );
+                expected.push((
+                    "/foxglove/fluid".into(),
+                    9_000 + k as u64,
+                    serde_json::to_vec(&value).unwrap(),
+                ));
+                recorder.json_deferred(
+                    "/foxglove/solid",
+                    "frame",
+                    "{}".into(),
+                    9_500,
+                    Box::new(|| None),
+                );
+            }
         }
         let total: u64 = expected.iter().map(|(_, _, b)| b.len() as u64).sum();
-        assert_eq!(recorder.bytes_written, total);
-        recorder.finish().unwrap();
+        assert_eq!(recorder.finish().unwrap(), total);
         let (messages, complete) = read_log(&path).unwrap();
         assert!(complete, "the log should be closed properly");
         assert_eq!(messages.len(), expected.len());
-        for (m, (topic, time, bytes)) in messages.iter().zip(&expected) {
+        for (k, (m, (topic, time, bytes))) in messages.iter().zip(&expected).enumerate() {
+            assert_eq!(m.sequence as usize, k + 1);
             assert_eq!(&m.topic, topic);
             assert_eq!(m.log_time, *time);
             assert_eq!(&m.data, bytes);

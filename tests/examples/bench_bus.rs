@@ -584,8 +584,7 @@ fn bench_mcap(
         recorder.flush()?;
         Ok(t.elapsed())
     })?;
-    let written = recorder.bytes_written as f64;
-    recorder.finish()?;
+    let written = recorder.finish()? as f64;
     let file = std::fs::metadata(&path)?.len() as f64;
     let ratio = written / file;
     Ok((
