@@ -87,6 +87,11 @@ pub struct Master<'c> {
     frame_due: bool,
     next_frame_time: f64,
     last_row_was_frame: bool,
+    /// Values fetched ahead of need, by role then variable: a row's quantities with the
+    /// loop's `get` before it, the next phase's with a row's. One `get` then does the work
+    /// of two (each is a round trip, about 1.3 ms on the shared 2-core machine). A role's
+    /// values are dropped at its next call that is not a `get`.
+    prefetched: BTreeMap<String, BTreeMap<String, Value>>,
     /// Displacement at which a solid node counts as failed [m] (the solid's parameter).
     failure_threshold: f64,
     timeseries_schema: String,
@@ -201,6 +206,7 @@ impl<'c> Master<'c> {
             frame_due: false,
             next_frame_time: case.case.start_time,
             last_row_was_frame: false,
+            prefetched: BTreeMap::new(),
             failure_threshold,
             timeseries_schema,
         })
@@ -218,6 +224,10 @@ impl<'c> Master<'c> {
     }
 
     fn call(&mut self, role: &str, call: Call) -> Result<ReplyData, RunError> {
+        if !matches!(call, Call::Get { .. }) {
+            // A set or a step may change what the role would answer.
+            self.prefetched.remove(role);
+        }
         if matches!(call, Call::DoStep { .. }) {
             // The role's outputs moved so far describe the state before this step.
             let prefix = format!("{role}.");
@@ -237,13 +247,67 @@ impl<'c> Master<'c> {
     }
 
     fn get(&mut self, role: &str, names: &[&str]) -> Result<BTreeMap<String, Value>, RunError> {
-        let names = names.iter().map(|s| s.to_string()).collect();
-        match self.call(role, Call::Get { names })? {
-            ReplyData::Values { values } => Ok(values),
-            other => Err(RunError::Contract(format!(
-                "`{role}` answered get with {other:?}"
-            ))),
+        self.get_ahead(role, names, &[])
+    }
+
+    /// `names` of `role`, taken from what was fetched ahead where it can be; the variables
+    /// of `ahead` are fetched in the same call, for a later [`Self::get`].
+    fn get_ahead(
+        &mut self,
+        role: &str,
+        names: &[&str],
+        ahead: &[&str],
+    ) -> Result<BTreeMap<String, Value>, RunError> {
+        let mut out = BTreeMap::new();
+        let mut fetch: Vec<String> = Vec::new();
+        let held = self.prefetched.get_mut(role);
+        let mut held = held.map(std::mem::take).unwrap_or_default();
+        for n in names {
+            match held.remove(*n) {
+                Some(v) => {
+                    out.insert(n.to_string(), v);
+                }
+                None => fetch.push(n.to_string()),
+            }
         }
+        // Asked now and wanted again later: kept as well.
+        let again: Vec<&str> = ahead
+            .iter()
+            .copied()
+            .filter(|a| names.contains(a))
+            .collect();
+        let ahead: Vec<String> = ahead
+            .iter()
+            .filter(|a| !names.contains(a) && !held.contains_key(**a))
+            .map(|a| a.to_string())
+            .collect();
+        if !fetch.is_empty() || !ahead.is_empty() {
+            fetch.extend(ahead.iter().cloned());
+            let values = match self.call(role, Call::Get { names: fetch })? {
+                ReplyData::Values { values } => values,
+                other => {
+                    return Err(RunError::Contract(format!(
+                        "`{role}` answered get with {other:?}"
+                    )))
+                }
+            };
+            for (k, v) in values {
+                if ahead.contains(&k) {
+                    held.insert(k, v);
+                } else {
+                    out.insert(k, v);
+                }
+            }
+        }
+        for a in again {
+            if let Some(v) = out.get(a) {
+                held.insert(a.to_string(), v.clone());
+            }
+        }
+        if !held.is_empty() {
+            self.prefetched.insert(role.to_string(), held);
+        }
+        Ok(out)
     }
 
     fn has(&self, role: &str, var: &str) -> bool {
@@ -253,8 +317,14 @@ impl<'c> Master<'c> {
     }
 
     /// Move the data of one phase of the loop, in the case's order. Consecutive transfers
-    /// from one role are fetched in one `get`, and those to one role set in one `set`.
-    fn transfer(&mut self, connections: &[Connection]) -> Result<(), RunError> {
+    /// from one role are fetched in one `get`, and those to one role set in one `set`. The
+    /// first `get` from a role also fetches that role's variables in `ahead`.
+    fn transfer(
+        &mut self,
+        connections: &[Connection],
+        ahead: &BTreeMap<&str, Vec<&str>>,
+    ) -> Result<(), RunError> {
+        let mut asked_ahead: Vec<String> = Vec::new();
         let mut i = 0;
         while i < connections.len() {
             let ((from_role, _), _) = connections[i]
@@ -273,7 +343,12 @@ impl<'c> Master<'c> {
                 i += 1;
             }
             let names: Vec<&str> = group.iter().map(|(v, _, _)| v.as_str()).collect();
-            let mut values = self.get(&from_role, &names)?;
+            let extra = match ahead.get(from_role.as_str()) {
+                Some(a) if !asked_ahead.contains(&from_role) => a.clone(),
+                _ => Vec::new(),
+            };
+            asked_ahead.push(from_role.clone());
+            let mut values = self.get_ahead(&from_role, &names, &extra)?;
             let mut by_target: BTreeMap<String, BTreeMap<String, Value>> = BTreeMap::new();
             for (fv, tr, tv) in group {
                 let v = values.remove(&fv).ok_or_else(|| {
@@ -331,13 +406,28 @@ impl<'c> Master<'c> {
             .cloned()
             .collect();
         let has_solid = self.peers.contains_key("solid");
+        // What a row reads of the fluid is fetched with the loop's last fluid `get` before
+        // it (the fluid does not step in between), and what the next step's first phase
+        // reads of a role with the row's `get` of it.
+        let row_ahead: BTreeMap<&str, Vec<&str>> =
+            BTreeMap::from([("fluid", self.row_variables("fluid"))]);
+        let mut next_ahead: BTreeMap<&str, Vec<&str>> = BTreeMap::new();
+        for c in &before_fluid {
+            if let Ok(((role, var), _)) = c.endpoints() {
+                let vars = next_ahead.entry(role).or_default();
+                if !vars.contains(&var) {
+                    vars.push(var);
+                }
+            }
+        }
 
         // The solid's initial state (at rest under gravity) first; its shape then gives the
         // fluid its porosity before the fluid fixes its initial water volume.
         if has_solid {
             self.call("solid", Call::ExitInitialization)?;
         }
-        self.transfer(&before_fluid)?;
+        let none = BTreeMap::new();
+        self.transfer(&before_fluid, &none)?;
         for role in roles.iter().filter(|r| **r != "solid") {
             self.call(role, Call::ExitInitialization)?;
         }
@@ -351,7 +441,7 @@ impl<'c> Master<'c> {
         // Within this of a frame time, a coupling step's end counts as reaching it.
         let frame_slack = 1e-6 * dt_s;
         self.frame_due = true;
-        self.record_row(start)?;
+        self.record_row(start, &next_ahead)?;
         self.next_frame_time = start + frame_every;
         self.recorder.flush()?;
 
@@ -363,7 +453,7 @@ impl<'c> Master<'c> {
             let t1 = start + (k + 1) as f64 * dt_s;
             self.frame_due = frame_every <= 0.0 || t1 >= self.next_frame_time - frame_slack;
             if k > 0 {
-                self.transfer(&before_fluid)?;
+                self.transfer(&before_fluid, &none)?;
             }
             // R fluid steps, counted: the solid may step only after exactly R.
             let mut fluid_steps_since_solid = 0u32;
@@ -392,7 +482,7 @@ impl<'c> Master<'c> {
                         "the solid would step after {fluid_steps_since_solid} fluid steps instead of {ratio}"
                     )));
                 }
-                self.transfer(&before_solid)?;
+                self.transfer(&before_solid, &row_ahead)?;
                 self.sim_time = t0;
                 match self.call("solid", Call::DoStep { t: t0, dt: dt_s })? {
                     ReplyData::Step(s) if !s.early_return => self.report.solid_steps += 1,
@@ -404,7 +494,7 @@ impl<'c> Master<'c> {
                 }
                 self.sim_time = t1;
             }
-            self.record_row(t1)?;
+            self.record_row(t1, &next_ahead)?;
             if self.frame_due && frame_every > 0.0 {
                 while self.next_frame_time <= t1 + frame_slack {
                     self.next_frame_time += frame_every;
@@ -421,29 +511,37 @@ impl<'c> Master<'c> {
         Ok(())
     }
 
-    /// Read what is reported and append a row to the time series (and derived channels).
-    fn record_row(&mut self, t: f64) -> Result<(), RunError> {
+    /// The quantities of `role` that a row of the time series reads (those it has).
+    fn row_variables(&self, role: &str) -> Vec<&'static str> {
+        let vars: &[&'static str] = match role {
+            "fluid" => &[
+                "sensor_heads",
+                "inflow_volume",
+                "outflow_volume",
+                "stored_volume",
+                "water_balance_error",
+            ],
+            "solid" => &["advance_of_failure", "kinetic_energy", "failed_anywhere"],
+            _ => &[],
+        };
+        vars.iter().copied().filter(|v| self.has(role, v)).collect()
+    }
+
+    /// Read what is reported and append a row to the time series (and derived channels);
+    /// `ahead` is fetched along for the next phase.
+    fn record_row(&mut self, t: f64, ahead: &BTreeMap<&str, Vec<&str>>) -> Result<(), RunError> {
         let mut row = Row {
             time: t,
             ..Default::default()
         };
-        let fluid_vars = [
-            "sensor_heads",
-            "inflow_volume",
-            "outflow_volume",
-            "stored_volume",
-            "water_balance_error",
-        ];
         let frame = self.frame_due;
-        let mut names: Vec<&str> = fluid_vars
-            .iter()
-            .copied()
-            .filter(|v| self.has("fluid", v))
-            .collect();
+        let no_ahead = Vec::new();
+        let mut names = self.row_variables("fluid");
         names.extend(self.frame_names("fluid", &foxglove::FLUID_VARIABLES, frame));
         let mut frame_fluid = BTreeMap::new();
         if !names.is_empty() {
-            let mut v = self.get("fluid", &names)?;
+            let fluid_ahead = ahead.get("fluid").unwrap_or(&no_ahead);
+            let mut v = self.get_ahead("fluid", &names, fluid_ahead)?;
             row.heads = v
                 .get("sensor_heads")
                 .and_then(|v| v.as_field())
@@ -456,16 +554,12 @@ impl<'c> Master<'c> {
                 frame_fluid = self.frame_values("fluid", &foxglove::FLUID_VARIABLES, &mut v);
             }
         }
-        let solid_vars = ["advance_of_failure", "kinetic_energy", "failed_anywhere"];
-        let mut names: Vec<&str> = solid_vars
-            .iter()
-            .copied()
-            .filter(|v| self.has("solid", v))
-            .collect();
+        let mut names = self.row_variables("solid");
         names.extend(self.frame_names("solid", &foxglove::SOLID_VARIABLES, frame));
         let mut frame_solid = BTreeMap::new();
         if !names.is_empty() {
-            let mut v = self.get("solid", &names)?;
+            let solid_ahead = ahead.get("solid").unwrap_or(&no_ahead);
+            let mut v = self.get_ahead("solid", &names, solid_ahead)?;
             row.advance_of_failure = v.get("advance_of_failure").and_then(Value::as_f64);
             row.kinetic_energy = v.get("kinetic_energy").and_then(Value::as_f64);
             row.failed_anywhere = v.get("failed_anywhere").and_then(Value::as_f64);

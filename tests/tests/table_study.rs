@@ -313,6 +313,59 @@ fn table_runs_two_short_cases_and_their_logs_carry_foxglove_frames() {
     );
     let row: serde_json::Value = serde_json::from_slice(&series.data).unwrap();
     assert!(row["head_x2.20_m"].is_number(), "{row}");
+
+    // A row's fluid quantities come with the loop's fluid `get` before the solid steps,
+    // and the next step's solid mesh with the row's solid `get`: between two solid steps
+    // the solid answers one `get`, the fluid one (two when a frame needs its fields).
+    let op = |m: &orchestrator::recorder::LoggedMessage| -> String {
+        let r: schemas::Request = schemas::wire::decode(&m.data).expect("a request");
+        serde_json::to_value(&r.call).unwrap()["op"]
+            .as_str()
+            .unwrap()
+            .to_string()
+    };
+    let calls: Vec<(&str, String)> = messages
+        .iter()
+        .filter(|m| m.topic.ends_with("/call"))
+        .map(|m| (m.topic.as_str(), op(m)))
+        .collect();
+    let steps: Vec<usize> = (0..calls.len())
+        .filter(|&i| calls[i] == ("/solid/call", "do_step".to_string()))
+        .collect();
+    assert_eq!(steps.len(), 3);
+    for w in steps.windows(2) {
+        let between = &calls[w[0] + 1..w[1]];
+        let gets = |topic: &str| {
+            between
+                .iter()
+                .filter(|(t, o)| *t == topic && o == "get")
+                .count()
+        };
+        assert_eq!(gets("/solid/call"), 1, "solid gets between steps {w:?}");
+        assert!(
+            (1..=2).contains(&gets("/fluid/call")),
+            "fluid gets between steps {w:?}: {}",
+            gets("/fluid/call")
+        );
+    }
+    // And every row's heads are those of the fluid's last reply before it.
+    let mut checked = 0;
+    for series in messages.iter().filter(|m| m.topic == "/report/timeseries") {
+        let row: serde_json::Value = serde_json::from_slice(&series.data).unwrap();
+        let mut heads: Vec<f64> = row
+            .as_object()
+            .unwrap()
+            .iter()
+            .filter(|(k, _)| k.starts_with("head_x"))
+            .map(|(_, v)| v.as_f64().unwrap())
+            .collect();
+        let mut want = last_reply_with(&messages, "fluid", "sensor_heads", series.log_time);
+        heads.sort_by(f64::total_cmp);
+        want.sort_by(f64::total_cmp);
+        assert_eq!(heads, want, "row at {}", row["time_s"]);
+        checked += 1;
+    }
+    assert_eq!(checked, 4, "rows at t = 0, 0.1, 0.2, 0.3 s");
 }
 
 #[test]
