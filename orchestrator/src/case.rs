@@ -110,7 +110,9 @@ pub struct Steady {
     pub head_tolerance_m: f64,
     /// Largest |inflow rate - outflow rate| / inflow rate over the window.
     pub flow_tolerance: f64,
-    /// Largest kinetic energy of the solid [J/m].
+    /// Largest kinetic energy of the solid [J/m]. The default, 5e-6, is a few times that of
+    /// the cases' bodies at rest (3e-7 to 1.4e-6) and under the creep bursts that came
+    /// before a late slide (1e-5 to 5e-5, README.md "Outputs").
     pub kinetic_energy_j: f64,
 }
 
@@ -122,7 +124,7 @@ impl Default for Steady {
             window_s: 10.0,
             head_tolerance_m: 2e-3,
             flow_tolerance: 0.02,
-            kinetic_energy_j: 1e-4,
+            kinetic_energy_j: 5e-6,
         }
     }
 }

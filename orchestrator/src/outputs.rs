@@ -427,6 +427,9 @@ pub struct Summary {
     pub sensors: Vec<SensorHead>,
     /// The window of `head_mean_m` and `head_fluctuation_m` [s].
     pub head_window_s: f64,
+    /// Largest kinetic energy of the solid over that window, ending at the last row [J/m]:
+    /// how firmly the body rests where the run stopped (`[steady] kinetic_energy_j`).
+    pub solid_kinetic_energy_max_j: Option<f64>,
     pub steady: bool,
     pub run_id: String,
     pub components: BTreeMap<String, String>,
@@ -450,6 +453,7 @@ impl Summary {
             water_balance: WaterBalance::default(),
             advance_of_failure_m: None,
             head_window_s: case.steady.window_s,
+            solid_kinetic_energy_max_j: None,
             sensors: case
                 .sensors
                 .iter()
@@ -482,6 +486,13 @@ impl Summary {
                 relative_error: last.balance_error,
             };
             self.advance_of_failure_m = last.advance_of_failure;
+            let since = last.time - report.head_window_s - 1e-9;
+            self.solid_kinetic_energy_max_j = report
+                .rows
+                .iter()
+                .filter(|r| r.time >= since)
+                .filter_map(|r| r.kinetic_energy)
+                .reduce(f64::max);
             if let Some(h) = &last.heads {
                 for (s, v) in self.sensors.iter_mut().zip(h) {
                     s.head_m = Some(*v);
@@ -642,6 +653,40 @@ mod tests {
         let h = rising.head_trends(10.0).unwrap()[0];
         assert!((h.drift_m - 0.2).abs() < 0.05, "{h:?}");
         assert!(!rising.is_steady(&criterion(), 20.0), "{h:?}");
+    }
+
+    /// B2a.1 at c = 25 Pa (README.md "Outputs"): creep bursts of 1e-5 to 5e-5 J/m came
+    /// before a late slide. The default criterion does not call them steady; a body at
+    /// rest (1.4e-6 J/m, the most of the cases' final windows) is. The summary gives the
+    /// window's largest kinetic energy, not an earlier one.
+    #[test]
+    fn creep_bursts_are_not_steady_and_the_summary_gives_the_window_kinetic_energy() {
+        let case: Case = toml::from_str(include_str!("../../cases/b2a_1.toml")).unwrap();
+        let steady = Steady {
+            window_s: 10.0,
+            ..Default::default()
+        };
+        assert_eq!(case.steady.kinetic_energy_j, steady.kinetic_energy_j);
+        let with_ke = |ke: fn(f64) -> f64| {
+            let mut r = report(|_| 0.3);
+            for row in &mut r.rows {
+                row.kinetic_energy = Some(ke(row.time));
+            }
+            r
+        };
+        let bursts = with_ke(|t| {
+            if (t * 10.0).round() as i64 % 30 == 0 {
+                1e-5
+            } else {
+                1e-6
+            }
+        });
+        assert!(!bursts.is_steady(&steady, 20.0));
+        let at_rest = with_ke(|t| if t < 9.5 { 0.3 } else { 1.4e-6 });
+        assert!(at_rest.is_steady(&steady, 20.0));
+        let mut s = Summary::new(&case);
+        s.complete(at_rest);
+        assert_eq!(s.solid_kinetic_energy_max_j, Some(1.4e-6));
     }
 
     #[test]
