@@ -111,7 +111,7 @@ pub struct Steady {
     /// Largest |inflow rate - outflow rate| / inflow rate over the window.
     pub flow_tolerance: f64,
     /// Largest kinetic energy of the solid [J/m]. The default, 5e-6, is a few times that of
-    /// the cases' bodies at rest (3e-7 to 1.4e-6) and under the creep bursts that came
+    /// the cases' bodies at rest (1e-8 to 1.4e-6) and under the creep bursts that came
     /// before a late slide (1e-5 to 5e-5, README.md "Outputs").
     pub kinetic_energy_j: f64,
 }
