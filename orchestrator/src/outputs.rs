@@ -657,7 +657,7 @@ mod tests {
 
     /// B2a.1 at c = 25 Pa (README.md "Outputs"): creep bursts of 1e-5 to 5e-5 J/m came
     /// before a late slide. The default criterion does not call them steady; a body at
-    /// rest (1.4e-6 J/m, the most of the cases' final windows) is. The summary gives the
+    /// rest (1.4e-6 J/m, A2.1's final window) is. The summary gives the
     /// window's largest kinetic energy, not an earlier one.
     #[test]
     fn creep_bursts_are_not_steady_and_the_summary_gives_the_window_kinetic_energy() {
