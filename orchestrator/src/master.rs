@@ -260,8 +260,7 @@ impl<'c> Master<'c> {
     ) -> Result<BTreeMap<String, Value>, RunError> {
         let mut out = BTreeMap::new();
         let mut fetch: Vec<String> = Vec::new();
-        let held = self.prefetched.get_mut(role);
-        let mut held = held.map(std::mem::take).unwrap_or_default();
+        let mut held = self.prefetched.remove(role).unwrap_or_default();
         for n in names {
             match held.remove(*n) {
                 Some(v) => {
@@ -574,7 +573,7 @@ impl<'c> Master<'c> {
             &self.timeseries_schema,
             bus::now_ns(),
             &json,
-        )?;
+        );
         if frame {
             self.write_frame(t, frame_fluid, frame_solid);
         }
@@ -658,16 +657,12 @@ impl<'c> Master<'c> {
 
     /// The last Foxglove frame from the fields read at the end, unless the last row wrote
     /// one already.
-    pub fn write_final_frame(
-        &mut self,
-        fields: &crate::outputs::EndFields,
-    ) -> Result<(), RunError> {
+    pub fn write_final_frame(&mut self, fields: &crate::outputs::EndFields) {
         if self.last_row_was_frame {
-            return Ok(());
+            return;
         }
         self.write_frame(self.sim_time, fields.fluid.clone(), fields.solid.clone());
         self.last_row_was_frame = true;
-        Ok(())
     }
 
     /// Fields at the end of the run, for VTK and plots.
@@ -744,14 +739,13 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Summary {
                 ],
             ),
         };
-        let framed = master.write_final_frame(&fields);
+        master.write_final_frame(&fields);
         master.report.end_fields = Some(fields);
         let report = std::mem::replace(&mut master.report, Report::new(case));
         let shut = master.shutdown();
-        match (outcome, framed, shut) {
-            (Ok(()), Ok(()), Ok(())) => Ok(report),
-            (Err(e), _, _) => Err((e, Some(report))),
-            (Ok(()), Err(e), _) | (Ok(()), Ok(()), Err(e)) => Err((e, Some(report))),
+        match (outcome, shut) {
+            (Ok(()), Ok(())) => Ok(report),
+            (Err(e), _) | (Ok(()), Err(e)) => Err((e, Some(report))),
         }
     })();
     match result {

@@ -45,6 +45,12 @@ pub struct Recorder {
 /// Builds a derived JSON message on the writer thread; None writes nothing.
 pub type BuildJson = Box<dyn FnOnce() -> Option<serde_json::Value> + Send>;
 
+/// A derived JSON message as handed to the writer: encoded, or to be built there.
+enum JsonBody {
+    Encoded(Vec<u8>),
+    Deferred(BuildJson),
+}
+
 /// Messages the writer thread may be behind by (a few coupling steps).
 pub const QUEUE_MESSAGES: usize = 128;
 
@@ -60,14 +66,7 @@ enum Command {
         schema_name: String,
         schema: String,
         time_ns: u64,
-        bytes: Vec<u8>,
-    },
-    JsonDeferred {
-        topic: String,
-        schema_name: String,
-        schema: String,
-        time_ns: u64,
-        build: BuildJson,
+        body: JsonBody,
     },
     Flush,
     Finish(std::sync::mpsc::Sender<Result<(), RecordError>>),
@@ -157,25 +156,18 @@ impl LogWriter {
                 schema_name,
                 schema,
                 time_ns,
-                bytes,
+                body,
             } => {
+                let bytes = match body {
+                    JsonBody::Encoded(bytes) => bytes,
+                    JsonBody::Deferred(build) => match build() {
+                        Some(value) => serde_json::to_vec(&value).unwrap_or_default(),
+                        None => return Ok(()),
+                    },
+                };
                 let id = self.json_channel(&topic, &schema_name, &schema)?;
                 self.write(id, time_ns, &bytes)
             }
-            Command::JsonDeferred {
-                topic,
-                schema_name,
-                schema,
-                time_ns,
-                build,
-            } => match build() {
-                Some(value) => {
-                    let bytes = serde_json::to_vec(&value).unwrap_or_default();
-                    let id = self.json_channel(&topic, &schema_name, &schema)?;
-                    self.write(id, time_ns, &bytes)
-                }
-                None => Ok(()),
-            },
             Command::Flush => Ok(self.writer.flush()?),
             // Handled by the loop.
             Command::Finish(_) => Ok(()),
@@ -273,8 +265,8 @@ impl Recorder {
         });
     }
 
-    /// A derived channel of JSON messages (the time series); returns the bytes of the
-    /// message. The schema is registered with the channel's first message.
+    /// A derived channel of JSON messages (the time series); errors are kept like those of
+    /// [`Self::record`]. The schema is registered with the channel's first message.
     pub fn json(
         &mut self,
         topic: &str,
@@ -282,17 +274,15 @@ impl Recorder {
         schema: &str,
         log_time: u64,
         value: &serde_json::Value,
-    ) -> Result<u64, RecordError> {
-        let data = serde_json::to_vec(value).unwrap_or_default();
-        let n = data.len() as u64;
+    ) {
+        let bytes = serde_json::to_vec(value).unwrap_or_default();
         self.send(Command::Json {
             topic: topic.to_string(),
             schema_name: schema_name.to_string(),
             schema: schema.to_string(),
             time_ns: log_time,
-            bytes: data,
+            body: JsonBody::Encoded(bytes),
         });
-        Ok(n)
     }
 
     /// Like [`Self::json`], but the message is built by the writer thread, in its turn
@@ -306,12 +296,12 @@ impl Recorder {
         log_time: u64,
         build: BuildJson,
     ) {
-        self.send(Command::JsonDeferred {
+        self.send(Command::Json {
             topic: topic.to_string(),
             schema_name: schema_name.to_string(),
             schema,
             time_ns: log_time,
-            build,
+            body: JsonBody::Deferred(build),
         });
     }
 
@@ -447,9 +437,7 @@ mod tests {
             expected.push((format!("/{role}/{direction}"), 1_000 + k as u64, bytes));
             if k % 40 == 0 {
                 let value = serde_json::json!({ "k": k });
-                recorder
-                    .json("/report/timeseries", "row", "{}", 5_000 + k as u64, &value)
-                    .unwrap();
+                recorder.json("/report/timeseries", "row", "{}", 5_000 + k as u64, &value);
                 expected.push((
                     "/report/timeseries".into(),
                     5_000 + k as u64,
