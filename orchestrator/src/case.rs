@@ -114,6 +114,12 @@ pub struct Steady {
     /// the cases' bodies at rest (1e-8 to 1.4e-6) and under the creep bursts that came
     /// before a late slide (1e-5 to 5e-5, README.md "Outputs").
     pub kinetic_energy_j: f64,
+    /// Largest ratio of the solid's kinetic energy at the end of the window to its smallest
+    /// in the window. A body whose motion speeds up is not at rest, however small its
+    /// energy: before a late ravel the energy rises from its rest level while still under
+    /// `kinetic_energy_j` (A1 with a 37.5 Pa cohesion: 6.0e-7 to 1.0e-6 J/m in the last
+    /// 10 s of a run this let stop). The cases' steady stops had 1.00 to 1.05.
+    pub kinetic_energy_growth: f64,
 }
 
 impl Default for Steady {
@@ -125,6 +131,7 @@ impl Default for Steady {
             head_tolerance_m: 2e-3,
             flow_tolerance: 0.02,
             kinetic_energy_j: 5e-6,
+            kinetic_energy_growth: 1.5,
         }
     }
 }
@@ -329,10 +336,21 @@ impl Case {
         for (key, v) in [
             ("output.foxglove_every_s", self.output.foxglove_every_s),
             ("output.vtk_every_s", self.output.vtk_every_s),
+            ("steady.min_time_s", self.steady.min_time_s),
+            ("steady.head_tolerance_m", self.steady.head_tolerance_m),
+            ("steady.flow_tolerance", self.steady.flow_tolerance),
+            ("steady.kinetic_energy_j", self.steady.kinetic_energy_j),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(key, format!("{v} must be >= 0"));
             }
+        }
+        let growth = self.steady.kinetic_energy_growth;
+        if !(growth.is_finite() && growth >= 1.0) {
+            return bad(
+                "steady.kinetic_energy_growth",
+                format!("{growth} must be >= 1 (a ratio of kinetic energies)"),
+            );
         }
         for (i, s) in self.sensors.iter().enumerate() {
             if !s.x.is_finite() {
@@ -494,6 +512,24 @@ a = 1.0
         assert!(e.to_string().contains("coupling.ratio"), "{e}");
         let e = parse(MINIMAL, Path::new("t.toml"), &["case.end_time=-1".into()]).unwrap_err();
         assert!(e.to_string().contains("case.end_time"), "{e}");
+        // A growth below 1 would call every body with the least motion unsteady.
+        let e = parse(
+            MINIMAL,
+            Path::new("t.toml"),
+            &["steady.kinetic_energy_growth=0.9".into()],
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("steady.kinetic_energy_growth"),
+            "{e}"
+        );
+        let e = parse(
+            MINIMAL,
+            Path::new("t.toml"),
+            &["steady.kinetic_energy_j=-1e-6".into()],
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("steady.kinetic_energy_j"), "{e}");
     }
 
     #[test]

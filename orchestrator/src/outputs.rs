@@ -98,7 +98,8 @@ impl Report {
     ///   (under a plunging jet, say) is held to what its fluctuation lets one detect, instead
     ///   of passing or failing on two single samples;
     /// - outflow matched inflow within `flow_tolerance`;
-    /// - the solid's kinetic energy stayed below `kinetic_energy_j`.
+    /// - the solid's kinetic energy stayed below `kinetic_energy_j` and did not grow by more
+    ///   than `kinetic_energy_growth` (its last value over its smallest in the window).
     ///
     /// A quantity a run does not report is not checked; a run that reports none is never steady.
     pub fn is_steady(&self, c: &Steady, elapsed: f64) -> bool {
@@ -136,18 +137,49 @@ impl Report {
                 return false;
             }
         }
-        let window = self.rows.iter().filter(|r| r.time >= first.time);
-        let ke_max = window
-            .filter_map(|r| r.kinetic_energy)
-            .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))));
-        if let Some(ke) = ke_max {
+        if let Some(ke) = self.kinetic_energy_window(first.time) {
             checked += 1;
-            if ke > c.kinetic_energy_j {
+            if ke.max_j > c.kinetic_energy_j || ke.growth > c.kinetic_energy_growth {
                 return false;
             }
         }
         checked > 0
     }
+
+    /// The solid's kinetic energy over the rows from `since` to the last one; `None` when
+    /// they carry none (a rigid rockfill).
+    pub fn kinetic_energy_window(&self, since: f64) -> Option<KineticEnergyWindow> {
+        let mut energies = self
+            .rows
+            .iter()
+            .filter(|r| r.time >= since)
+            .filter_map(|r| r.kinetic_energy);
+        let first = energies.next()?;
+        let (mut min, mut max, mut last) = (first, first, first);
+        for e in energies {
+            min = min.min(e);
+            max = max.max(e);
+            last = e;
+        }
+        // From exact rest, any motion is growth; a body that stays at exact rest has none.
+        let growth = if min > 0.0 {
+            last / min
+        } else if last > 0.0 {
+            f64::INFINITY
+        } else {
+            1.0
+        };
+        Some(KineticEnergyWindow { max_j: max, growth })
+    }
+}
+
+/// The solid's kinetic energy over a window of rows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KineticEnergyWindow {
+    /// The largest [J/m].
+    pub max_j: f64,
+    /// The last one over the smallest: above 1, the body speeds up.
+    pub growth: f64,
 }
 
 impl Report {
@@ -430,6 +462,9 @@ pub struct Summary {
     /// Largest kinetic energy of the solid over that window, ending at the last row [J/m]:
     /// how firmly the body rests where the run stopped (`[steady] kinetic_energy_j`).
     pub solid_kinetic_energy_max_j: Option<f64>,
+    /// The solid's kinetic energy at the last row over its smallest in that window: above
+    /// 1 the body was speeding up where the run stopped (`[steady] kinetic_energy_growth`).
+    pub solid_kinetic_energy_growth: Option<f64>,
     pub steady: bool,
     pub run_id: String,
     pub components: BTreeMap<String, String>,
@@ -454,6 +489,7 @@ impl Summary {
             advance_of_failure_m: None,
             head_window_s: case.steady.window_s,
             solid_kinetic_energy_max_j: None,
+            solid_kinetic_energy_growth: None,
             sensors: case
                 .sensors
                 .iter()
@@ -487,12 +523,10 @@ impl Summary {
             };
             self.advance_of_failure_m = last.advance_of_failure;
             let since = last.time - report.head_window_s - 1e-9;
-            self.solid_kinetic_energy_max_j = report
-                .rows
-                .iter()
-                .filter(|r| r.time >= since)
-                .filter_map(|r| r.kinetic_energy)
-                .reduce(f64::max);
+            let ke = report.kinetic_energy_window(since);
+            self.solid_kinetic_energy_max_j = ke.map(|k| k.max_j);
+            // JSON has no infinity: growth from exact rest is reported as null.
+            self.solid_kinetic_energy_growth = ke.map(|k| k.growth).filter(|g| g.is_finite());
             if let Some(h) = &last.heads {
                 for (s, v) in self.sensors.iter_mut().zip(h) {
                     s.head_m = Some(*v);
@@ -687,6 +721,54 @@ mod tests {
         let mut s = Summary::new(&case);
         s.complete(at_rest);
         assert_eq!(s.solid_kinetic_energy_max_j, Some(1.4e-6));
+    }
+
+    /// A1 with a 37.5 Pa cohesion stopped as steady while its energy rose from its rest
+    /// level, 6.0e-7 J/m, to 1.0e-6 J/m over the last 10 s: the rise that came before the
+    /// ravel at 31.25 Pa. Under `kinetic_energy_j` all along, it is not steady by the
+    /// growth test (1.67 > 1.5). The body at rest, its energy creeping up by 1 % over the
+    /// window as the cases' bodies do (1.00 to 1.05 at their stops), and the body coming to
+    /// rest after a slide, are steady.
+    #[test]
+    fn a_body_speeding_up_under_the_energy_threshold_is_not_steady() {
+        let case: Case = toml::from_str(include_str!("../../cases/a1.toml")).unwrap();
+        let steady = Steady {
+            window_s: 10.0,
+            ..Default::default()
+        };
+        assert_eq!(
+            case.steady.kinetic_energy_growth,
+            steady.kinetic_energy_growth
+        );
+        let with_ke = |ke: &dyn Fn(f64) -> f64| {
+            let mut r = report(|_| 0.25);
+            for row in &mut r.rows {
+                row.kinetic_energy = Some(ke(row.time));
+            }
+            r
+        };
+        // Linear in time across the window [10, 20] s.
+        let speeding_up = with_ke(&|t| 6.0e-7 + 4.0e-7 * ((t - 10.0) / 10.0).max(0.0));
+        let ke = speeding_up.kinetic_energy_window(10.0).unwrap();
+        assert!((ke.growth - 1.0 / 0.6).abs() < 1e-9, "{ke:?}");
+        assert!(ke.max_j < steady.kinetic_energy_j);
+        assert!(!speeding_up.is_steady(&steady, 20.0));
+        let at_rest = with_ke(&|t| 5.9e-7 * (1.0 + 1e-3 * t));
+        assert!(at_rest.is_steady(&steady, 20.0));
+        let coming_to_rest = with_ke(&|t| 4e-6 * (-0.2 * t).exp() + 6e-7);
+        assert!(coming_to_rest.is_steady(&steady, 20.0));
+        // Motion from exact rest is growth without bound; exact rest all along is none.
+        let from_rest = with_ke(&|t| if t < 19.0 { 0.0 } else { 1e-9 });
+        assert_eq!(
+            from_rest.kinetic_energy_window(10.0).unwrap().growth,
+            f64::INFINITY
+        );
+        assert!(!from_rest.is_steady(&steady, 20.0));
+        assert!(with_ke(&|_| 0.0).is_steady(&steady, 20.0));
+        let mut s = Summary::new(&case);
+        s.complete(speeding_up);
+        let g = s.solid_kinetic_energy_growth.unwrap();
+        assert!((g - 1.0 / 0.6).abs() < 1e-9, "{g}");
     }
 
     #[test]
