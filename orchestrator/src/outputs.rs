@@ -637,6 +637,15 @@ mod tests {
         r
     }
 
+    /// [`report`] with steady heads and the solid's kinetic energy `ke(t)` [J/m].
+    fn with_ke(ke: impl Fn(f64) -> f64) -> Report {
+        let mut r = report(|_| 0.3);
+        for row in &mut r.rows {
+            row.kinetic_energy = Some(ke(row.time));
+        }
+        r
+    }
+
     fn criterion() -> Steady {
         Steady {
             window_s: 10.0,
@@ -696,18 +705,8 @@ mod tests {
     #[test]
     fn creep_bursts_are_not_steady_and_the_summary_gives_the_window_kinetic_energy() {
         let case: Case = toml::from_str(include_str!("../../cases/b2a_1.toml")).unwrap();
-        let steady = Steady {
-            window_s: 10.0,
-            ..Default::default()
-        };
+        let steady = Steady::default();
         assert_eq!(case.steady.kinetic_energy_j, steady.kinetic_energy_j);
-        let with_ke = |ke: fn(f64) -> f64| {
-            let mut r = report(|_| 0.3);
-            for row in &mut r.rows {
-                row.kinetic_energy = Some(ke(row.time));
-            }
-            r
-        };
         let bursts = with_ke(|t| {
             if (t * 10.0).round() as i64 % 30 == 0 {
                 1e-5
@@ -732,39 +731,29 @@ mod tests {
     #[test]
     fn a_body_speeding_up_under_the_energy_threshold_is_not_steady() {
         let case: Case = toml::from_str(include_str!("../../cases/a1.toml")).unwrap();
-        let steady = Steady {
-            window_s: 10.0,
-            ..Default::default()
-        };
+        let steady = Steady::default();
         assert_eq!(
             case.steady.kinetic_energy_growth,
             steady.kinetic_energy_growth
         );
-        let with_ke = |ke: &dyn Fn(f64) -> f64| {
-            let mut r = report(|_| 0.25);
-            for row in &mut r.rows {
-                row.kinetic_energy = Some(ke(row.time));
-            }
-            r
-        };
         // Linear in time across the window [10, 20] s.
-        let speeding_up = with_ke(&|t| 6.0e-7 + 4.0e-7 * ((t - 10.0) / 10.0).max(0.0));
+        let speeding_up = with_ke(|t| 6.0e-7 + 4.0e-7 * ((t - 10.0) / 10.0).max(0.0));
         let ke = speeding_up.kinetic_energy_window(10.0).unwrap();
         assert!((ke.growth - 1.0 / 0.6).abs() < 1e-9, "{ke:?}");
         assert!(ke.max_j < steady.kinetic_energy_j);
         assert!(!speeding_up.is_steady(&steady, 20.0));
-        let at_rest = with_ke(&|t| 5.9e-7 * (1.0 + 1e-3 * t));
+        let at_rest = with_ke(|t| 5.9e-7 * (1.0 + 1e-3 * t));
         assert!(at_rest.is_steady(&steady, 20.0));
-        let coming_to_rest = with_ke(&|t| 4e-6 * (-0.2 * t).exp() + 6e-7);
+        let coming_to_rest = with_ke(|t| 4e-6 * (-0.2 * t).exp() + 6e-7);
         assert!(coming_to_rest.is_steady(&steady, 20.0));
         // Motion from exact rest is growth without bound; exact rest all along is none.
-        let from_rest = with_ke(&|t| if t < 19.0 { 0.0 } else { 1e-9 });
+        let from_rest = with_ke(|t| if t < 19.0 { 0.0 } else { 1e-9 });
         assert_eq!(
             from_rest.kinetic_energy_window(10.0).unwrap().growth,
             f64::INFINITY
         );
         assert!(!from_rest.is_steady(&steady, 20.0));
-        assert!(with_ke(&|_| 0.0).is_steady(&steady, 20.0));
+        assert!(with_ke(|_| 0.0).is_steady(&steady, 20.0));
         let mut s = Summary::new(&case);
         s.complete(speeding_up);
         let g = s.solid_kinetic_energy_growth.unwrap();
