@@ -456,6 +456,9 @@ pub struct Summary {
     pub coupling: CouplingSummary,
     pub water_balance: WaterBalance,
     pub advance_of_failure_m: Option<f64>,
+    /// The first time B > 0 [s]: when the failure began. None for a run without a failure
+    /// (or without a solid that reports one).
+    pub failure_onset_s: Option<f64>,
     pub sensors: Vec<SensorHead>,
     /// The window of `head_mean_m` and `head_fluctuation_m` [s].
     pub head_window_s: f64,
@@ -487,6 +490,7 @@ impl Summary {
             },
             water_balance: WaterBalance::default(),
             advance_of_failure_m: None,
+            failure_onset_s: None,
             head_window_s: case.steady.window_s,
             solid_kinetic_energy_max_j: None,
             solid_kinetic_energy_growth: None,
@@ -522,6 +526,11 @@ impl Summary {
                 relative_error: last.balance_error,
             };
             self.advance_of_failure_m = last.advance_of_failure;
+            self.failure_onset_s = report
+                .rows
+                .iter()
+                .find(|r| r.advance_of_failure.is_some_and(|b| b > 0.0))
+                .map(|r| r.time);
             let since = last.time - report.head_window_s - 1e-9;
             let ke = report.kinetic_energy_window(since);
             self.solid_kinetic_energy_max_j = ke.map(|k| k.max_j);
@@ -758,6 +767,36 @@ mod tests {
         s.complete(speeding_up);
         let g = s.solid_kinetic_energy_growth.unwrap();
         assert!((g - 1.0 / 0.6).abs() < 1e-9, "{g}");
+    }
+
+    /// The onset is the first row with B > 0, not the last change of B, and a run whose
+    /// B stays 0 (or that has no solid to report one) has none.
+    #[test]
+    fn the_summary_gives_when_the_failure_began() {
+        let case: Case = toml::from_str(include_str!("../../cases/a2_1.toml")).unwrap();
+        let with_b = |b: &dyn Fn(f64) -> Option<f64>| {
+            let mut r = report(|_| 0.3);
+            for row in &mut r.rows {
+                row.advance_of_failure = b(row.time);
+            }
+            let mut s = Summary::new(&case);
+            s.complete(r);
+            s
+        };
+        // Rows every 0.1 s: the first with B > 0 is at 3.7 s, B grows again from 12 s.
+        let s = with_b(&|t| {
+            Some(if t < 3.65 {
+                0.0
+            } else if t < 12.0 {
+                0.2
+            } else {
+                0.5
+            })
+        });
+        assert!((s.failure_onset_s.unwrap() - 3.7).abs() < 1e-9, "{s:?}");
+        assert_eq!(s.advance_of_failure_m, Some(0.5));
+        assert_eq!(with_b(&|_| Some(0.0)).failure_onset_s, None);
+        assert_eq!(with_b(&|_| None).failure_onset_s, None);
     }
 
     #[test]
