@@ -116,10 +116,15 @@ pub struct Steady {
     pub kinetic_energy_j: f64,
     /// Largest ratio of the solid's kinetic energy at the end of the window to its smallest
     /// in the window. A body whose motion speeds up is not at rest, however small its
-    /// energy: before a late ravel the energy rises from its rest level while still under
-    /// `kinetic_energy_j` (A1 with a 37.5 Pa cohesion: 6.0e-7 to 1.0e-6 J/m in the last
-    /// 10 s of a run this let stop). The cases' steady stops had 1.00 to 1.05.
+    /// energy: before A1's ravel at a 31.25 Pa cohesion its energy rose from its rest level,
+    /// 6e-7 J/m, to 2.1e-6 and 4.4e-6 J/m over two 10 s windows, under `kinetic_energy_j`.
+    /// The cases' steady stops had 1.00 to 1.05.
     pub kinetic_energy_growth: f64,
+    /// Largest change of the advance of failure B over the window [m]; 0: B must not
+    /// change. A failure still advancing is no steady state, however quietly it creeps: A1
+    /// with a 37.5 Pa cohesion ravelled from 0.13 to 0.34 m over 35 s with the solid's
+    /// kinetic energy at 1e-6 to 3e-6 J/m, under `kinetic_energy_j` and not growing.
+    pub failure_advance_m: f64,
 }
 
 impl Default for Steady {
@@ -132,6 +137,7 @@ impl Default for Steady {
             flow_tolerance: 0.02,
             kinetic_energy_j: 5e-6,
             kinetic_energy_growth: 1.5,
+            failure_advance_m: 0.0,
         }
     }
 }
@@ -340,6 +346,7 @@ impl Case {
             ("steady.head_tolerance_m", self.steady.head_tolerance_m),
             ("steady.flow_tolerance", self.steady.flow_tolerance),
             ("steady.kinetic_energy_j", self.steady.kinetic_energy_j),
+            ("steady.failure_advance_m", self.steady.failure_advance_m),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(key, format!("{v} must be >= 0"));

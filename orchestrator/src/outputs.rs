@@ -99,7 +99,8 @@ impl Report {
     ///   of passing or failing on two single samples;
     /// - outflow matched inflow within `flow_tolerance`;
     /// - the solid's kinetic energy stayed below `kinetic_energy_j` and did not grow by more
-    ///   than `kinetic_energy_growth` (its last value over its smallest in the window).
+    ///   than `kinetic_energy_growth` (its last value over its smallest in the window);
+    /// - the advance of failure B changed by at most `failure_advance_m`.
     ///
     /// A quantity a run does not report is not checked; a run that reports none is never steady.
     pub fn is_steady(&self, c: &Steady, elapsed: f64) -> bool {
@@ -134,6 +135,20 @@ impl Report {
             let inflow = i1 - i0;
             let outflow = o1 - o0;
             if inflow <= 0.0 || ((inflow - outflow) / inflow).abs() > c.flow_tolerance {
+                return false;
+            }
+        }
+        let advances = self
+            .rows
+            .iter()
+            .filter(|r| r.time >= first.time)
+            .filter_map(|r| r.advance_of_failure);
+        let range = advances.fold(None, |m: Option<(f64, f64)>, b| {
+            Some(m.map_or((b, b), |(lo, hi)| (lo.min(b), hi.max(b))))
+        });
+        if let Some((lo, hi)) = range {
+            checked += 1;
+            if hi - lo > c.failure_advance_m {
                 return false;
             }
         }
@@ -731,12 +746,12 @@ mod tests {
         assert_eq!(s.solid_kinetic_energy_max_j, Some(1.4e-6));
     }
 
-    /// A1 with a 37.5 Pa cohesion stopped as steady while its energy rose from its rest
-    /// level, 6.0e-7 J/m, to 1.0e-6 J/m over the last 10 s: the rise that came before the
-    /// ravel at 31.25 Pa. Under `kinetic_energy_j` all along, it is not steady by the
-    /// growth test (1.67 > 1.5). The body at rest, its energy creeping up by 1 % over the
-    /// window as the cases' bodies do (1.00 to 1.05 at their stops), and the body coming to
-    /// rest after a slide, are steady.
+    /// A1 with a 31.25 Pa cohesion: before its ravel the energy rose from its rest level,
+    /// 6e-7 J/m, by a factor 3.5 over 10 s, under `kinetic_energy_j`. Here a rise by 1/0.6
+    /// (A1 at 37.5 Pa: 6.0e-7 to 1.0e-6 J/m, a run that stopped as steady there) is not
+    /// steady by the growth test (1.67 > 1.5). The body at rest, its energy creeping up by
+    /// 1 % over the window as the cases' bodies do (1.00 to 1.05 at their stops), and the
+    /// body coming to rest after a slide, are steady.
     #[test]
     fn a_body_speeding_up_under_the_energy_threshold_is_not_steady() {
         let case: Case = toml::from_str(include_str!("../../cases/a1.toml")).unwrap();
@@ -767,6 +782,34 @@ mod tests {
         s.complete(speeding_up);
         let g = s.solid_kinetic_energy_growth.unwrap();
         assert!((g - 1.0 / 0.6).abs() < 1e-9, "{g}");
+    }
+
+    /// B2a.3 with a 50 Pa cohesion stopped as steady at 53.4 s while B went from 0.737 to
+    /// 0.750 m over its last 10 s (its kinetic energy under the threshold): a failure still
+    /// advancing is not steady. B unchanged over the window is, also at B > 0.
+    #[test]
+    fn a_failure_still_advancing_is_not_steady() {
+        let case: Case = toml::from_str(include_str!("../../cases/b2a_3.toml")).unwrap();
+        let steady = Steady::default();
+        assert_eq!(case.steady.failure_advance_m, steady.failure_advance_m);
+        let with_b = |b: &dyn Fn(f64) -> f64| {
+            let mut r = with_ke(|_| 1e-6);
+            for row in &mut r.rows {
+                row.advance_of_failure = Some(b(row.time));
+            }
+            r
+        };
+        assert!(with_ke(|_| 1e-6).is_steady(&steady, 20.0));
+        let advancing = with_b(&|t| if t < 15.0 { 0.737 } else { 0.750 });
+        assert!(!advancing.is_steady(&steady, 20.0));
+        let tolerant = Steady {
+            failure_advance_m: 0.02,
+            ..Steady::default()
+        };
+        assert!(advancing.is_steady(&tolerant, 20.0));
+        // The advance before the window does not count.
+        let stopped = with_b(&|t| if t < 9.0 { 0.737 } else { 0.750 });
+        assert!(stopped.is_steady(&steady, 20.0));
     }
 
     /// The onset is the first row with B > 0, not the last change of B, and a run whose
