@@ -138,17 +138,9 @@ impl Report {
                 return false;
             }
         }
-        let advances = self
-            .rows
-            .iter()
-            .filter(|r| r.time >= first.time)
-            .filter_map(|r| r.advance_of_failure);
-        let range = advances.fold(None, |m: Option<(f64, f64)>, b| {
-            Some(m.map_or((b, b), |(lo, hi)| (lo.min(b), hi.max(b))))
-        });
-        if let Some((lo, hi)) = range {
+        if let Some(b) = self.window_extent(first.time, |r| r.advance_of_failure) {
             checked += 1;
-            if hi - lo > c.failure_advance_m {
+            if b.max - b.min > c.failure_advance_m {
                 return false;
             }
         }
@@ -164,28 +156,49 @@ impl Report {
     /// The solid's kinetic energy over the rows from `since` to the last one; `None` when
     /// they carry none (a rigid rockfill).
     pub fn kinetic_energy_window(&self, since: f64) -> Option<KineticEnergyWindow> {
-        let mut energies = self
-            .rows
-            .iter()
-            .filter(|r| r.time >= since)
-            .filter_map(|r| r.kinetic_energy);
-        let first = energies.next()?;
-        let (mut min, mut max, mut last) = (first, first, first);
-        for e in energies {
-            min = min.min(e);
-            max = max.max(e);
-            last = e;
-        }
+        let e = self.window_extent(since, |r| r.kinetic_energy)?;
         // From exact rest, any motion is growth; a body that stays at exact rest has none.
-        let growth = if min > 0.0 {
-            last / min
-        } else if last > 0.0 {
+        let growth = if e.min > 0.0 {
+            e.last / e.min
+        } else if e.last > 0.0 {
             f64::INFINITY
         } else {
             1.0
         };
-        Some(KineticEnergyWindow { max_j: max, growth })
+        Some(KineticEnergyWindow {
+            max_j: e.max,
+            growth,
+        })
     }
+
+    /// The smallest, largest and last value of one quantity over the rows from `since` to
+    /// the last one; `None` when none of them carries it.
+    fn window_extent(&self, since: f64, quantity: impl Fn(&Row) -> Option<f64>) -> Option<Extent> {
+        let mut values = self
+            .rows
+            .iter()
+            .filter(|r| r.time >= since)
+            .filter_map(quantity);
+        let first = values.next()?;
+        Some(values.fold(
+            Extent {
+                min: first,
+                max: first,
+                last: first,
+            },
+            |e, v| Extent {
+                min: e.min.min(v),
+                max: e.max.max(v),
+                last: v,
+            },
+        ))
+    }
+}
+
+struct Extent {
+    min: f64,
+    max: f64,
+    last: f64,
 }
 
 /// The solid's kinetic energy over a window of rows.
@@ -661,13 +674,16 @@ mod tests {
         r
     }
 
-    /// [`report`] with steady heads and the solid's kinetic energy `ke(t)` [J/m].
-    fn with_ke(ke: impl Fn(f64) -> f64) -> Report {
+    /// [`report`] with steady heads, each row then edited by `edit`.
+    fn with_rows(edit: impl Fn(&mut Row)) -> Report {
         let mut r = report(|_| 0.3);
-        for row in &mut r.rows {
-            row.kinetic_energy = Some(ke(row.time));
-        }
+        r.rows.iter_mut().for_each(edit);
         r
+    }
+
+    /// Steady heads and the solid's kinetic energy `ke(t)` [J/m].
+    fn with_ke(ke: impl Fn(f64) -> f64) -> Report {
+        with_rows(|row| row.kinetic_energy = Some(ke(row.time)))
     }
 
     fn criterion() -> Steady {
@@ -793,11 +809,10 @@ mod tests {
         let steady = Steady::default();
         assert_eq!(case.steady.failure_advance_m, steady.failure_advance_m);
         let with_b = |b: &dyn Fn(f64) -> f64| {
-            let mut r = with_ke(|_| 1e-6);
-            for row in &mut r.rows {
+            with_rows(|row| {
+                row.kinetic_energy = Some(1e-6);
                 row.advance_of_failure = Some(b(row.time));
-            }
-            r
+            })
         };
         assert!(with_ke(|_| 1e-6).is_steady(&steady, 20.0));
         let advancing = with_b(&|t| if t < 15.0 { 0.737 } else { 0.750 });
@@ -818,12 +833,8 @@ mod tests {
     fn the_summary_gives_when_the_failure_began() {
         let case: Case = toml::from_str(include_str!("../../cases/a2_1.toml")).unwrap();
         let with_b = |b: &dyn Fn(f64) -> Option<f64>| {
-            let mut r = report(|_| 0.3);
-            for row in &mut r.rows {
-                row.advance_of_failure = b(row.time);
-            }
             let mut s = Summary::new(&case);
-            s.complete(r);
+            s.complete(with_rows(|row| row.advance_of_failure = b(row.time)));
             s
         };
         // Rows every 0.1 s: the first with B > 0 is at 3.7 s, B grows again from 12 s.
