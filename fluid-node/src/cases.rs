@@ -1,5 +1,5 @@
-//! The laboratory cases of CASES.md as fluid parameters, for examples and benchmarks. The
-//! geometry is data here (reconstructed values of CASES.md), never used by the solver itself.
+//! The laboratory cases of docs/CASES.md as fluid parameters, for examples and benchmarks. The
+//! geometry is data here (reconstructed values of docs/CASES.md), never used by the solver itself.
 
 use crate::component::{FluidParams, InitialWater, InletParams, RigidDam, Sensor};
 use crate::grid::GridParams;
@@ -56,7 +56,7 @@ pub fn case_a(
     Ok(p)
 }
 
-/// Which core-dam geometry of CASES.md.
+/// Which core-dam geometry of docs/CASES.md.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CoreDam {
     /// B1a, B2a: shoulder 1.0 m high, crest 0.30 m, slope 1.5H:1V, toe at x = 1.80 m.

@@ -256,7 +256,7 @@ impl Model for FluidModel {
                     cells,
                     "N/m3",
                     2,
-                    "D(u) per unit volume (MODEL.md 1), times the wet fraction",
+                    "D(u) per unit volume (docs/MODEL.md 1), times the wet fraction",
                 ),
                 VariableInfo::field(
                     "velocity",

@@ -1,4 +1,4 @@
-//! fluid-node: water through and over a rockfill dam on a fixed grid (MODEL.md section 1).
+//! fluid-node: water through and over a rockfill dam on a fixed grid (docs/MODEL.md section 1).
 //!
 //! - [`grid`]: the uniform Cartesian grid, dimension-generic indexing;
 //! - [`resistance`]: the resistance laws D(u) and the hydrograph;

@@ -1,4 +1,4 @@
-//! Resistance of the rockfill to the flow through it (MODEL.md section 1):
+//! Resistance of the rockfill to the flow through it (docs/MODEL.md section 1):
 //! `D(u) = (a + b |u|) u` per unit volume, which the fluid loses as `n D`.
 
 use serde::{Deserialize, Serialize};
@@ -25,7 +25,7 @@ pub enum ResistanceLaw {
     None,
 }
 
-/// D50 of the reference rockfill [m] (MODEL.md section 5).
+/// D50 of the reference rockfill [m] (docs/MODEL.md section 5).
 pub fn default_d50() -> f64 {
     0.03504
 }
@@ -37,7 +37,7 @@ impl Default for ResistanceLaw {
 }
 
 /// Porosity above which a cell counts as open water, with no resistance. The Ergun
-/// permeability grows without bound as n -> 1; the law vanishes there (MODEL.md).
+/// permeability grows without bound as n -> 1; the law vanishes there (docs/MODEL.md).
 pub const OPEN_WATER_POROSITY: f64 = 1.0 - 1e-9;
 
 impl ResistanceLaw {

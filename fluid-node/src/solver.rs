@@ -1,4 +1,4 @@
-//! The porous Navier-Stokes solver with a free surface (MODEL.md section 1) on a staggered
+//! The porous Navier-Stokes solver with a free surface (docs/MODEL.md section 1) on a staggered
 //! (MAC) grid: Darcy velocity on the faces, pressure, porosity and the volume fraction in the
 //! cells.
 //!
@@ -17,7 +17,7 @@
 //!
 //! Why a VOF and not a level set: water volume is the integral of n f by construction, the
 //! fluxes conserve it to round-off, and what is lost (clipping of f into [0, 1]) is measured
-//! and reported; a level set needs a volume correction that has no local meaning (MODEL.md
+//! and reported; a level set needs a volume correction that has no local meaning (docs/MODEL.md
 //! asks for a conserved volume with falling jets).
 
 use crate::grid::Grid2;
@@ -109,7 +109,7 @@ pub struct Boundaries {
 }
 
 impl Boundaries {
-    /// The flume of CASES.md: inlet on the upstream wall, slip bottom and walls, zero
+    /// The flume of docs/CASES.md: inlet on the upstream wall, slip bottom and walls, zero
     /// pressure on the top and the downstream end.
     pub fn flume(inlet: (f64, f64), left_outflow_above: Option<f64>) -> Self {
         Boundaries {

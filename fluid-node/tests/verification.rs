@@ -507,7 +507,7 @@ fn draining_column(cfl: f64) -> (f64, f64) {
 #[test]
 fn a_draining_porous_column_runs_at_unit_hydraulic_gradient() {
     // Zero pressure at both the free surface and the base, so p = 0 throughout and gravity
-    // alone drives the flow: steady when D(u) = rho g (MODEL.md 1 with grad p = 0); from
+    // alone drives the flow: steady when D(u) = rho g (docs/MODEL.md 1 with grad p = 0); from
     // rest, rho du/dt = n (rho g - D(u)). Ergun for n = 0.41, D50 = 35 mm.
     let (a, b) = ResistanceLaw::default().coefficients(0.41, 1e-3, RHO);
     let u_exact = (-a + (a * a + 4.0 * b * RHO * G).sqrt()) / (2.0 * b);

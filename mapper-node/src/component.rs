@@ -21,7 +21,7 @@ use schemas::{
 };
 use serde::{Deserialize, Serialize};
 
-/// Default solid porosity n_r (MODEL.md 5, the reference rockfill).
+/// Default solid porosity n_r (docs/MODEL.md 5, the reference rockfill).
 pub const DEFAULT_SOLID_POROSITY: f64 = 0.41;
 
 fn default_solid_porosity() -> f64 {
@@ -373,7 +373,7 @@ impl Mapper {
                 if f != fc {
                     clamped_area.add((f - fc).abs() * cell_area);
                 }
-                // MODEL.md 1 / issue 5: n = 1 - f (1 - n_r).
+                // docs/MODEL.md 1 / issue 5: n = 1 - f (1 - n_r).
                 g.porosity.push(1.0 - fc * solid_fraction);
             }
             g.covered_area = covered_area.value();

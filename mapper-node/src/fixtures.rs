@@ -123,7 +123,7 @@ pub fn dam_section(
     })
 }
 
-/// The reference Case A section (MODEL.md / CASES.md: toes at 0 and 3.40 m, crest 1.50 to
+/// The reference Case A section (docs/MODEL.md / docs/CASES.md: toes at 0 and 3.40 m, crest 1.50 to
 /// 1.90 m at 1.00 m): 60 x 30 nodes, 3,422 triangles, area 1.90 m2.
 pub fn case_a_dam(version: u64) -> Result<SolidMesh, MapError> {
     dam_section(version, 0.0, 1.5, 1.9, 3.4, 1.0, 59, 29)

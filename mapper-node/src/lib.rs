@@ -1,5 +1,5 @@
 //! Transfer of fields between the fluid's fixed Cartesian grid and the solid's moving
-//! triangle mesh (MODEL.md 3, steps 1, 3 and 4).
+//! triangle mesh (docs/MODEL.md 3, steps 1, 3 and 4).
 //!
 //! - [`clip`]: exact clipping of convex polygons by cell edges;
 //! - [`overlap`]: cell-triangle overlaps: porosity (solid to fluid) and conservative nodal

@@ -51,7 +51,7 @@ pub struct Case {
     /// How each role's component is started (default: the sibling binary).
     #[serde(default)]
     pub components: BTreeMap<String, Launch>,
-    /// The data moved between components. Default: the loop of MODEL.md section 3.
+    /// The data moved between components. Default: the loop of docs/MODEL.md section 3.
     #[serde(default)]
     pub connections: Option<Vec<Connection>>,
 }
@@ -171,7 +171,7 @@ pub struct Sensor {
     /// Published steady head, drawn in the plots when given [m].
     #[serde(default)]
     pub reference_head: Option<f64>,
-    /// One of the sensors the publication reports (CASES.md); `orchestrator table` and
+    /// One of the sensors the publication reports (docs/CASES.md); `orchestrator table` and
     /// `study` show these, or every sensor of a case that marks none.
     #[serde(default)]
     pub published: bool,
@@ -199,7 +199,7 @@ pub struct Launch {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Connection {
-    /// "before_fluid" (steps 1 of MODEL.md 3) or "before_solid" (steps 3 and 4).
+    /// "before_fluid" (steps 1 of docs/MODEL.md 3) or "before_solid" (steps 3 and 4).
     pub phase: Phase,
     pub from: String,
     pub to: String,
@@ -231,7 +231,7 @@ fn split_endpoint<'a>(s: &'a str, key: &str) -> Result<RoleVar<'a>, CaseError> {
     })
 }
 
-/// The loop of MODEL.md section 3, for the fluid, mapper and solid of this project.
+/// The loop of docs/MODEL.md section 3, for the fluid, mapper and solid of this project.
 pub fn default_connections() -> Vec<Connection> {
     let c = |phase, from: &str, to: &str| Connection {
         phase,

@@ -140,7 +140,7 @@ pub fn fluid_grid(
 }
 
 /// Colour of a node displaced by `d` [m]: rock grey-brown at rest, red at and beyond the
-/// failure threshold (a node counts as failed there, MODEL.md section 4), linear between.
+/// failure threshold (a node counts as failed there, docs/MODEL.md section 4), linear between.
 pub fn displacement_colour(d: f64, failure_threshold: f64) -> [f64; 4] {
     let s = if failure_threshold > 0.0 {
         (d / failure_threshold).clamp(0.0, 1.0)

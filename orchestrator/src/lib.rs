@@ -1,4 +1,4 @@
-//! The orchestrator: case files, process launch, the staggered loop (MODEL.md section 3),
+//! The orchestrator: case files, process launch, the staggered loop (docs/MODEL.md section 3),
 //! the MCAP record, replay, inspection and the outputs of a run.
 
 pub mod case;

@@ -1,4 +1,4 @@
-//! The FMI master: starts the components, drives the staggered loop of MODEL.md section 3,
+//! The FMI master: starts the components, drives the staggered loop of docs/MODEL.md section 3,
 //! records the traffic, and collects what is reported.
 
 use crate::case::{Case, Connection, Phase};

@@ -471,7 +471,7 @@ pub struct SensorHead {
     pub head_fluctuation_m: Option<f64>,
 }
 
-/// `summary.json` (keys of ARCHITECTURE.md; volumes per metre of width in 2D).
+/// `summary.json` (keys of docs/ARCHITECTURE.md; volumes per metre of width in 2D).
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
     pub case: String,

@@ -75,7 +75,7 @@ pub const NAMED: [(&str, Named); 5] = [
     ("resolution", Named::Resolution),
 ];
 
-/// The cell size the case files' `target_triangles` go with [m] (2 cm cells, CASES.md).
+/// The cell size the case files' `target_triangles` go with [m] (2 cm cells, docs/CASES.md).
 pub const REFERENCE_CELL_M: f64 = 0.02;
 
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -374,7 +374,7 @@ pub fn runs_table(rows: &[RunRow], lead: Option<(&str, &[String])>) -> Table {
         }
         seen.push(r.case.clone());
         notes.push(format!(
-            "{}: the case file marks no sensor `published` (CASES.md publishes none for this dam), so all {} of its sensors are shown",
+            "{}: the case file marks no sensor `published` (docs/CASES.md publishes none for this dam), so all {} of its sensors are shown",
             r.case,
             r.heads.len()
         ));
@@ -723,7 +723,7 @@ case  Q [L/s]  status     stop    t [s]  B [m]  h x2.20 [m]  h x2.70 [m]  h x0.0
 ----  -------  ---------  ------  -----  -----  -----------  -----------  -----------  -----------  -------------------  -----------  -----------  -----------  --------  -----------------------------------------------
 a1      25.46  completed  steady  112.4  0.000        0.312        0.100                                        1.23e-7        11230         1123         10.0     245.7
 b1a      5.93  failed               3.5      -                                      -        0.020                    -           35            0            -       2.0  the `fluid` process exited with code 1, at x, z
-note: b1a: the case file marks no sensor `published` (CASES.md publishes none for this dam), so all 2 of its sensors are shown
+note: b1a: the case file marks no sensor `published` (docs/CASES.md publishes none for this dam), so all 2 of its sensors are shown
 ";
         assert_eq!(text, expected);
     }
@@ -739,7 +739,7 @@ note: b1a: the case file marks no sensor `published` (CASES.md publishes none fo
              |---|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n\
              | 38 | b1a | 5.93 | failed |  | 3.5 | - | - | 0.020 | - | 35 | 0 | - | 2.0 | a \\| b |\n\
              \n\
-             - b1a: the case file marks no sensor `published` (CASES.md publishes none for this dam), so all 2 of its sensors are shown\n"
+             - b1a: the case file marks no sensor `published` (docs/CASES.md publishes none for this dam), so all 2 of its sensors are shown\n"
         );
     }
 

@@ -1,5 +1,5 @@
 //! Creep of a resting Case A dam (dry, phi' = 41 degrees): the largest displacement against
-//! time, for choosing the regularisation m against the run length (ARCHITECTURE.md).
+//! time, for choosing the regularisation m against the run length (docs/ARCHITECTURE.md).
 //!
 //!     CARGO_TARGET_DIR=/work/target-solid cargo run -p solid-node --no-default-features \
 //!         --example creep [m] [triangles] [duration] [dt]

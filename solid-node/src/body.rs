@@ -30,7 +30,7 @@ impl Rect {
     }
 }
 
-/// Which exchange of the Darcy force the solid receives (MODEL.md section 2).
+/// Which exchange of the Darcy force the solid receives (docs/MODEL.md section 2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum DragExchange {
@@ -69,7 +69,7 @@ pub struct BodyConfig {
     pub numerics: Numerics,
     /// How many times a failing step may be halved before it is an error.
     pub max_step_halvings: u32,
-    /// Displacement beyond which a node counts as failed [m] (MODEL.md section 4).
+    /// Displacement beyond which a node counts as failed [m] (docs/MODEL.md section 4).
     pub failure_threshold: f64,
     /// B's failed region starts within this distance of the initial toe [m]; None: a
     /// third of the body's initial height.
@@ -720,7 +720,7 @@ impl Body {
             .fold(0.0, f64::max)
     }
 
-    /// Advance of failure B [m] (MODEL.md section 4): x_toe minus the initial x of the
+    /// Advance of failure B [m] (docs/MODEL.md section 4): x_toe minus the initial x of the
     /// highest (by initial z) node of the failed region; 0 when no node has failed.
     ///
     /// The failed region is the set of failed nodes (displacement above the threshold)
@@ -841,7 +841,7 @@ impl Body {
 }
 
 impl BodyConfig {
-    /// The reference rockfill of MODEL.md section 5 (dry density 1490 kg/m3, n = 0.41,
+    /// The reference rockfill of docs/MODEL.md section 5 (dry density 1490 kg/m3, n = 0.41,
     /// phi' = 41 degrees) with the documented defaults mu_s = 50 Pa s and m = 1e4 s, water
     /// 1000 kg/m3, g = 9.81 m/s2, the flume bottom at z = 0, no obstacle, a bounding box the
     /// caller should narrow.

@@ -22,7 +22,7 @@ pub enum ModelKind {
     Rigid,
 }
 
-/// Material of the rockfill (MODEL.md sections 2 and 5).
+/// Material of the rockfill (docs/MODEL.md sections 2 and 5).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialParams {
@@ -41,13 +41,13 @@ pub struct MaterialParams {
     /// Papanastasiou regularisation m [s].
     #[serde(default = "d_m")]
     pub m: f64,
-    /// The slope of the yield stress tau_0 = p'_s k: `tan_phi` (MODEL.md, k = tan(phi'),
+    /// The slope of the yield stress tau_0 = p'_s k: `tan_phi` (docs/MODEL.md, k = tan(phi'),
     /// default) or `sin_phi` (k = sin(phi'): the plane-strain Mohr-Coulomb match, since the
     /// equivalent shear stress is the radius of the Mohr circle and p' its centre). With
     /// `tan_phi` the body fails like a Mohr-Coulomb material of angle asin(tan(phi')).
     #[serde(default)]
     pub yield_slope: YieldSlope,
-    /// Cohesion c [Pa] added to the yield stress, tau_0 = p'_s k + c. MODEL.md's rockfill is
+    /// Cohesion c [Pa] added to the yield stress, tau_0 = p'_s k + c. docs/MODEL.md's rockfill is
     /// cohesionless (0, the default); a small c stands for the interlocking of the stones at
     /// the face, which a continuum without a length scale does not have.
     #[serde(default)]
@@ -214,7 +214,7 @@ pub struct SolidParams {
     /// Nodes leaving it are removed (default: the polygon's box widened by its size on each side).
     #[serde(default)]
     pub bounding_box: Option<Rect>,
-    /// Displacement beyond which a node has failed [m] (MODEL.md section 4).
+    /// Displacement beyond which a node has failed [m] (docs/MODEL.md section 4).
     #[serde(default = "d_threshold")]
     pub failure_threshold: f64,
     /// The failed region that B measures starts within this distance of the initial toe

@@ -1,4 +1,4 @@
-//! The implicit FEM step of the viscoplastic body (MODEL.md section 2): monolithic P1-P1
+//! The implicit FEM step of the viscoplastic body (docs/MODEL.md section 2): monolithic P1-P1
 //! (u_s, p'_s) with PSPG pressure stabilisation, Bossak time integration and Picard iterations
 //! on the apparent viscosity, solved by faer's sparse LDL^T (symmetric quasi-definite form)
 //! or sparse LU.

@@ -1,4 +1,4 @@
-//! The rockfill of the dam: a viscoplastic PFEM body (MODEL.md section 2) and a rigid
+//! The rockfill of the dam: a viscoplastic PFEM body (docs/MODEL.md section 2) and a rigid
 //! rockfill for uncoupled runs, served as the `solid` component.
 //!
 //! - [`rheology`]: the regularised Bingham law with Mohr-Coulomb yield;

@@ -1,6 +1,6 @@
-//! The constitutive law of the rockfill (MODEL.md section 2): a Bingham plastic regularised
+//! The constitutive law of the rockfill (docs/MODEL.md section 2): a Bingham plastic regularised
 //! after Papanastasiou, with a Mohr-Coulomb yield stress tau_0 = p'_s tan(phi') + c,
-//! cohesionless (c = 0) as MODEL.md has it unless the case sets `material.cohesion`.
+//! cohesionless (c = 0) as docs/MODEL.md has it unless the case sets `material.cohesion`.
 
 /// Material constants of the regularised Bingham law.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -11,14 +11,14 @@ pub struct Rheology {
     pub regularisation: f64,
     /// tan(phi'), phi' the internal friction angle [1].
     pub tan_friction: f64,
-    /// Cohesion c added to the yield stress [Pa]. MODEL.md's rockfill is cohesionless (0);
+    /// Cohesion c added to the yield stress [Pa]. docs/MODEL.md's rockfill is cohesionless (0);
     /// a constant yield stress (tan_friction = 0) gives the classical Bingham fluid, which
     /// the plane-Poiseuille verification uses.
     pub cohesion: f64,
 }
 
 /// Equivalent shear rate gamma_dot = sqrt(2 eps:eps) [1/s] of a 2D strain-rate tensor
-/// (eps_xx, eps_zz, eps_xz). MODEL.md fixes this form so that gamma_dot equals the shear
+/// (eps_xx, eps_zz, eps_xz). docs/MODEL.md fixes this form so that gamma_dot equals the shear
 /// rate S in simple shear (the source's sqrt(eps:eps/2) is a misprint).
 pub fn shear_rate(eps_xx: f64, eps_zz: f64, eps_xz: f64) -> f64 {
     (2.0 * (eps_xx * eps_xx + eps_zz * eps_zz + 2.0 * eps_xz * eps_xz)).sqrt()

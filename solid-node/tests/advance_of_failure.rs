@@ -1,4 +1,4 @@
-//! B (MODEL.md section 4): the horizontal distance from the initial downstream toe to the
+//! B (docs/MODEL.md section 4): the horizontal distance from the initial downstream toe to the
 //! initial position of the highest node of the failed region, a node failing when its
 //! displacement exceeds the threshold; the failed region is the failed nodes connected
 //! (through mesh edges between failed nodes) to a failed node that started within

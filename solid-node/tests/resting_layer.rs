@@ -1,5 +1,5 @@
 //! A resting layer under gravity: the effective pressure is lithostatic, and buoyancy reduces
-//! it by (1 - n) rho_f g depth when the layer is submerged (MODEL.md section 2).
+//! it by (1 - n) rho_f g depth when the layer is submerged (docs/MODEL.md section 2).
 
 use solid_node::body::{Body, BodyConfig, Rect};
 use solid_node::mesh::mesh_polygon;

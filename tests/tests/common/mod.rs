@@ -9,7 +9,7 @@ pub fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// The built `orchestrator` binary (built by `cargo build --workspace --bins`, which the
+/// The built `orchestrator` binary (built by `cargo build --release --workspace --bins`, which the
 /// test script runs before the tests).
 pub fn orchestrator_bin() -> PathBuf {
     let test_exe = std::env::current_exe().expect("test executable path");
@@ -21,7 +21,7 @@ pub fn orchestrator_bin() -> PathBuf {
     let bin = dir.join(format!("orchestrator{}", std::env::consts::EXE_SUFFIX));
     assert!(
         bin.is_file(),
-        "{} is missing: build the binaries first (cargo build --workspace --bins), as ./run-tests does",
+        "{} is missing: build the binaries first (cargo build --release --workspace --bins), as ./run-tests does",
         bin.display()
     );
     bin
