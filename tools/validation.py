@@ -1,0 +1,233 @@
+#!/usr/bin/env python3
+"""docs/VALIDATION.md from runs of the laboratory cases, never by hand.
+
+    python3 tools/validation.py run   [--root runs/validation] [--only GROUP ...] [--dry-run]
+    python3 tools/validation.py write [--root runs/validation] [--output docs/VALIDATION.md]
+
+`run` runs every job of the groups below whose outputs are not there yet (so an interrupted
+validation continues where it stopped: delete a job's folder to run it again), with the
+release orchestrator (`cargo build --release --workspace --bins` first). `write` makes the
+document from what is under ROOT; a job not run is listed as such, never filled in.
+
+Groups:
+  defaults     every case file with its defaults (`orchestrator table`)
+  pfem         the uncoupled cases (A1, B1a-c) with the PFEM rockfill
+  convergence  B of A2.1 and B2a.1 (and A1 with the PFEM rockfill) against m, the solid mesh,
+               the coupling step and the failure threshold (`orchestrator study`)
+  formulation  (drag exchange) x (yield slope) for A2.1-A2.3 and B2a.1-B2a.3
+
+Only the Python standard library; the numbers come from each run's summary.json and the
+tables `orchestrator table` and `study` write.
+"""
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+ORCH = REPO / "target" / "release" / "orchestrator"
+
+# The solid mesh of each case file and the study values around it (half, default, twice).
+MESH = {"a2_1": 3400, "b2a_1": 8000, "a1": 3400}
+CONVERGENCE_CASES = [
+    ("a2_1", []),
+    ("b2a_1", []),
+    ("a1", ["solid.model=\"pfem\""]),
+]
+FORMULATION_CASES = ["a2_1", "a2_2", "a2_3", "b2a_1", "b2a_2", "b2a_3"]
+EXCHANGES = ["momentum_consistent", "source"]
+YIELD_SLOPES = ["tan_phi", "sin_phi"]
+
+
+def jobs():
+    """Every job: (group, name, folder under ROOT, orchestrator arguments, what it is)."""
+    out = [
+        ("defaults", "table", "defaults", ["table", "--out", "{dir}", "--quiet"],
+         "every case file with its defaults"),
+        ("pfem", "table", "pfem",
+         ["table", "cases/a1.toml", "cases/b1a.toml", "cases/b1b.toml", "cases/b1c.toml",
+          "--out", "{dir}", "--quiet", "--set", "solid.model=\"pfem\""],
+         "the uncoupled cases with the PFEM rockfill"),
+    ]
+    for case, sets in CONVERGENCE_CASES:
+        extra = [a for s in sets for a in ("--set", s)]
+        t = MESH[case]
+        studies = [
+            ("m", "solid.material.m", "1e3,1e4,1e5", "the regularisation m [s]"),
+            ("mesh", "solid.target_triangles", f"{t // 2},{t},{2 * t}",
+             "the solid mesh (triangles)"),
+            ("dt", "coupling.solid_dt", "0.1,0.05", "the coupling step dt_s [s], R = 10"),
+            ("threshold", "solid.failure_threshold", "0.02,0.03,0.04",
+             "the failure threshold [m]"),
+        ]
+        for short, key, values, what in studies:
+            out.append((
+                "convergence", f"{case} {short}", f"convergence/{case}_{short}",
+                ["study", f"cases/{case}.toml", "--param", key, "--values", values,
+                 "--out", "{dir}", "--quiet"] + extra,
+                f"{case}{' (PFEM)' if sets else ''}: B against {what}",
+            ))
+    for case in FORMULATION_CASES:
+        for slope in YIELD_SLOPES:
+            values = ",".join(f'"{e}"' for e in EXCHANGES)
+            out.append((
+                "formulation", f"{case} {slope}", f"formulation/{case}_{slope}",
+                ["study", f"cases/{case}.toml", "--param", "solid.drag_exchange",
+                 "--values", values, "--out", "{dir}", "--quiet",
+                 "--set", f'solid.material.yield_slope="{slope}"'],
+                f"{case}: the drag exchanges with yield_slope = {slope}",
+            ))
+    return out
+
+
+def summaries(folder):
+    """Every summary.json under folder, by its path relative to folder."""
+    found = {}
+    for p in sorted(Path(folder).rglob("summary.json")):
+        try:
+            found[str(p.parent.relative_to(folder))] = json.loads(p.read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            found[str(p.parent.relative_to(folder))] = {"status": f"unreadable: {e}"}
+    return found
+
+
+def done(folder):
+    """A job is done when it wrote its table (table.md or study.md)."""
+    return any(Path(folder).rglob("table.md")) or any(Path(folder).rglob("study.md"))
+
+
+def command_line(args, folder):
+    return "orchestrator " + " ".join(
+        a.replace("{dir}", str(folder)) if "{dir}" in a else
+        (f"'{a}'" if any(c in a for c in ' "') else a) for a in args)
+
+
+def run(root, only, dry_run):
+    if not ORCH.is_file():
+        sys.exit(f"{ORCH} is missing: cargo build --release --workspace --bins")
+    for group, name, sub, args, _ in jobs():
+        if only and group not in only:
+            continue
+        folder = root / sub
+        if done(folder):
+            print(f"validation: {group} {name}: done already ({folder})", file=sys.stderr)
+            continue
+        argv = [str(ORCH)] + [a.replace("{dir}", str(folder)) for a in args]
+        print(f"validation: {group} {name}: {command_line(args, folder)}", file=sys.stderr)
+        if dry_run:
+            continue
+        folder.mkdir(parents=True, exist_ok=True)
+        # A failed case still writes its table row; the exit code says only that one failed.
+        subprocess.run(argv, cwd=REPO)
+
+
+def machine():
+    cpu = "unknown processor"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    mem = ""
+    try:
+        kb = int(Path("/proc/meminfo").read_text().split()[1])
+        mem = f", {kb / 2**20:.0f} GiB"
+    except (OSError, ValueError, IndexError):
+        pass
+    return f"{os.cpu_count()} cores ({cpu}){mem}, {platform.system()} {platform.release()}"
+
+
+def commit():
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO,
+                              capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def failure_lines(summary_by_run):
+    """The failure's measurements of each run that reports them."""
+    keys = [
+        ("advance_of_failure_m", "B [m]"),
+        ("failure_onset_s", "onset [s]"),
+        ("failure_end_s", "stopped [s]"),
+        ("failure_depth_m", "depth [m]"),
+        ("failed_area_m2", "failed area [m2/m]"),
+        ("toe_advance_m", "toe advance [m]"),
+        ("wall_time_s", "wall [s]"),
+    ]
+    rows = []
+    for run_name, s in sorted(summary_by_run.items()):
+        if s.get("advance_of_failure_m") is None:
+            continue
+        cells = []
+        for k, _ in keys:
+            v = s.get(k, s.get("failure", {}).get(k) if isinstance(s.get("failure"), dict) else None)
+            cells.append("-" if v is None else (f"{v:.3f}" if isinstance(v, float) else str(v)))
+        rows.append(f"| {run_name} | " + " | ".join(cells) + " |")
+    if not rows:
+        return []
+    head = "| run | " + " | ".join(h for _, h in keys) + " |"
+    return [head, "|---" * (len(keys) + 1) + "|"] + rows
+
+
+def write(root, output):
+    lines = [
+        "# Validation: what the laboratory cases give",
+        "",
+        "Made by `python3 tools/validation.py run` (the runs, hours on 2 cores) and",
+        "`python3 tools/validation.py write` (this file, from the runs' outputs); never edited by",
+        f"hand. Commit {commit()}, on {machine()}. Each section names the command that made",
+        "it; a job not yet run is listed as such. Wall times depend on what else ran beside.",
+        "",
+    ]
+    titles = {
+        "defaults": "Every case with its defaults",
+        "pfem": "The uncoupled discharges with the PFEM rockfill",
+        "convergence": "Convergence of B",
+        "formulation": "Drag exchange x yield slope",
+    }
+    current = None
+    for group, name, sub, args, what in jobs():
+        if group != current:
+            lines += [f"## {titles[group]}", ""]
+            current = group
+        folder = root / sub
+        shown = folder.relative_to(REPO) if folder.is_relative_to(REPO) else folder
+        lines += [f"### {what}", "", "    " + command_line(args, shown), ""]
+        if not done(folder):
+            lines += ["Not run yet.", ""]
+            continue
+        for table in sorted(list(folder.rglob("table.md")) + list(folder.rglob("study.md"))):
+            lines += [table.read_text().rstrip(), ""]
+        fl = failure_lines(summaries(folder))
+        if fl:
+            lines += ["The failure of each run:", ""] + fl + [""]
+    Path(output).write_text("\n".join(lines))
+    print(f"validation: wrote {output}", file=sys.stderr)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("action", choices=["run", "write"])
+    ap.add_argument("--root", default="runs/validation", type=Path)
+    ap.add_argument("--only", nargs="*", default=[],
+                    choices=["defaults", "pfem", "convergence", "formulation"])
+    ap.add_argument("--dry-run", action="store_true", help="print the commands only")
+    ap.add_argument("--output", default=str(REPO / "docs" / "VALIDATION.md"))
+    a = ap.parse_args()
+    root = a.root if a.root.is_absolute() else REPO / a.root
+    if a.action == "run":
+        run(root, a.only, a.dry_run)
+    else:
+        write(root, a.output)
+
+
+if __name__ == "__main__":
+    main()
