@@ -185,6 +185,7 @@ def write(root, output):
         "`python3 tools/validation.py write` (this file, from the runs' outputs); never edited by",
         f"hand. Commit {commit()}, on {machine()}. Each section names the command that made",
         "it; a job not yet run is listed as such. Wall times depend on what else ran beside.",
+        "The results of earlier versions are in `CHANGELOG.md`.",
         "",
     ]
     titles = {
