@@ -365,7 +365,7 @@ fn dam_break_front_follows_martin_and_moyce() {
         }
     }
     // The model's front leads the experiment by 10-20% at every resolution tried (10, 20
-    // and 40 cells per a, `dam_break_refinement_study`): an instantaneous release with
+    // and 40 cells per a, `dam_break_front_is_grid_converged_at_20_cells_per_a`): an instantaneous release with
     // slip walls runs ahead of the lab's gate opening and wall friction, as inviscid
     // solvers are known to. The 5% check of the issue is the shallow-water test below;
     // this one guards against gross errors (a front 25% off either way, or behind the
@@ -379,14 +379,36 @@ fn dam_break_front_follows_martin_and_moyce() {
 
 #[test]
 #[ignore = "refinement study, about a minute"]
-fn dam_break_refinement_study() {
-    for c in [10, 20, 40] {
-        let res = dam_break(c);
+fn dam_break_front_is_grid_converged_at_20_cells_per_a() {
+    // The lead over Martin & Moyce is not discretisation error: the fronts at 20 and 40
+    // cells per a agree within 1% for T >= 1.4 (measured 0.5%), while both lead the data
+    // by 10-20%; at 10 cells per a the front is within 3% of the 40-cell one.
+    let runs: Vec<(usize, Vec<(f64, f64, f64)>)> = [10, 20, 40]
+        .into_iter()
+        .map(|c| (c, dam_break(c)))
+        .collect();
+    for (c, res) in &runs {
         let line: Vec<String> = res
             .iter()
             .map(|(t, z, r)| format!("T {t:.2}: {z:.3} ({:+.3})", (z - r) / r))
             .collect();
         println!("cells per a = {c}: {}", line.join(", "));
+    }
+    let finest = &runs[2].1;
+    for (c, res, tolerance) in [(10, &runs[0].1, 0.03), (20, &runs[1].1, 0.01)] {
+        for (coarse, fine) in res.iter().zip(finest) {
+            if coarse.0 >= 1.4 {
+                let d = (coarse.1 - fine.1) / fine.1;
+                assert!(
+                    d.abs() < tolerance,
+                    "{c} cells per a at T = {}: front {} against {} at 40 ({d:+.4})",
+                    coarse.0,
+                    coarse.1,
+                    fine.1
+                );
+                assert!(coarse.1 > coarse.2, "{c} cells per a behind the experiment");
+            }
+        }
     }
 }
 
@@ -629,9 +651,26 @@ fn seepage_through_a_rectangular_dam_obeys_the_dupuit_charny_discharge() {
 
 #[test]
 #[ignore = "seepage refinement study, a few minutes"]
-fn seepage_refinement_study() {
-    for c in [20, 40, 80] {
-        let (h1, exact, _) = seepage_through_a_block(c);
-        println!("cells per m = {c}: h1 error {:+.4}", (h1 - exact) / exact);
+fn seepage_reservoir_level_is_grid_converged() {
+    // The Charny level at 5, 2.5 and 1.25 cm cells (measured -0.2%, -0.3%, -0.3%): each
+    // within 1%, and within 0.3% of each other, so the residue is the run not being quite
+    // steady, not the grid.
+    let errors: Vec<f64> = [20, 40, 80]
+        .into_iter()
+        .map(|c| {
+            let (h1, exact, _) = seepage_through_a_block(c);
+            let e = (h1 - exact) / exact;
+            println!("cells per m = {c}: h1 error {e:+.4}");
+            e
+        })
+        .collect();
+    for (c, e) in [20, 40, 80].iter().zip(&errors) {
+        assert!(e.abs() < 0.01, "{c} cells per m: h1 off by {e:+.4}");
     }
+    let spread = errors.iter().cloned().fold(f64::MIN, f64::max)
+        - errors.iter().cloned().fold(f64::MAX, f64::min);
+    assert!(
+        spread < 0.003,
+        "h1 error moves with the grid by {spread:.4}"
+    );
 }
