@@ -607,6 +607,12 @@ impl Model for SolidModel {
                     "1",
                     "nonlinear iterations of the last step's tries at longer substeps that failed",
                 ),
+                s(
+                    "fallbacks",
+                    Output,
+                    "1",
+                    "pieces of the last step whose solution took the lagged yield stress (the implicit attempts failed)",
+                ),
             ],
             can_get_and_set_state: true,
             needs_fixed_step: false,
@@ -788,7 +794,7 @@ impl Model for SolidModel {
                         fallbacks = stats.fallbacks,
                         iterations = stats.picard_iterations,
                         discarded = stats.discarded_iterations,
-                        by_attempt = %crate::body::attempt_summary(&stats),
+                        by_attempt = %crate::fem::attempt_summary(&stats.attempt_iterations),
                         factorisations = stats.factorisations,
                         gmres = stats.krylov_iterations,
                         "solid step needed halving or the lagged-pressure fallback"

@@ -112,13 +112,19 @@ fn failing_step_converges_implicitly_with_the_adaptive_newton_weight() {
 /// The stagnation window ends the diverging plain Newton attempt early and changes nothing
 /// else: the same attempt converges to the same solution as with the attempt run to its cap
 /// (to the iteration tolerance, 1e-4 relative), in fewer iterations (measured 49 against 98).
+/// Without the exact attempt's line search, which converges this step in its first
+/// attempts (see `every_recorded_step_converges_implicitly`): the window is for the attempts
+/// after it.
 #[test]
 fn the_stagnation_window_cuts_the_diverging_attempt_short_and_keeps_the_solution() {
     let run = |window: u32| {
         let model = step_from(
             "a2_1_failing_t57.0.bin",
             57.0,
-            &[("stagnation_window", window.into())],
+            &[
+                ("stagnation_window", window.into()),
+                ("exact_line_search", false.into()),
+            ],
         );
         let last = model.body().unwrap().last;
         (last.picard_iterations, last.fallbacks, model)
@@ -283,7 +289,8 @@ fn the_last_halving_gives_every_attempt_its_whole_cap() {
 /// default velocity floor (1e-3 m/s): velocity changes are then measured against 1e-3 m/s,
 /// so the iteration stops once they are below 1e-7 m/s rms (1e-8 m in the step) instead of
 /// 1e-4 of the creep speed itself. The implicit Newton attempt converges in 4 iterations to
-/// a body at rest (measured: largest speed 5.65e-5 m/s). With the floor at 1e-6 m/s the
+/// a body at rest (measured: largest speed 5.65e-5 m/s; 12 iterations in all: 4 LDLT, 4 of
+/// the exact attempt, ended when its line search found no decrease, 4 partial Newton). With the floor at 1e-6 m/s the
 /// implicit attempts could not reach 1e-4 of a 2e-5 m/s creep, the step fell back to the
 /// lagged yield stress, and that solution slides a surface node at 9.2e-3 m/s: the fallback,
 /// not the body, made it move.
@@ -304,7 +311,7 @@ fn a_body_at_rest_converges_implicitly_with_the_default_velocity_floor() {
     let (d, t) = (reported(&default), reported(&tight));
     assert_eq!((d.substeps, d.fallbacks), (1, 0));
     assert_eq!(d.converged_by, Some(AttemptKind::Newton));
-    assert!(d.picard_iterations <= 10, "{}", d.picard_iterations);
+    assert!(d.picard_iterations <= 14, "{}", d.picard_iterations);
     assert!(
         largest_speed(&default) < 1e-4,
         "{}",
@@ -490,11 +497,11 @@ fn the_exact_tangent_converges_sliding_steps_in_a_few_iterations() {
 }
 
 /// A step of the second A2.1 slide (t = 80.5 s of a coupled run with the exact-tangent
-/// attempt) where that attempt leaves Newton's basin at once and the older implicit
-/// attempts fail too: by default the step falls back to the lagged yield stress (measured:
-/// 90 iterations, largest speed 1.274e-2 m/s). With `exact_line_search` the exact attempt
-/// backtracks along its Newton direction instead and converges implicitly (measured: 19
-/// iterations, 1.128e-2 m/s).
+/// attempt) where that attempt, ended as soon as its change grows, leaves Newton's basin at
+/// once and the older implicit attempts fail too: without `exact_line_search` the step falls
+/// back to the lagged yield stress (measured: 90 iterations, largest speed 1.274e-2 m/s).
+/// With it (the default) the exact attempt backtracks along its Newton direction instead and
+/// converges implicitly (measured: 19 iterations, 1.128e-2 m/s).
 #[test]
 fn the_line_search_on_the_exact_attempt_converges_a_step_implicitly() {
     let run = |search: bool| {
@@ -508,7 +515,7 @@ fn the_line_search_on_the_exact_attempt_converges_a_step_implicitly() {
     let (s, d) = (reported(&searched), reported(&default));
     assert_eq!(
         d.fallbacks, 1,
-        "by default the step falls back to the lagged yield stress"
+        "without the line search the step falls back to the lagged yield stress"
     );
     assert_eq!((s.fallbacks, s.substeps), (0, 1));
     assert_eq!(s.converged_by, Some(AttemptKind::ExactNewton));
@@ -520,4 +527,45 @@ fn the_line_search_on_the_exact_attempt_converges_a_step_implicitly() {
         largest_speed(&searched),
         largest_speed(&default)
     );
+}
+
+/// Every recorded hard step of `tests/data` (the near-yield A1 step, the A2.1 slide and the
+/// body near rest after it), taken as a default run takes it (lagged countdowns cleared):
+/// implicit, whole (no fallback, no halving), converged by the exact attempt or the
+/// partial-tangent Newton after it. Before the exact attempt's line search (numerics
+/// `exact_line_search = false`) four of the seven fell back to the lagged yield stress.
+/// The sliding steps end in the exact attempt (measured: 4-19 iterations of it); the
+/// near-rest and near-yield ones in the partial one, within the 60-iteration cap.
+#[test]
+fn every_recorded_step_converges_implicitly() {
+    let steps = [
+        ("a1_near_yield_t52.0.bin", 52.0, AttemptKind::Newton),
+        ("a2_1_failing_t48.4.bin", 48.4, AttemptKind::ExactNewton),
+        ("a2_1_failing_t57.0.bin", 57.0, AttemptKind::ExactNewton),
+        ("a2_1_halving_t60.7.bin", 60.7, AttemptKind::ExactNewton),
+        ("a2_1_plateau_t64.0.bin", 64.0, AttemptKind::ExactNewton),
+        (
+            "a2_1_exact_diverges_t80.5.bin",
+            80.5,
+            AttemptKind::ExactNewton,
+        ),
+        ("a2_1_last_halving_t135.5.bin", 135.5, AttemptKind::Newton),
+    ];
+    for (file, t, by) in steps {
+        let state = std::fs::read(format!("{DATA}/{file}")).unwrap();
+        let mut model = restored(&[], &state);
+        let body = model.body_mut().unwrap();
+        body.lagged_steps_left = 0;
+        body.lagged_period = 0;
+        model.do_step(t, 0.1).unwrap();
+        eprint!("{file}: ");
+        let last = reported(&model);
+        assert_eq!((last.fallbacks, last.substeps), (0, 1), "{file}");
+        assert_eq!(last.converged_by, Some(by), "{file}");
+        assert!(
+            last.picard_iterations <= 40,
+            "{file}: {}",
+            last.picard_iterations
+        );
+    }
 }

@@ -1,0 +1,128 @@
+//! How far a Newton iteration moves along its direction: a backtracking line search on the
+//! scaled residual norm, or the damping of the attempts without one.
+//!
+//! With the exact Jacobian (the exact attempt, `Numerics::exact_line_search`) the Newton
+//! direction d = -J^-1 R is a descent direction of phi = |W R|^2 / 2 for any fixed weights W
+//! (grad phi . d = -|W R|^2 < 0), so backtracking finds a step that decreases the residual;
+//! the attempt ends when none does down to [`EXACT_MIN_STEP_LENGTH`]. For the lagged attempt
+//! the momentum balance is the stationarity of a convex dissipation (the yield stress fixed
+//! for the step), where a line search is well founded too; it takes the shortest step
+//! [`MIN_STEP_LENGTH`] when none decreases (a damped continuation).
+
+use super::assembly::{residual_norm, StepGeometry};
+use super::numerics::{EXACT_MIN_STEP_LENGTH, MIN_STEP_LENGTH};
+
+/// Armijo's sufficient decrease: the residual must fall by this fraction of the step length.
+const ARMIJO: f64 = 1e-4;
+
+/// The line search of one attempt: one scaling for the whole attempt, so that residuals of
+/// successive iterations compare.
+pub(super) struct LineSearch {
+    merit_scale: Option<Vec<f64>>,
+    /// The residual at the current iterate (accepted at the last iteration).
+    merit_last: Option<f64>,
+    shortest: f64,
+    /// No decrease down to `shortest` ends the attempt (else the shortest step is taken).
+    strict: bool,
+    /// The residual from the current iterate's yield stress (else the step's start's).
+    yield_from_iterate: bool,
+}
+
+impl LineSearch {
+    /// The line search of the exact attempt (`strict`) or of the lagged one.
+    pub fn new(strict: bool, yield_from_iterate: bool) -> Self {
+        LineSearch {
+            merit_scale: None,
+            merit_last: None,
+            shortest: if strict {
+                EXACT_MIN_STEP_LENGTH
+            } else {
+                MIN_STEP_LENGTH
+            },
+            strict,
+            yield_from_iterate,
+        }
+    }
+
+    /// The step length along (new - current): 1, 1/2, ... the first that decreases the
+    /// residual sufficiently; None when strict and none does down to the shortest.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step_length(
+        &mut self,
+        geo: &StepGeometry,
+        velocity: &[[f64; 2]],
+        pressure: &[f64],
+        new_velocity: &[[f64; 2]],
+        new_pressure: &[f64],
+        scale: &[f64],
+    ) -> Option<f64> {
+        let n_nodes = velocity.len();
+        let merit: &[f64] = self.merit_scale.get_or_insert_with(|| scale.to_vec());
+        let yield_from_iterate = self.yield_from_iterate;
+        let at = |lambda: f64| {
+            let v: Vec<[f64; 2]> = (0..n_nodes)
+                .map(|i| {
+                    [
+                        velocity[i][0] + lambda * (new_velocity[i][0] - velocity[i][0]),
+                        velocity[i][1] + lambda * (new_velocity[i][1] - velocity[i][1]),
+                    ]
+                })
+                .collect();
+            let p: Vec<f64> = (0..n_nodes)
+                .map(|i| pressure[i] + lambda * (new_pressure[i] - pressure[i]))
+                .collect();
+            residual_norm(geo, &v, &p, merit, yield_from_iterate)
+        };
+        let r0 = self.merit_last.unwrap_or_else(|| at(0.0));
+        let decreased = |r: f64, lambda: f64| r <= (1.0 - ARMIJO * lambda) * r0;
+        let mut length = 1.0;
+        let mut r = at(1.0);
+        while !decreased(r, length) && length > self.shortest {
+            length *= 0.5;
+            r = at(length);
+        }
+        let debug = std::env::var_os("SOLID_DEBUG_PICARD").is_some();
+        // No decrease down to the shortest step: the iterate is outside the region where the
+        // linearisation holds (near rest, where gamma_dot's kink at zero makes the tangent
+        // change over strain rates of 1/m); the partial-tangent attempt takes over.
+        if self.strict && !decreased(r, length) {
+            if debug {
+                eprintln!("  line search: no decrease of {r0:.3e} down to {length}");
+            }
+            return None;
+        }
+        self.merit_last = Some(r);
+        if debug {
+            eprintln!("  line search: residual {r0:.3e} -> {r:.3e} at {length}");
+        }
+        Some(length)
+    }
+}
+
+/// The damping of the attempts without a line search: halve the update (down to 1/8) when
+/// the change grows (Newton overshooting far from the solution, e.g. where the yield front
+/// jumps), back to full steps as it shrinks. Returns the next update length.
+pub(super) fn damped(relaxation: f64, change: f64, previous_change: f64) -> f64 {
+    if change > previous_change {
+        (0.5 * relaxation).max(0.125)
+    } else {
+        (2.0 * relaxation).min(1.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::damped;
+
+    /// The damping halves on growth down to 1/8 and doubles back to 1 on shrinking.
+    #[test]
+    fn damping_halves_on_growth_and_recovers() {
+        assert_eq!(damped(1.0, 2.0, 1.0), 0.5);
+        assert_eq!(damped(0.25, 2.0, 1.0), 0.125);
+        assert_eq!(damped(0.125, 2.0, 1.0), 0.125);
+        assert_eq!(damped(0.125, 0.5, 1.0), 0.25);
+        assert_eq!(damped(1.0, 0.5, 1.0), 1.0);
+        // The first iteration (previous change infinite) takes the full step.
+        assert_eq!(damped(1.0, 3.0, f64::INFINITY), 1.0);
+    }
+}
