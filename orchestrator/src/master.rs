@@ -520,7 +520,15 @@ impl<'c> Master<'c> {
                 "stored_volume",
                 "water_balance_error",
             ],
-            "solid" => &["advance_of_failure", "kinetic_energy", "failed_anywhere"],
+            "solid" => &[
+                "advance_of_failure",
+                "kinetic_energy",
+                "failed_anywhere",
+                "failure_depth",
+                "failed_area",
+                "toe_advance",
+                "failed_nodes",
+            ],
             _ => &[],
         };
         vars.iter().copied().filter(|v| self.has(role, v)).collect()
@@ -562,6 +570,10 @@ impl<'c> Master<'c> {
             row.advance_of_failure = v.get("advance_of_failure").and_then(Value::as_f64);
             row.kinetic_energy = v.get("kinetic_energy").and_then(Value::as_f64);
             row.failed_anywhere = v.get("failed_anywhere").and_then(Value::as_f64);
+            row.failure_depth = v.get("failure_depth").and_then(Value::as_f64);
+            row.failed_area = v.get("failed_area").and_then(Value::as_f64);
+            row.toe_advance = v.get("toe_advance").and_then(Value::as_f64);
+            row.failed_nodes = v.get("failed_nodes").and_then(Value::as_f64);
             if frame {
                 frame_solid = self.frame_values("solid", &foxglove::SOLID_VARIABLES, &mut v);
             }

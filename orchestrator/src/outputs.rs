@@ -19,6 +19,12 @@ pub struct Row {
     pub kinetic_energy: Option<f64>,
     /// B from the highest failed node, connected to the toe's failed region or not.
     pub failed_anywhere: Option<f64>,
+    /// The failure's own measurements (the solid's `failure_depth` [m], `failed_area`
+    /// [m2/m], `toe_advance` [m], `failed_nodes`).
+    pub failure_depth: Option<f64>,
+    pub failed_area: Option<f64>,
+    pub toe_advance: Option<f64>,
+    pub failed_nodes: Option<f64>,
 }
 
 impl Row {
@@ -40,6 +46,10 @@ impl Row {
             ("water_balance_error", self.balance_error),
             ("solid_kinetic_energy_j", self.kinetic_energy),
             ("failed_anywhere_m", self.failed_anywhere),
+            ("failure_depth_m", self.failure_depth),
+            ("failed_area_m2", self.failed_area),
+            ("toe_advance_m", self.toe_advance),
+            ("failed_nodes", self.failed_nodes),
         ] {
             if let Some(v) = v {
                 m.insert(key.into(), v.into());
@@ -487,6 +497,15 @@ pub struct Summary {
     /// The first time B > 0 [s]: when the failure began. None for a run without a failure
     /// (or without a solid that reports one).
     pub failure_onset_s: Option<f64>,
+    /// The failure's measurements at the end (the last row): depth normal to the initial
+    /// face [m], area that moved [m2/m], the toe's runout [m].
+    pub failure_depth_m: Option<f64>,
+    pub failed_area_m2: Option<f64>,
+    pub toe_advance_m: Option<f64>,
+    /// When the failure stopped [s]: the time of the last row at which B or the number of
+    /// failed nodes changed, if they did not change again until the end; None without a
+    /// failure or when they still changed at the last row (the failure had not stopped).
+    pub failure_stopped_s: Option<f64>,
     pub sensors: Vec<SensorHead>,
     /// The window of `head_mean_m` and `head_fluctuation_m` [s].
     pub head_window_s: f64,
@@ -519,6 +538,10 @@ impl Summary {
             water_balance: WaterBalance::default(),
             advance_of_failure_m: None,
             failure_onset_s: None,
+            failure_depth_m: None,
+            failed_area_m2: None,
+            toe_advance_m: None,
+            failure_stopped_s: None,
             head_window_s: case.steady.window_s,
             solid_kinetic_energy_max_j: None,
             solid_kinetic_energy_growth: None,
@@ -559,6 +582,10 @@ impl Summary {
                 .iter()
                 .find(|r| r.advance_of_failure.is_some_and(|b| b > 0.0))
                 .map(|r| r.time);
+            self.failure_depth_m = last.failure_depth;
+            self.failed_area_m2 = last.failed_area;
+            self.toe_advance_m = last.toe_advance;
+            self.failure_stopped_s = failure_stopped(&report.rows);
             let since = last.time - report.head_window_s - 1e-9;
             let ke = report.kinetic_energy_window(since);
             self.solid_kinetic_energy_max_j = ke.map(|k| k.max_j);
@@ -610,8 +637,24 @@ impl Summary {
     }
 }
 
+/// When the failure stopped: the time of the last row at which B or the failed-node count
+/// changed, provided that was not the last row; None without a failure (no row with failed
+/// nodes or B > 0) or while it still changes at the end.
+fn failure_stopped(rows: &[Row]) -> Option<f64> {
+    let state = |r: &Row| (r.advance_of_failure, r.failed_nodes);
+    let failed = |r: &Row| {
+        r.failed_nodes.is_some_and(|n| n > 0.0) || r.advance_of_failure.is_some_and(|b| b > 0.0)
+    };
+    rows.iter().find(|r| failed(r))?;
+    let last_change = rows
+        .windows(2)
+        .rposition(|w| state(&w[0]) != state(&w[1]))
+        .map(|i| i + 1)?;
+    (last_change + 1 < rows.len()).then(|| rows[last_change].time)
+}
+
 /// The quantities of a time-series row after the sensor heads, in their order.
-pub const SERIES_QUANTITIES: [&str; 7] = [
+pub const SERIES_QUANTITIES: [&str; 11] = [
     "advance_of_failure_m",
     "inflow_m3",
     "outflow_m3",
@@ -619,6 +662,10 @@ pub const SERIES_QUANTITIES: [&str; 7] = [
     "water_balance_error",
     "solid_kinetic_energy_j",
     "failed_anywhere_m",
+    "failure_depth_m",
+    "failed_area_m2",
+    "toe_advance_m",
+    "failed_nodes",
 ];
 
 pub fn csv_header(report: &Report) -> String {
@@ -642,6 +689,10 @@ pub fn csv_line(report: &Report, r: &Row) -> String {
         r.balance_error,
         r.kinetic_energy,
         r.failed_anywhere,
+        r.failure_depth,
+        r.failed_area,
+        r.toe_advance,
+        r.failed_nodes,
     ] {
         cells.push(fmt(v));
     }
@@ -955,5 +1006,42 @@ mod tests {
         s.complete(one_sensor);
         assert_eq!(s.sensors[0].head_mean_m, None);
         assert!((s.sensors[0].head_m.unwrap() - 0.5).abs() < 1e-12);
+    }
+
+    /// When a failure stopped: the last row at which B or the failed-node count changed.
+    /// A failure from t = 5 s whose nodes keep failing until t = 12 s stopped at 12 s (B
+    /// itself stops earlier, at 8 s); one still growing at the last row has not stopped; a
+    /// run without failed nodes has no failure to stop; the summary carries the last row's
+    /// measurements.
+    #[test]
+    fn the_failure_stopped_when_b_and_its_nodes_last_changed() {
+        let case: Case = toml::from_str(include_str!("../../cases/a2_1.toml")).unwrap();
+        let failing = |until: f64| {
+            with_rows(move |row| {
+                let t = row.time.min(until);
+                row.advance_of_failure = Some(if t < 5.0 { 0.0 } else { 0.5 + 0.1 * t.min(8.0) });
+                row.failed_nodes = Some(if t < 5.0 { 0.0 } else { (10.0 * t).round() });
+                row.failure_depth = Some(0.07);
+                row.failed_area = Some(0.02);
+                row.toe_advance = Some(0.15);
+            })
+        };
+        let mut s = Summary::new(&case);
+        s.complete(failing(12.0));
+        let stopped = s.failure_stopped_s.unwrap();
+        assert!((stopped - 12.0).abs() < 1e-9, "{stopped}");
+        assert_eq!(
+            (s.failure_depth_m, s.failed_area_m2, s.toe_advance_m),
+            (Some(0.07), Some(0.02), Some(0.15))
+        );
+        let mut s = Summary::new(&case);
+        s.complete(failing(30.0));
+        assert_eq!(s.failure_stopped_s, None);
+        let mut s = Summary::new(&case);
+        s.complete(with_rows(|row| {
+            row.advance_of_failure = Some(0.0);
+            row.failed_nodes = Some(0.0);
+        }));
+        assert_eq!(s.failure_stopped_s, None);
     }
 }

@@ -34,10 +34,10 @@ impl Rect {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum DragExchange {
-    /// The source's form: the solid receives D per unit volume (the fluid loses n D).
-    #[default]
+    /// The source's printed form: the solid receives D per unit volume (the fluid loses n D).
     Source,
-    /// Momentum-consistent: the solid receives n D.
+    /// Momentum-consistent (the default, decided in docs/MODEL.md): the solid receives n D.
+    #[default]
     MomentumConsistent,
 }
 
@@ -273,7 +273,7 @@ impl Body {
     }
 
     /// Body forces: gravity and drag at the nodes, the pore-pressure gradient per element.
-    fn forces(&self) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+    pub fn forces(&self) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
         let c = &self.config;
         let drag_factor = match c.drag_exchange {
             DragExchange::Source => 1.0,

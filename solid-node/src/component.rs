@@ -228,8 +228,14 @@ pub struct SolidParams {
     /// Shared: fixed impermeable obstacles (slip on their faces).
     #[serde(default)]
     pub obstacles: Vec<Rect>,
-    #[serde(default)]
-    pub drag_exchange: DragExchange,
+    /// A named set of modelling choices: `default` (docs/MODEL.md as decided) or
+    /// `as_printed` (the source's printed form where it differs: `drag_exchange = "source"`).
+    #[serde(default, deserialize_with = "formulation_by_name")]
+    pub formulation: Formulation,
+    /// The drag the solid receives (default: the formulation's, `momentum_consistent` for
+    /// `default`); an explicit value that contradicts `formulation` is an error.
+    #[serde(default, deserialize_with = "drag_exchange_by_name")]
+    pub drag_exchange: Option<DragExchange>,
     #[serde(default)]
     pub numerics: NumericsParams,
     /// Directory for `.vtu` snapshots of the body (none: no VTK output); created if missing.
@@ -245,6 +251,74 @@ pub struct SolidParams {
     pub sensors: Option<serde_json::Value>,
 }
 
+/// See [`SolidParams::formulation`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Formulation {
+    /// The decided defaults of docs/MODEL.md; every key may be set on its own.
+    #[default]
+    Default,
+    /// The source's printed equations where they differ from the defaults: the solid
+    /// receives D, not n D (`drag_exchange = "source"`). The printed shear rate
+    /// sqrt(eps:eps / 2) is not part of it: docs/MODEL.md takes it as a misprint.
+    AsPrinted,
+}
+
+impl Formulation {
+    /// The drag exchange this formulation prescribes.
+    pub fn drag_exchange(self) -> DragExchange {
+        match self {
+            Formulation::Default => DragExchange::MomentumConsistent,
+            Formulation::AsPrinted => DragExchange::Source,
+        }
+    }
+}
+
+fn formulation_by_name<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Formulation, D::Error> {
+    let name = String::deserialize(d)?;
+    match name.as_str() {
+        "default" => Ok(Formulation::Default),
+        "as_printed" => Ok(Formulation::AsPrinted),
+        other => Err(serde::de::Error::custom(format!(
+            "`formulation` must be \"default\" or \"as_printed\", got {other:?}"
+        ))),
+    }
+}
+
+fn drag_exchange_by_name<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<Option<DragExchange>, D::Error> {
+    let name = String::deserialize(d)?;
+    match name.as_str() {
+        "momentum_consistent" => Ok(Some(DragExchange::MomentumConsistent)),
+        "source" => Ok(Some(DragExchange::Source)),
+        other => Err(serde::de::Error::custom(format!(
+            "`drag_exchange` must be \"momentum_consistent\" or \"source\", got {other:?}"
+        ))),
+    }
+}
+
+fn drag_exchange_name(d: DragExchange) -> &'static str {
+    match d {
+        DragExchange::MomentumConsistent => "momentum_consistent",
+        DragExchange::Source => "source",
+    }
+}
+
+/// The drag exchange of the parameters: the formulation's, or the explicit `drag_exchange`
+/// when it agrees with the formulation (any value under `default`).
+fn resolved_drag_exchange(p: &SolidParams) -> Result<DragExchange, ModelError> {
+    let preset = p.formulation.drag_exchange();
+    match (p.formulation, p.drag_exchange) {
+        (_, None) => Ok(preset),
+        (Formulation::Default, Some(explicit)) => Ok(explicit),
+        (Formulation::AsPrinted, Some(explicit)) if explicit == preset => Ok(explicit),
+        (Formulation::AsPrinted, Some(explicit)) => Err(ModelError::BadParameter(format!(
+            "`drag_exchange` = \"{}\" contradicts `formulation` = \"as_printed\", which sets \"source\": give one of the two",
+            drag_exchange_name(explicit)
+        ))),
+    }
+}
+
 /// The solid component.
 #[derive(Debug, Default)]
 pub struct SolidModel {
@@ -257,6 +331,8 @@ pub struct SolidModel {
     /// `SOLID_DUMP_DIR` and `SOLID_DUMP_FROM`, read once at `instantiate`: where to dump the
     /// state before every step from that time on.
     dump_states: Option<(std::path::PathBuf, f64)>,
+    /// The initial downstream face, from which the failure's depth is measured.
+    face: Option<crate::failure_extent::Face>,
 }
 
 impl SolidModel {
@@ -418,7 +494,7 @@ pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
         },
         fluid_density: p.fluid_density,
         gravity: p.gravity,
-        drag_exchange: p.drag_exchange,
+        drag_exchange: resolved_drag_exchange(p)?,
         bottom_z: p.bottom_z,
         obstacles: p.obstacles.clone(),
         bounding_box,
@@ -571,6 +647,42 @@ impl Model for SolidModel {
                     "x_toe minus the initial x of the highest failed node anywhere",
                 ),
                 s(
+                    "failure_depth",
+                    Output,
+                    "m",
+                    "deepest initial position of a node of B's failed region below the initial downstream face, normal to it",
+                ),
+                s(
+                    "failed_area",
+                    Output,
+                    "m2/m",
+                    "area of B's failed region (each triangle's area times its share of failed nodes)",
+                ),
+                s(
+                    "toe_advance",
+                    Output,
+                    "m",
+                    "largest x of the body's nodes minus the initial toe's x (runout)",
+                ),
+                s(
+                    "failed_nodes",
+                    Output,
+                    "1",
+                    "nodes of B's failed region",
+                ),
+                s(
+                    "water_force_x",
+                    Output,
+                    "N/m",
+                    "x component of the total force of the water on the skeleton (buoyancy, pore-pressure gradient, drag as received)",
+                ),
+                s(
+                    "water_force_z",
+                    Output,
+                    "N/m",
+                    "z component of the total force of the water on the skeleton",
+                ),
+                s(
                     "kinetic_energy",
                     Output,
                     "J/m",
@@ -644,6 +756,7 @@ impl Model for SolidModel {
             None => None,
         };
         let body = body_from_params(&p)?;
+        self.face = crate::failure_extent::Face::of_polygon(&p.polygon, p.bottom_z, 1e-9);
         tracing::info!(
             model = ?self.kind,
             nodes = body.nodes.len(),
@@ -754,6 +867,20 @@ impl Model for SolidModel {
                 ModelKind::Pfem => b.failed_anywhere(),
                 ModelKind::Rigid => 0.0,
             }),
+            "water_force_x" => Value::f64(crate::water_load::total_water_force(b)[0]),
+            "water_force_z" => Value::f64(crate::water_load::total_water_force(b)[1]),
+            "failure_depth" | "failed_area" | "toe_advance" | "failed_nodes" => {
+                let m = match self.kind {
+                    ModelKind::Pfem => crate::failure_extent::of_body(b, self.face),
+                    ModelKind::Rigid => crate::failure_extent::FailureExtent::default(),
+                };
+                Value::f64(match name {
+                    "failure_depth" => m.depth,
+                    "failed_area" => m.failed_area,
+                    "toe_advance" => m.toe_advance,
+                    _ => m.failed_nodes as f64,
+                })
+            }
             "kinetic_energy" => Value::f64(b.kinetic_energy()),
             "body_area" => Value::f64(b.area()),
             "area_corrected" => Value::f64(b.area_corrected),

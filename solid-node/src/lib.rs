@@ -5,9 +5,11 @@
 //! - [`mesh`]: constrained Delaunay meshing of the dam polygon, alpha-shape remeshing;
 //! - [`fem`]: the monolithic implicit P1-P1 step (Bossak, PSPG, Newton/Picard, sparse LDLT/LU);
 //! - [`body`]: nodes and their state, boundary conditions, the PFEM step, B;
+//! - [`failure_extent`]: the failure's depth, area and runout beside B;
 //! - [`component`]: the `solid` component on the contract ([`SolidModel`]);
 //! - [`state`]: byte-exact checkpoints;
-//! - [`vtk`]: `.vtu` output for ParaView.
+//! - [`vtk`]: `.vtu` output for ParaView;
+//! - [`water_load`]: the total force of the water on the skeleton.
 
 // Element loops index arrays with the indices of the formulas (node i, component a), which
 // reads closer to the equations than iterator chains; `!(x > 0.0)` is how NaN is rejected.
@@ -15,10 +17,12 @@
 
 pub mod body;
 pub mod component;
+pub mod failure_extent;
 pub mod fem;
 pub mod mesh;
 pub mod rheology;
 pub mod state;
 pub mod vtk;
+pub mod water_load;
 
 pub use component::SolidModel;
