@@ -45,10 +45,10 @@ impl Rect {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum DragExchange {
-    /// The source's form: the solid receives D per unit volume (the fluid loses n D).
-    #[default]
+    /// The source's printed form: the solid receives D per unit volume (the fluid loses n D).
     Source,
-    /// Momentum-consistent: the solid receives n D.
+    /// Momentum-consistent (the default, decided in docs/MODEL.md): the solid receives n D.
+    #[default]
     MomentumConsistent,
 }
 
