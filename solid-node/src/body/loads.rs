@@ -6,7 +6,7 @@ use crate::fem;
 
 impl Body {
     /// Body forces: gravity and drag at the nodes, the pore-pressure gradient per element.
-    pub(super) fn forces(&self) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+    pub(crate) fn forces(&self) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
         let c = &self.config;
         let drag_factor = match c.drag_exchange {
             DragExchange::Source => 1.0,

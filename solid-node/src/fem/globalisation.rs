@@ -113,6 +113,123 @@ pub(super) fn damped(relaxation: f64, change: f64, previous_change: f64) -> f64 
 #[cfg(test)]
 mod tests {
     use super::damped;
+    use crate::body::{Body, BodyConfig, Rect};
+    use crate::fem::assembly::{
+        assemble, cached_pattern, residual_norm, Linearisation, StepGeometry,
+    };
+    use crate::fem::linear::solve_iteration;
+    use crate::fem::{Cost, LinearSolver, Numerics, PatternCache, Previous, Problem};
+
+    /// What the line search rests on: along the Newton direction d of the exact Jacobian J,
+    /// |D R(x + s d)| falls at the rate |D R(x)| (d/ds |D R| = (D R . D J d) / |D R| = -|D R|,
+    /// as J d = -R), for any fixed scaling D. On a 1.5H:1V slope at phi' = 25 degrees (it
+    /// slides) taking its first Newton iteration from rest at the rest-state pressure, the
+    /// one-sided difference at s = 1e-6 must give -1 within 1e-3 (measured -1.000000; its
+    /// truncation error is of order s |d|^2 R''). The partial tangent, without the PSPG time
+    /// scale's derivative, gives a slope off by more than 1e-2 (measured -0.797): the test
+    /// sees a missing term.
+    #[test]
+    fn the_exact_newton_direction_decreases_the_residual_at_its_rate() {
+        let poly = [[0.0, 0.0], [1.5, 0.0], [0.0, 1.0]];
+        let mesh = crate::mesh::mesh_polygon(&poly, 300).unwrap();
+        let mut config = BodyConfig::reference();
+        config.rheology.tan_friction = 25f64.to_radians().tan();
+        config.obstacles = vec![Rect {
+            x_min: -0.2,
+            x_max: 0.0,
+            z_min: 0.0,
+            z_max: 1.5,
+        }];
+        let mut body = Body::new(mesh, config).unwrap();
+        body.compute_rest_pressure().unwrap();
+        // A small velocity field, so that the strain rates sit in the yield transition
+        // (m gamma_dot of order 1) rather than at the kink of gamma_dot at zero.
+        let velocity: Vec<[f64; 2]> = body
+            .nodes
+            .iter()
+            .zip(&body.fixed)
+            .map(|(p, f)| {
+                let u = [1e-4 * p[1] * p[0], -5e-5 * p[1]];
+                [if f[0] { 0.0 } else { u[0] }, if f[1] { 0.0 } else { u[1] }]
+            })
+            .collect();
+        let (nodal, element) = body.forces();
+        let problem = Problem {
+            nodes: &body.nodes,
+            triangles: &body.triangles,
+            fixed: &body.fixed,
+            pressure_fixed: &body.pressure_fixed,
+            density: body.config.density,
+            rheology: body.config.rheology,
+            nodal_force: &nodal,
+            element_force: &element,
+        };
+        let acceleration = vec![[0.0; 2]; body.nodes.len()];
+        let prev = Previous {
+            velocity: &velocity,
+            acceleration: &acceleration,
+            pressure: &body.pressure,
+        };
+        let numerics = Numerics {
+            linear_solver: LinearSolver::Lu,
+            ..Numerics::default()
+        };
+        let geo = StepGeometry::new(&problem, &prev, &numerics, 0.1).unwrap();
+        let entry =
+            cached_pattern(&problem, LinearSolver::Lu, &mut PatternCache::default()).unwrap();
+        let pressure = body.pressure.clone();
+        let rate = |pspg_tangent: bool| {
+            let system = assemble(
+                &geo,
+                &entry.pattern,
+                &velocity,
+                &pressure,
+                &Linearisation {
+                    yield_pressure: &pressure,
+                    newton: true,
+                    weight: 1.0,
+                    symmetric: false,
+                    pressure_coupled: true,
+                    pspg_tangent,
+                },
+            );
+            let scale = system.scale.clone();
+            let x = solve_iteration(
+                &geo,
+                &entry.pattern,
+                system,
+                &velocity,
+                &pressure,
+                false,
+                f64::INFINITY,
+                &mut None,
+                &mut Cost::default(),
+            )
+            .unwrap();
+            let at = |s: f64| {
+                let v: Vec<[f64; 2]> = (0..velocity.len())
+                    .map(|i| {
+                        [
+                            velocity[i][0] + s * (x[3 * i] - velocity[i][0]),
+                            velocity[i][1] + s * (x[3 * i + 1] - velocity[i][1]),
+                        ]
+                    })
+                    .collect();
+                let p: Vec<f64> = (0..pressure.len())
+                    .map(|i| pressure[i] + s * (x[3 * i + 2] - pressure[i]))
+                    .collect();
+                residual_norm(&geo, &v, &p, &scale, true)
+            };
+            let (r0, s) = (at(0.0), 1e-6);
+            assert!(r0 > 0.0);
+            (at(s) - r0) / (s * r0)
+        };
+        let (exact, partial) = (rate(true), rate(false));
+        eprintln!("rate along the Newton direction: exact {exact:.6}, partial {partial:.6}");
+        assert!((exact + 1.0).abs() < 1e-3, "exact {exact}");
+        // The partial tangent (no PSPG time-scale derivative): measured -0.797.
+        assert!((partial + 1.0).abs() > 1e-2, "partial {partial}");
+    }
 
     /// The damping halves on growth down to 1/8 and doubles back to 1 on shrinking.
     #[test]
