@@ -484,7 +484,12 @@ impl<'c> Master<'c> {
                 self.transfer(&before_solid, &row_ahead)?;
                 self.sim_time = t0;
                 match self.call("solid", Call::DoStep { t: t0, dt: dt_s })? {
-                    ReplyData::Step(s) if !s.early_return => self.report.solid_steps += 1,
+                    ReplyData::Step(s) if !s.early_return => {
+                        self.report.solid_steps += 1;
+                        if s.substeps > 1 {
+                            self.report.solid_halved_steps += 1;
+                        }
+                    }
                     other => {
                         return Err(RunError::Contract(format!(
                             "solid answered do_step with {other:?}"
@@ -520,7 +525,12 @@ impl<'c> Master<'c> {
                 "stored_volume",
                 "water_balance_error",
             ],
-            "solid" => &["advance_of_failure", "kinetic_energy", "failed_anywhere"],
+            "solid" => &[
+                "advance_of_failure",
+                "kinetic_energy",
+                "failed_anywhere",
+                "fallbacks",
+            ],
             _ => &[],
         };
         vars.iter().copied().filter(|v| self.has(role, v)).collect()
@@ -562,6 +572,9 @@ impl<'c> Master<'c> {
             row.advance_of_failure = v.get("advance_of_failure").and_then(Value::as_f64);
             row.kinetic_energy = v.get("kinetic_energy").and_then(Value::as_f64);
             row.failed_anywhere = v.get("failed_anywhere").and_then(Value::as_f64);
+            if let Some(f) = v.get("fallbacks").and_then(Value::as_f64) {
+                self.report.solid_fallbacks += f as u64;
+            }
             if frame {
                 frame_solid = self.frame_values("solid", &foxglove::SOLID_VARIABLES, &mut v);
             }

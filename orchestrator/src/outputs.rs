@@ -67,6 +67,11 @@ pub struct Report {
     pub fluid_steps: u64,
     pub fluid_substeps: u64,
     pub solid_steps: u64,
+    /// Solid steps whose nonlinear solve needed the lagged-yield-stress fallback (the sum
+    /// of the solid's `fallbacks` after each step).
+    pub solid_fallbacks: u64,
+    /// Solid steps that were halved (`substeps` > 1 in the solid's reply).
+    pub solid_halved_steps: u64,
     pub steady: bool,
     pub end_fields: Option<EndFields>,
     /// The window of the steady-state test [s]: the summary's mean heads are over it.
@@ -447,6 +452,10 @@ pub struct CouplingSummary {
     pub fluid_steps: u64,
     pub solid_steps: u64,
     pub fluid_substeps: u64,
+    /// Solid steps (or pieces of them) that took the lagged-yield-stress fallback.
+    pub solid_fallbacks: u64,
+    /// Solid steps that were halved.
+    pub solid_halved_steps: u64,
 }
 
 #[derive(Debug, Clone, Serialize, Default)]
@@ -544,6 +553,8 @@ impl Summary {
         self.coupling.fluid_steps = report.fluid_steps;
         self.coupling.solid_steps = report.solid_steps;
         self.coupling.fluid_substeps = report.fluid_substeps;
+        self.coupling.solid_fallbacks = report.solid_fallbacks;
+        self.coupling.solid_halved_steps = report.solid_halved_steps;
         self.steady = report.steady;
         if let Some(last) = report.rows.last() {
             self.sim_time_s = last.time;
