@@ -3,8 +3,9 @@
 //! the defaults) and the one before the exact attempt's line search ("before",
 //! `numerics.exact_line_search = false`).
 //!
-//!     cargo run --release -p solid-node --no-default-features --example bench_recorded
-//!         # the recorded steps stored in tests/data (A2.1 and B2a.3, slide and after it)
+//!     cargo run --release -p solid-node --no-default-features --example bench_recorded \
+//!         [-- A2.1|B2a.3] [numerics.key=value ...]
+//!         # the recorded steps stored in tests/data (A2.1 and B2a.3), or one set of them
 //!     cargo run --release -p solid-node --no-default-features --example bench_recorded -- \
 //!         /tmp/dump [EVERY] [numerics.key=value ...]
 //!         # every EVERY-th state (1 by default) of a dump (`SOLID_DUMP_DIR`, README), with
@@ -181,7 +182,15 @@ fn run(set: &Set, label: &str, overrides: &[String]) -> Result<(), Box<dyn std::
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    let stored = ["A2.1", "B2a.3"];
     let (sets, overrides) = match args.first() {
+        Some(name) if stored.contains(&name.as_str()) => {
+            let sets = stored_sets()?
+                .into_iter()
+                .filter(|s| &s.name == name)
+                .collect();
+            (sets, args[1..].to_vec())
+        }
         Some(dir) if !dir.contains('=') => {
             let (every, rest) = match args.get(1).and_then(|s| s.parse::<usize>().ok()) {
                 Some(n) => (n, &args[2..]),
