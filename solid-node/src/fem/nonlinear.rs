@@ -145,7 +145,7 @@ impl Progress {
         self.best_change * rate.powf(remaining) > tolerance
     }
 
-    /// At the cap, the extension grows it (see [`Extension`]).
+    /// At the cap, the extension grows it (see `Extension`).
     fn extend(&mut self, extension: Option<Extension>, previous_change: f64) {
         if let Some(x) = extension {
             if self.iterations == self.cap && self.cap < x.max_iterations {

@@ -53,7 +53,7 @@ pub struct Numerics {
     pub pressure_floor: f64,
     /// Take the yield stress p'_s tan(phi') from the effective pressure at the start of the
     /// step instead of the current iterate, from the first attempt on (false: only when the
-    /// fully implicit iteration fails, see [`solve_step`]). Lagging from the start lets a
+    /// fully implicit iteration fails, see [`crate::fem::solve_step`]). Lagging from the start lets a
     /// slope that should stand creep at its surface in the first steps (the rest-state
     /// pressure is not the Stokes pressure), so it is off by default.
     pub lag_yield_pressure: bool,
@@ -87,7 +87,7 @@ pub struct Numerics {
     /// flowing body where many elements sit at m gamma_dot ~ 1; the reduced weight converges
     /// there (in 25-60 iterations on recorded A2.1 steps where the plain one diverged), but
     /// slows the near-yield creep step of A1 from 30 iterations to a failure. So
-    /// [`solve_step`] sets it only on the attempts after the plain implicit one.
+    /// [`crate::fem::solve_step`] sets it only on the attempts after the plain implicit one.
     pub adaptive_newton_weight: bool,
     /// A Newton attempt whose change has not reached a new low in this many iterations
     /// (after its first [`STAGNATION_WARMUP`]) ends as not converged, and the next attempt
@@ -99,7 +99,7 @@ pub struct Numerics {
     /// Reuse the LU factorisation over the iterations of an attempt: each iteration solves
     /// its own matrix by GMRES preconditioned with the last LU, and factorises anew only
     /// when GMRES needs more than [`KRYLOV_REFACTOR`] iterations or fails (see
-    /// [`solve_reusing`]). The LU's numeric factorisation costs 14-16 times one solve with
+    /// `solve_reusing`). The LU's numeric factorisation costs 14-16 times one solve with
     /// its factors (18 ms against 1.3 ms at 3,400 triangles, 63 ms against 4 ms at 8,000),
     /// and GMRES needs about 5 of them on a typical step. The LDLT is always factorised
     /// anew: there GMRES costs about what it saves. false: a fresh LU every iteration (the
@@ -128,19 +128,19 @@ pub struct Numerics {
     /// on recorded A2.1 steps of the slide it takes 3 iterations where the tangent without
     /// it took 9-24, converging linearly by a factor 0.6-0.75 an iteration. Near rest and
     /// near yield its basin is small (the regularised law's derivative is huge at small
-    /// strain rates), so [`solve_step`] makes it an attempt of its own, first after the
-    /// cheap LDLT one, that ends as soon as its change grows; the attempts after it leave
+    /// strain rates), so `solve_step` makes it an attempt of its own, first after the cheap
+    /// LDLT one, globalised by [`Numerics::exact_line_search`]; the attempts after it leave
     /// the term out. false: no such attempt.
     pub pspg_tangent: bool,
-    /// The exact-tangent attempt takes the line search of the lagged attempts (on the
-    /// residual with the yield stress of the current iterate; with the exact Jacobian the
-    /// Newton direction is a descent direction of it) instead of ending when its change
-    /// grows, and is held to the stagnation window. Off by default. On 308 recorded A2.1
-    /// steps: 17 % fewer iterations in all and half the lagged fallbacks (4 of 8 hard steps
-    /// converge implicitly in it, e.g. t = 80.5 s in 19 iterations against 90 and the lagged
-    /// fallback), but the other hard steps cycle at the shortest step and cost 10-25 more
-    /// iterations. On 50 recorded steps of the B2a.1 slide (t = 20-30 s): 1,226 iterations
-    /// against 1,574, 7 lagged fallbacks against 11, 51 s against 70 s.
+    /// The exact-tangent attempt chooses each update's length by backtracking on the scaled
+    /// residual with the yield stress of the current iterate (1, 1/2, ... down to
+    /// [`EXACT_MIN_STEP_LENGTH`], Armijo): with the exact Jacobian the Newton direction is a
+    /// descent direction of it, so a short enough step decreases it. No decrease down to
+    /// the shortest step ends the attempt (the iterate is outside the region where the
+    /// linearisation holds: near rest), and the partial-tangent attempt takes over. Held to
+    /// the stagnation window. On by default: the seven recorded hard steps of `tests/data`
+    /// converge implicitly, four of which fell back to the lagged yield stress without it
+    /// (`docs/nonlinear-solver.md`). false: the attempt ends as soon as its change grows.
     pub exact_line_search: bool,
 }
 
