@@ -484,7 +484,12 @@ impl<'c> Master<'c> {
                 self.transfer(&before_solid, &row_ahead)?;
                 self.sim_time = t0;
                 match self.call("solid", Call::DoStep { t: t0, dt: dt_s })? {
-                    ReplyData::Step(s) if !s.early_return => self.report.solid_steps += 1,
+                    ReplyData::Step(s) if !s.early_return => {
+                        self.report.solid_steps += 1;
+                        if s.substeps > 1 {
+                            self.report.solid_halved_steps += 1;
+                        }
+                    }
                     other => {
                         return Err(RunError::Contract(format!(
                             "solid answered do_step with {other:?}"
@@ -524,10 +529,14 @@ impl<'c> Master<'c> {
                 "advance_of_failure",
                 "kinetic_energy",
                 "failed_anywhere",
+<<<<<<< HEAD
                 "failure_depth",
                 "failed_area",
                 "toe_advance",
                 "failed_nodes",
+=======
+                "fallbacks",
+>>>>>>> solid
             ],
             _ => &[],
         };
@@ -570,10 +579,16 @@ impl<'c> Master<'c> {
             row.advance_of_failure = v.get("advance_of_failure").and_then(Value::as_f64);
             row.kinetic_energy = v.get("kinetic_energy").and_then(Value::as_f64);
             row.failed_anywhere = v.get("failed_anywhere").and_then(Value::as_f64);
+<<<<<<< HEAD
             row.failure_depth = v.get("failure_depth").and_then(Value::as_f64);
             row.failed_area = v.get("failed_area").and_then(Value::as_f64);
             row.toe_advance = v.get("toe_advance").and_then(Value::as_f64);
             row.failed_nodes = v.get("failed_nodes").and_then(Value::as_f64);
+=======
+            if let Some(f) = v.get("fallbacks").and_then(Value::as_f64) {
+                self.report.solid_fallbacks += f as u64;
+            }
+>>>>>>> solid
             if frame {
                 frame_solid = self.frame_values("solid", &foxglove::SOLID_VARIABLES, &mut v);
             }
