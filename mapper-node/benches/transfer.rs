@@ -8,7 +8,7 @@
 use mapper_node::fixtures::{dam_section, Rng};
 use mapper_node::obstacle::blocked_cells;
 use mapper_node::sum::sum;
-use mapper_node::{Grid, Mapper, NodeWeights, Overlaps, SolidMesh};
+use mapper_node::{flume_grid, Grid, Mapper, NodeWeights, Overlaps, SolidMesh};
 use schemas::{Field, IndexField, Location, Model, Value};
 use std::hint::black_box;
 use std::time::Instant;
@@ -34,18 +34,20 @@ fn report(what: &str, (median, min): (f64, f64)) {
 fn case(name: &str, grid: Grid, mesh: SolidMesh, runs: usize) {
     println!(
         "{name}: grid {} x {} = {} cells, mesh {} nodes, {} triangles",
-        grid.nx,
-        grid.nz,
-        grid.cells(),
+        grid.cells[0],
+        grid.cells[1],
+        grid.cell_count(),
         mesh.node_count(),
         mesh.triangle_count()
     );
     let mut rng = Rng::new(11);
-    let pressure: Vec<f64> = (0..grid.cells()).map(|_| rng.range(0.0, 2e4)).collect();
-    let darcy: Vec<f64> = (0..2 * grid.cells())
+    let pressure: Vec<f64> = (0..grid.cell_count())
+        .map(|_| rng.range(0.0, 2e4))
+        .collect();
+    let darcy: Vec<f64> = (0..2 * grid.cell_count())
         .map(|_| rng.range(-500.0, 500.0))
         .collect();
-    let open = vec![false; grid.cells()];
+    let open = vec![false; grid.cell_count()];
     let blocked = blocked_cells(&grid, &[]);
 
     // Checking a mesh as it arrives (indices, orientation).
@@ -71,8 +73,8 @@ fn case(name: &str, grid: Grid, mesh: SolidMesh, runs: usize) {
         // Reused buffers, as in the component.
         let (mut covered, mut porosity) = (Vec::new(), Vec::new());
         time(runs, || {
-            overlaps.covered_area_into(grid.cells(), &mut covered);
-            let a = grid.cell_area();
+            overlaps.covered_area_into(grid.cell_count(), &mut covered);
+            let a = grid.cell_volume();
             porosity.clear();
             porosity.extend(covered.iter().map(|c| 1.0 - (c / a).clamp(0.0, 1.0) * 0.59));
             porosity.len()
@@ -158,7 +160,7 @@ fn case(name: &str, grid: Grid, mesh: SolidMesh, runs: usize) {
     );
 
     // Accuracy of the same transfers.
-    let covered = overlaps.covered_area_per_cell(grid.cells());
+    let covered = overlaps.covered_area_per_cell(grid.cell_count());
     let total = sum(covered.iter().copied());
     let nodal = overlaps.nodal_totals(&darcy, 2).unwrap();
     let integral = overlaps.covered_integral(&covered, &darcy, 2).unwrap();
@@ -206,14 +208,14 @@ fn main() {
         .and_then(|r| r.parse::<usize>().ok())
         .unwrap_or(default_runs)
         .max(1);
-    let a2 = Grid::new(-1.0, 5.5, 0.0, 1.6, 325, 80).unwrap();
+    let a2 = flume_grid(-1.0, 5.5, 0.0, 1.6, 325, 80).unwrap();
     case(
         "A2 sizes",
         a2,
         dam_section(1, 0.0, 1.5, 1.9, 3.4, 1.0, 59, 29).unwrap(),
         runs,
     );
-    let big = Grid::new(-1.0, 5.5, 0.0, 1.6, 500, 200).unwrap();
+    let big = flume_grid(-1.0, 5.5, 0.0, 1.6, 500, 200).unwrap();
     case(
         "100,000 cells x 10,000 nodes",
         big,

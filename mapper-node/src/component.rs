@@ -9,7 +9,7 @@
 //! version (in the same call or a later one) before the mesh is replaced.
 
 use crate::error::MapError;
-use crate::grid::Grid;
+use crate::grid::{Grid, GridParams};
 use crate::interp::NodeWeights;
 use crate::mesh::{check_nodes, validate, SolidMesh};
 use crate::obstacle::{blocked_cells, obstacle_fraction, Obstacle};
@@ -33,7 +33,7 @@ fn default_solid_porosity() -> f64 {
 #[serde(deny_unknown_fields)]
 pub struct MapperParams {
     /// The fluid's grid (shared parameter).
-    pub grid: Grid,
+    pub grid: GridParams,
     /// Fixed impermeable rectangles (shared parameter); none by default.
     #[serde(default)]
     pub obstacles: Vec<Obstacle>,
@@ -43,8 +43,12 @@ pub struct MapperParams {
 }
 
 impl MapperParams {
-    pub fn validate(&self) -> Result<(), ModelError> {
-        self.grid.validate()?;
+    /// Check the parameters; the grid they describe.
+    pub fn validate(&self) -> Result<Grid, ModelError> {
+        let grid = self
+            .grid
+            .to_grid()
+            .map_err(|e| MapError::BadGrid(e.to_string()))?;
         for (k, o) in self.obstacles.iter().enumerate() {
             o.validate(k)?;
         }
@@ -54,7 +58,7 @@ impl MapperParams {
                 self.solid_porosity
             )));
         }
-        Ok(())
+        Ok(grid)
     }
 }
 
@@ -62,6 +66,8 @@ impl MapperParams {
 #[derive(Debug, Clone)]
 struct Setup {
     params: MapperParams,
+    /// The grid `params.grid` describes.
+    grid: Grid,
     obstacle_fraction: Vec<f64>,
     blocked: Vec<bool>,
 }
@@ -315,7 +321,7 @@ impl Mapper {
         f: Field,
         components: usize,
     ) -> Result<Vec<f64>, ModelError> {
-        let cells = self.setup()?.params.grid.cells();
+        let cells = self.setup()?.grid.cell_count();
         if f.location != Location::GridCells || f.data.len() != cells * components {
             return Err(ModelError::BadValue(format!(
                 "`{name}` needs {} values on grid_cells, got {} on {}",
@@ -348,7 +354,7 @@ impl Mapper {
                 .as_ref()
                 .ok_or_else(|| ModelError::OutOfOrder("the mapper is not instantiated".into()))?;
             let mesh = self.current_mesh()?;
-            let grid = &setup.params.grid;
+            let grid = &setup.grid;
             g.overlaps.rebuild(grid, mesh)?;
             g.weights.rebuild(grid, mesh, &setup.blocked);
             tracing::debug!(
@@ -357,8 +363,9 @@ impl Mapper {
                 outside_nodes = g.weights.outside_nodes,
                 "rebuilt the cell-triangle overlaps and node stencils"
             );
-            g.overlaps.covered_area_into(grid.cells(), &mut g.covered);
-            let cell_area = grid.cell_area();
+            g.overlaps
+                .covered_area_into(grid.cell_count(), &mut g.covered);
+            let cell_area = grid.cell_volume();
             let solid_fraction = 1.0 - setup.params.solid_porosity;
             g.porosity.clear();
             let mut covered_area = Sum::default();
@@ -559,12 +566,13 @@ impl Model for Mapper {
 
     fn instantiate(&mut self, params: &Params) -> Result<(), ModelError> {
         let params: MapperParams = params_into(params)?;
-        params.validate()?;
-        let obstacle_fraction = obstacle_fraction(&params.grid, &params.obstacles);
-        let blocked = blocked_cells(&params.grid, &params.obstacles);
+        let grid = params.validate()?;
+        let obstacle_fraction = obstacle_fraction(&grid, &params.obstacles);
+        let blocked = blocked_cells(&grid, &params.obstacles);
         *self = Mapper {
             setup: Some(Setup {
                 params,
+                grid,
                 obstacle_fraction,
                 blocked,
             }),
@@ -576,7 +584,7 @@ impl Model for Mapper {
     fn entries(&self, location: Location) -> Option<usize> {
         match location {
             // The solid's counts are redefined by its mesh inputs; checked in `set`.
-            Location::GridCells => self.setup.as_ref().map(|s| s.params.grid.cells()),
+            Location::GridCells => self.setup.as_ref().map(|s| s.grid.cell_count()),
             _ => None,
         }
     }
@@ -699,7 +707,7 @@ impl Model for Mapper {
             .ok_or_else(|| ModelError::OutOfOrder("the mapper is not instantiated".into()))?;
         let saved: SavedState = ciborium::from_reader(state)
             .map_err(|e| ModelError::BadState(format!("mapper state: {e}")))?;
-        let cells = setup.params.grid.cells();
+        let cells = setup.grid.cell_count();
         let bad_len =
             |v: &Option<Vec<f64>>, c: usize| v.as_ref().is_some_and(|d| d.len() != cells * c);
         if bad_len(&saved.pressure, 1) || bad_len(&saved.darcy_force, 2) {

@@ -42,7 +42,7 @@ impl NodeWeights {
 
     /// [`NodeWeights::build`] into the buffers of a previous build.
     pub fn rebuild(&mut self, grid: &Grid, mesh: &SolidMesh, blocked: &[bool]) {
-        self.grid_cells = grid.cells();
+        self.grid_cells = grid.cell_count();
         self.cells.clear();
         self.weights.clear();
         self.outside_nodes = 0;
@@ -112,20 +112,21 @@ fn axis(s: f64, n: usize) -> (usize, usize, f64) {
 
 /// The bilinear stencil of point `p` [m].
 pub fn node_weights(grid: &Grid, p: [f64; 2], blocked: &[bool]) -> Placement {
-    let (dx, dz) = (grid.dx(), grid.dz());
-    let sx = (p[0] - grid.x_min) / dx;
-    let sz = (p[1] - grid.z_min) / dz;
+    let (dx, dz) = (grid.spacing[0], grid.spacing[1]);
+    let sx = (p[0] - grid.origin[0]) / dx;
+    let sz = (p[1] - grid.origin[1]) / dz;
     let tol = OUTSIDE_TOLERANCE;
-    if sx < -tol || sx > grid.nx as f64 + tol || sz < -tol || sz > grid.nz as f64 + tol {
+    if sx < -tol || sx > grid.cells[0] as f64 + tol || sz < -tol || sz > grid.cells[1] as f64 + tol
+    {
         return Placement::Outside;
     }
-    let (i0, i1, t) = axis(sx - 0.5, grid.nx);
-    let (j0, j1, u) = axis(sz - 0.5, grid.nz);
+    let (i0, i1, t) = axis(sx - 0.5, grid.cells[0]);
+    let (j0, j1, u) = axis(sz - 0.5, grid.cells[1]);
     let cells = [
-        grid.index(i0, j0),
-        grid.index(i1, j0),
-        grid.index(i0, j1),
-        grid.index(i1, j1),
+        grid.cell_index([i0, j0]),
+        grid.cell_index([i1, j0]),
+        grid.cell_index([i0, j1]),
+        grid.cell_index([i1, j1]),
     ];
     let bilinear = |t: f64, u: f64| [(1.0 - t) * (1.0 - u), t * (1.0 - u), (1.0 - t) * u, t * u];
     let mut w = bilinear(t, u);
@@ -156,17 +157,18 @@ pub fn node_weights(grid: &Grid, p: [f64; 2], blocked: &[bool]) -> Placement {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grid::flume_grid;
 
     #[test]
     fn corners_and_outside() {
-        let grid = Grid::new(0.0, 1.0, 0.0, 2.0, 4, 4).unwrap();
+        let grid = flume_grid(0.0, 1.0, 0.0, 2.0, 4, 4).unwrap();
         let open = vec![false; 16];
         // At a cell centre the cell itself has weight 1.
         match node_weights(&grid, [0.375, 0.75], &open) {
             Placement::Inside(c, w) => {
                 let k = c
                     .iter()
-                    .position(|&ci| ci as usize == grid.index(1, 1))
+                    .position(|&ci| ci as usize == grid.cell_index([1, 1]))
                     .unwrap();
                 assert!((w[k] - 1.0).abs() < 1e-15);
             }

@@ -21,7 +21,7 @@ pub mod sum;
 
 pub use component::{Mapper, MapperParams, DEFAULT_SOLID_POROSITY};
 pub use error::MapError;
-pub use grid::Grid;
+pub use grid::{flume_grid, Grid};
 pub use interp::NodeWeights;
 pub use mesh::SolidMesh;
 pub use obstacle::Obstacle;

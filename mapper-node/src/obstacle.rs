@@ -39,22 +39,22 @@ impl Obstacle {
 /// Fraction of each cell covered by the obstacles (exact rectangle intersection). Where
 /// obstacles overlap each other the fractions add and are clamped at 1.
 pub fn obstacle_fraction(grid: &Grid, obstacles: &[Obstacle]) -> Vec<f64> {
-    let mut fraction = vec![0.0; grid.cells()];
-    let (dx, dz) = (grid.dx(), grid.dz());
+    let mut fraction = vec![0.0; grid.cell_count()];
+    let (dx, dz) = (grid.spacing[0], grid.spacing[1]);
     for o in obstacles {
-        let Some((i0, i1)) = cell_range(o.x_min, o.x_max, grid.x_min, dx, grid.nx) else {
+        let Some((i0, i1)) = cell_range(o.x_min, o.x_max, grid.origin[0], dx, grid.cells[0]) else {
             continue;
         };
-        let Some((j0, j1)) = cell_range(o.z_min, o.z_max, grid.z_min, dz, grid.nz) else {
+        let Some((j0, j1)) = cell_range(o.z_min, o.z_max, grid.origin[1], dz, grid.cells[1]) else {
             continue;
         };
         for j in j0..=j1 {
-            let [_, z0] = grid.corner(0, j);
+            let [_, z0] = grid.cell_corner([0, j]);
             let hz = (o.z_max.min(z0 + dz) - o.z_min.max(z0)).max(0.0);
             for i in i0..=i1 {
-                let [x0, _] = grid.corner(i, 0);
+                let [x0, _] = grid.cell_corner([i, 0]);
                 let hx = (o.x_max.min(x0 + dx) - o.x_min.max(x0)).max(0.0);
-                let f = &mut fraction[grid.index(i, j)];
+                let f = &mut fraction[grid.cell_index([i, j])];
                 *f = (*f + hx * hz / (dx * dz)).min(1.0);
             }
         }
@@ -65,11 +65,11 @@ pub fn obstacle_fraction(grid: &Grid, obstacles: &[Obstacle]) -> Vec<f64> {
 /// Whether each cell's centre is inside an obstacle: those cells' fluid values are not used
 /// by the interpolation to the solid nodes.
 pub fn blocked_cells(grid: &Grid, obstacles: &[Obstacle]) -> Vec<bool> {
-    let mut blocked = vec![false; grid.cells()];
-    for j in 0..grid.nz {
-        for i in 0..grid.nx {
-            let c = grid.centre(i, j);
-            blocked[grid.index(i, j)] = obstacles.iter().any(|o| o.contains(c));
+    let mut blocked = vec![false; grid.cell_count()];
+    for j in 0..grid.cells[1] {
+        for i in 0..grid.cells[0] {
+            let c = grid.cell_centre([i, j]);
+            blocked[grid.cell_index([i, j])] = obstacles.iter().any(|o| o.contains(c));
         }
     }
     blocked
@@ -88,11 +88,12 @@ fn cell_range(a: f64, b: f64, lo: f64, h: f64, n: usize) -> Option<(usize, usize
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grid::flume_grid;
 
     #[test]
     fn core_of_case_b_on_a_two_centimetre_grid() {
         // Case B: grid x -0.10..4.50, z 0..1.50; core x -0.10..0.00, z 0..1.00.
-        let grid = Grid::new(-0.10, 4.50, 0.0, 1.50, 230, 75).unwrap();
+        let grid = flume_grid(-0.10, 4.50, 0.0, 1.50, 230, 75).unwrap();
         let core = Obstacle {
             x_min: -0.10,
             x_max: 0.0,
@@ -100,18 +101,18 @@ mod tests {
             z_max: 1.0,
         };
         let f = obstacle_fraction(&grid, &[core]);
-        let area: f64 = f.iter().sum::<f64>() * grid.cell_area();
+        let area: f64 = f.iter().sum::<f64>() * grid.cell_volume();
         // The core is 0.1 m2; the cell edges coincide with its faces up to round-off.
         assert!((area - 0.1).abs() < 1e-12, "core area {area}");
-        assert!((f[grid.index(0, 0)] - 1.0).abs() < 1e-12);
-        assert!(f[grid.index(5, 0)].abs() < 1e-12);
+        assert!((f[grid.cell_index([0, 0])] - 1.0).abs() < 1e-12);
+        assert!(f[grid.cell_index([5, 0])].abs() < 1e-12);
         let blocked = blocked_cells(&grid, &[core]);
         assert_eq!(blocked.iter().filter(|&&b| b).count(), 5 * 50);
     }
 
     #[test]
     fn partial_cover() {
-        let grid = Grid::new(0.0, 1.0, 0.0, 1.0, 2, 2).unwrap();
+        let grid = flume_grid(0.0, 1.0, 0.0, 1.0, 2, 2).unwrap();
         let o = Obstacle {
             x_min: 0.25,
             x_max: 0.75,

@@ -64,7 +64,7 @@ impl Overlaps {
     pub fn rebuild(&mut self, grid: &Grid, mesh: &SolidMesh) -> Result<(), MapError> {
         let t_count = mesh.triangle_count();
         self.nodes = mesh.node_count();
-        self.cells = grid.cells();
+        self.cells = grid.cell_count();
         self.chunks
             .resize_with(t_count.div_ceil(CHUNK), Chunk::default);
         let results: Vec<Result<(), MapError>> = self
@@ -279,40 +279,44 @@ fn clip_triangle(
     } = scratch;
     let (mut poly, mut rest, mut column, mut column_rest, mut piece) =
         (poly, rest, column, column_rest, piece);
-    let (dx, dz) = (grid.dx(), grid.dz());
+    let (dx, dz) = (grid.spacing[0], grid.spacing[1]);
     let x_lo = tri[0][0].min(tri[1][0]).min(tri[2][0]);
     let x_hi = tri[0][0].max(tri[1][0]).max(tri[2][0]);
     let z_lo = tri[0][1].min(tri[1][1]).min(tri[2][1]);
     let z_hi = tri[0][1].max(tri[1][1]).max(tri[2][1]);
-    let (nx, nz) = (grid.nx as f64, grid.nz as f64);
+    let (nx, nz) = (grid.cells[0] as f64, grid.cells[1] as f64);
     // Cell coordinates of the bounding box (may be outside 0..n).
     let (ci_lo, ci_hi) = (
-        floor((x_lo - grid.x_min) / dx),
-        floor((x_hi - grid.x_min) / dx),
+        floor((x_lo - grid.origin[0]) / dx),
+        floor((x_hi - grid.origin[0]) / dx),
     );
     let (cj_lo, cj_hi) = (
-        floor((z_lo - grid.z_min) / dz),
-        floor((z_hi - grid.z_min) / dz),
+        floor((z_lo - grid.origin[1]) / dz),
+        floor((z_hi - grid.origin[1]) / dz),
     );
 
     let i0 = ci_lo.clamp(0.0, nx - 1.0) as usize;
     let i1 = ci_hi.clamp(0.0, nx - 1.0) as usize;
     let j0 = cj_lo.clamp(0.0, nz - 1.0) as usize;
     let j1 = cj_hi.clamp(0.0, nz - 1.0) as usize;
-    let origin = grid.corner(i0, j0);
+    let origin = grid.cell_corner([i0, j0]);
     let local = |p: [f64; 2]| [p[0] - origin[0], p[1] - origin[1]];
     let (la, lb, lc) = (local(tri[0]), local(tri[1]), local(tri[2]));
     poly.set_triangle(la, lb, lc);
     let (tri_area, _) = poly.area_and_centroid();
     o.sums[0].add(tri_area);
 
-    let inside_x = ci_lo >= 0.0 && x_hi <= grid.x_max;
-    let inside_z = cj_lo >= 0.0 && z_hi <= grid.z_max;
+    let inside_x = ci_lo >= 0.0 && x_hi <= grid.upper[0];
+    let inside_z = cj_lo >= 0.0 && z_hi <= grid.upper[1];
     let inside = inside_x && inside_z;
     if inside {
         o.sums[1].add(tri_area);
     }
-    if x_hi < grid.x_min || x_lo > grid.x_max || z_hi < grid.z_min || z_lo > grid.z_max {
+    if x_hi < grid.origin[0]
+        || x_lo > grid.upper[0]
+        || z_hi < grid.origin[1]
+        || z_lo > grid.upper[1]
+    {
         return Ok(());
     }
 
@@ -343,7 +347,7 @@ fn clip_triangle(
         }
         // The last column inside the grid takes all that is left, so that a vertex on a cell
         // edge that round-off puts a hair beyond it is not lost.
-        if i == i1 && i1 + 1 < grid.nx {
+        if i == i1 && i1 + 1 < grid.cells[0] {
             std::mem::swap(&mut column, &mut poly);
             poly.clear();
         } else {
@@ -364,7 +368,7 @@ fn clip_triangle(
             if column.is_empty() {
                 break;
             }
-            if j == j1 && j1 + 1 < grid.nz {
+            if j == j1 && j1 + 1 < grid.cells[1] {
                 std::mem::swap(&mut piece, &mut column);
                 column.clear();
             } else {
@@ -384,7 +388,7 @@ fn clip_triangle(
                 continue;
             }
             let n = shape(centroid);
-            o.cell.push(grid.index(i, j) as u32);
+            o.cell.push(grid.cell_index([i, j]) as u32);
             o.area.push(a);
             o.share.push([a * n[0], a * n[1], a * n[2]]);
             if inside {
@@ -400,6 +404,7 @@ fn clip_triangle(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grid::flume_grid;
 
     fn mesh(nodes: &[[f64; 2]], tris: &[[u32; 3]]) -> SolidMesh {
         SolidMesh::new(
@@ -414,13 +419,13 @@ mod tests {
     fn square_of_two_triangles_covers_its_cells_exactly() {
         // Unit grid of 4 x 4 cells of 0.25 m; the square [0.25, 0.75]^2 in two triangles
         // covers the four central cells fully.
-        let grid = Grid::new(0.0, 1.0, 0.0, 1.0, 4, 4).unwrap();
+        let grid = flume_grid(0.0, 1.0, 0.0, 1.0, 4, 4).unwrap();
         let m = mesh(
             &[[0.25, 0.25], [0.75, 0.25], [0.75, 0.75], [0.25, 0.75]],
             &[[0, 1, 2], [0, 2, 3]],
         );
         let o = Overlaps::build(&grid, &m).unwrap();
-        let covered = o.covered_area_per_cell(grid.cells());
+        let covered = o.covered_area_per_cell(grid.cell_count());
         for j in 0..4 {
             for i in 0..4 {
                 let expect = if (1..3).contains(&i) && (1..3).contains(&j) {
@@ -430,7 +435,7 @@ mod tests {
                 };
                 // Dyadic numbers: round-off only from the diagonal cut points.
                 assert!(
-                    (covered[grid.index(i, j)] - expect).abs() < 1e-17,
+                    (covered[grid.cell_index([i, j])] - expect).abs() < 1e-17,
                     "cell ({i}, {j})"
                 );
             }
@@ -442,10 +447,10 @@ mod tests {
     fn triangle_hanging_out_of_the_grid_keeps_only_its_inside_part() {
         // Right triangle with legs 2 m at the corner (-1, -1): the part inside the unit-square
         // grid [0, 1]^2 is the triangle (0,0), (1,0), (0,1) of area 0.5.
-        let grid = Grid::new(0.0, 1.0, 0.0, 1.0, 3, 5).unwrap();
+        let grid = flume_grid(0.0, 1.0, 0.0, 1.0, 3, 5).unwrap();
         let m = mesh(&[[-1.0, -1.0], [2.0, -1.0], [-1.0, 2.0]], &[[0, 1, 2]]);
         let o = Overlaps::build(&grid, &m).unwrap();
-        let inside: f64 = o.covered_area_per_cell(grid.cells()).iter().sum();
+        let inside: f64 = o.covered_area_per_cell(grid.cell_count()).iter().sum();
         assert!((inside - 0.5).abs() < 1e-15, "inside {inside}");
         assert!((o.solid_area - 4.5).abs() < 1e-15);
         assert_eq!(o.inside_area, 0.0);
@@ -455,7 +460,7 @@ mod tests {
     fn nodal_shares_are_the_shape_function_integrals() {
         // A triangle of area A inside one cell: each node's share is A / 3 exactly in
         // exact arithmetic (the integral of a P1 shape function).
-        let grid = Grid::new(0.0, 1.0, 0.0, 1.0, 1, 1).unwrap();
+        let grid = flume_grid(0.0, 1.0, 0.0, 1.0, 1, 1).unwrap();
         let m = mesh(&[[0.1, 0.1], [0.7, 0.2], [0.3, 0.8]], &[[0, 1, 2]]);
         let o = Overlaps::build(&grid, &m).unwrap();
         let f = o.nodal_totals(&[3.0], 1).unwrap();

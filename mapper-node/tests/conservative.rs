@@ -2,7 +2,7 @@
 //! over the covered cells.
 
 use mapper_node::fixtures::{case_a_dam, jittered_rectangle, Rng};
-use mapper_node::{Grid, Overlaps, SolidMesh};
+use mapper_node::{flume_grid, Overlaps, SolidMesh};
 use proptest::prelude::*;
 
 fn sums(f: &[f64]) -> [f64; 2] {
@@ -24,14 +24,14 @@ proptest! {
         jitter in 0.0f64..0.24, seed in any::<u64>(),
     ) {
         prop_assume!(x1 > x0 + 0.05 && z1 > z0 + 0.05);
-        let grid = Grid::new(0.0, 1.0, 0.0, 1.0, nx, nz).unwrap();
+        let grid = flume_grid(0.0, 1.0, 0.0, 1.0, nx, nz).unwrap();
         let mesh = jittered_rectangle(1, x0, x1, z0, z1, mx, mz, jitter, seed).unwrap();
         let o = Overlaps::build(&grid, &mesh).unwrap();
         let mut rng = Rng::new(seed ^ 1);
         // A density of both signs, so that the totals are not sums of positive terms only.
-        let density: Vec<f64> = (0..2 * grid.cells()).map(|_| rng.range(-1e4, 1e4)).collect();
+        let density: Vec<f64> = (0..2 * grid.cell_count()).map(|_| rng.range(-1e4, 1e4)).collect();
         let nodal = o.nodal_totals(&density, 2).unwrap();
-        let covered = o.covered_area_per_cell(grid.cells());
+        let covered = o.covered_area_per_cell(grid.cell_count());
         let integral = o.covered_integral(&covered, &density, 2).unwrap();
         // Scale: the integral of |density|, so a cancelling total is not compared to ~0.
         let scale: f64 = covered.iter().enumerate().map(|(c, a)| a * density[2 * c].abs().max(density[2 * c + 1].abs())).sum();
@@ -58,22 +58,22 @@ proptest! {
         x0 in 0.0f64..0.5, x1 in 0.5f64..1.0, z0 in 0.0f64..0.5, z1 in 0.5f64..1.0,
         jitter in 0.0f64..0.24, seed in any::<u64>(),
     ) {
-        let grid = Grid::new(0.0, 1.0, 0.0, 1.0, nx, nz).unwrap();
+        let grid = flume_grid(0.0, 1.0, 0.0, 1.0, nx, nz).unwrap();
         let mesh = jittered_rectangle(1, x0, x1, z0, z1, mx, mz, jitter, seed).unwrap();
         let o = Overlaps::build(&grid, &mesh).unwrap();
         let mut rng = Rng::new(seed ^ 2);
-        let density: Vec<f64> = (0..grid.cells()).map(|_| rng.range(-1.0, 1.0)).collect();
+        let density: Vec<f64> = (0..grid.cell_count()).map(|_| rng.range(-1.0, 1.0)).collect();
         let nodal = o.nodal_totals(&density, 1).unwrap();
         let mut exact = [0.0; 2];
         let mut scale = 0.0;
         for j in 0..nz {
             for i in 0..nx {
-                let [cx, cz] = grid.corner(i, j);
-                let (xa, xb) = (x0.max(cx), x1.min(cx + grid.dx()));
-                let (za, zb) = (z0.max(cz), z1.min(cz + grid.dz()));
+                let [cx, cz] = grid.cell_corner([i, j]);
+                let (xa, xb) = (x0.max(cx), x1.min(cx + grid.spacing[0]));
+                let (za, zb) = (z0.max(cz), z1.min(cz + grid.spacing[1]));
                 if xb > xa && zb > za {
                     let a = (xb - xa) * (zb - za);
-                    let d = density[grid.index(i, j)];
+                    let d = density[grid.cell_index([i, j])];
                     exact[0] += d * a * 0.5 * (xa + xb);
                     exact[1] += d * a * 0.5 * (za + zb);
                     scale += d.abs() * a;
@@ -105,11 +105,11 @@ fn shape_integrals(mesh: &SolidMesh) -> Vec<f64> {
 fn a_constant_density_gives_the_lumped_shape_integrals() {
     // Constant D over a mesh inside the grid: F_k = D * integral of N_k = D * sum of A_t / 3,
     // node by node, whatever the cells. Checks the split among nodes, not only the total.
-    let grid = Grid::new(-1.0, 5.5, 0.0, 1.6, 325, 80).unwrap();
+    let grid = flume_grid(-1.0, 5.5, 0.0, 1.6, 325, 80).unwrap();
     let mesh = case_a_dam(1).unwrap();
     let o = Overlaps::build(&grid, &mesh).unwrap();
     let d = [120.0, -45.0];
-    let density: Vec<f64> = (0..grid.cells()).flat_map(|_| d).collect();
+    let density: Vec<f64> = (0..grid.cell_count()).flat_map(|_| d).collect();
     let nodal = o.nodal_totals(&density, 2).unwrap();
     let m = shape_integrals(&mesh);
     let worst = (0..mesh.node_count())
@@ -131,7 +131,7 @@ fn a_density_varying_across_cells_loads_the_nodes_where_it_acts() {
     // D = 1 N/m3 in x only in the cells of x < 0.5 (the left half of the grid); the mesh covers
     // [0, 1] x [0, 1] with the nodes on the line x = 0.5. The nodes right of it (x > 0.5 + one
     // triangle) get nothing, the total is D times the left area.
-    let grid = Grid::new(0.0, 1.0, 0.0, 1.0, 10, 10).unwrap();
+    let grid = flume_grid(0.0, 1.0, 0.0, 1.0, 10, 10).unwrap();
     let mesh = jittered_rectangle(1, 0.0, 1.0, 0.0, 1.0, 20, 20, 0.0, 5).unwrap();
     let o = Overlaps::build(&grid, &mesh).unwrap();
     let density: Vec<f64> = (0..100)

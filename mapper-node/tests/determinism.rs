@@ -2,14 +2,14 @@
 //! compensated sums are combined in a fixed order, whatever the number of threads.
 
 use mapper_node::fixtures::dam_section;
-use mapper_node::{Grid, Overlaps};
+use mapper_node::{flume_grid, Grid, Overlaps};
 
 fn fingerprint(grid: &Grid, o: &Overlaps, cells: usize) -> Vec<u64> {
     let density: Vec<f64> = (0..2 * cells)
         .map(|k| ((k * 7919) % 1000) as f64 - 500.0)
         .collect();
     let mut bits: Vec<u64> = o
-        .covered_area_per_cell(grid.cells())
+        .covered_area_per_cell(grid.cell_count())
         .iter()
         .map(|v| v.to_bits())
         .collect();
@@ -25,7 +25,7 @@ fn fingerprint(grid: &Grid, o: &Overlaps, cells: usize) -> Vec<u64> {
 
 #[test]
 fn thread_count_determinism() {
-    let grid = Grid::new(-1.0, 5.5, 0.0, 1.6, 500, 200).unwrap();
+    let grid = flume_grid(-1.0, 5.5, 0.0, 1.6, 500, 200).unwrap();
     // 19,602 triangles: 20 parallel chunks.
     let mesh = dam_section(1, 0.0, 1.5, 1.9, 3.4, 1.0, 99, 99).unwrap();
     let run = |threads: usize| {
@@ -35,7 +35,7 @@ fn thread_count_determinism() {
             .unwrap();
         pool.install(|| {
             let o = Overlaps::build(&grid, &mesh).unwrap();
-            fingerprint(&grid, &o, grid.cells())
+            fingerprint(&grid, &o, grid.cell_count())
         })
     };
     let one = run(1);
@@ -46,7 +46,7 @@ fn thread_count_determinism() {
 
 #[test]
 fn rebuilding_in_old_buffers_gives_the_same_bytes() {
-    let grid = Grid::new(-1.0, 5.5, 0.0, 1.6, 325, 80).unwrap();
+    let grid = flume_grid(-1.0, 5.5, 0.0, 1.6, 325, 80).unwrap();
     let big = dam_section(1, 0.0, 1.5, 1.9, 3.4, 1.0, 99, 99).unwrap();
     let small = dam_section(2, 0.2, 1.4, 1.8, 3.0, 0.8, 59, 29).unwrap();
     // Buffers sized for the big mesh, refilled with the small one (fewer chunks, fewer pieces).
@@ -55,7 +55,7 @@ fn rebuilding_in_old_buffers_gives_the_same_bytes() {
     let fresh = Overlaps::build(&grid, &small).unwrap();
     assert_eq!(reused.pieces(), fresh.pieces());
     assert_eq!(
-        fingerprint(&grid, &reused, grid.cells()),
-        fingerprint(&grid, &fresh, grid.cells())
+        fingerprint(&grid, &reused, grid.cell_count()),
+        fingerprint(&grid, &fresh, grid.cell_count())
     );
 }

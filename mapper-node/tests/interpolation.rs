@@ -3,15 +3,15 @@
 use mapper_node::fixtures::{jittered_rectangle, Rng};
 use mapper_node::interp::{node_weights, Placement};
 use mapper_node::obstacle::blocked_cells;
-use mapper_node::{Grid, NodeWeights, Obstacle, SolidMesh};
+use mapper_node::{flume_grid, Grid, NodeWeights, Obstacle, SolidMesh};
 use proptest::prelude::*;
 
 /// A cell field sampled from `f` at the cell centres, `components` values per cell.
 fn sample(grid: &Grid, components: usize, f: impl Fn([f64; 2]) -> Vec<f64>) -> Vec<f64> {
-    let mut out = Vec::with_capacity(grid.cells() * components);
-    for j in 0..grid.nz {
-        for i in 0..grid.nx {
-            out.extend(f(grid.centre(i, j)));
+    let mut out = Vec::with_capacity(grid.cell_count() * components);
+    for j in 0..grid.cells[1] {
+        for i in 0..grid.cells[0] {
+            out.extend(f(grid.cell_centre([i, j])));
         }
     }
     out
@@ -32,7 +32,7 @@ proptest! {
         nx in 1usize..60, nz in 1usize..60,
         a in -1e5f64..1e5, b in -1e4f64..1e4, c in -1e4f64..1e4, seed in any::<u64>(),
     ) {
-        let grid = Grid::new(x_min, x_min + width, z_min, z_min + height, nx, nz).unwrap();
+        let grid = flume_grid(x_min, x_min + width, z_min, z_min + height, nx, nz).unwrap();
         // A one-cell direction has no gradient to interpolate: keep the field constant there.
         let b = if nx == 1 { 0.0 } else { b };
         let c = if nz == 1 { 0.0 } else { c };
@@ -44,7 +44,7 @@ proptest! {
             .collect();
         // The corners and edges of the grid.
         points.extend([[x_min, z_min], [x_min + width, z_min + height], [x_min, z_min + 0.3 * height], [x_min + 0.6 * width, z_min]]);
-        let w = NodeWeights::build(&grid, &points_mesh(&points), &vec![false; grid.cells()]);
+        let w = NodeWeights::build(&grid, &points_mesh(&points), &vec![false; grid.cell_count()]);
         let got = w.interpolate(&field, 1).unwrap();
         // Round-off: the weights carry ulps of 1, times the field's magnitude at most
         // |a| + |b| |x| + |c| |z|; 1e-12 of that is far below any first-order error (which
@@ -58,7 +58,7 @@ proptest! {
 
 #[test]
 fn vector_fields_use_the_same_weights_per_component() {
-    let grid = Grid::new(0.0, 2.0, 0.0, 1.0, 20, 10).unwrap();
+    let grid = flume_grid(0.0, 2.0, 0.0, 1.0, 20, 10).unwrap();
     let field = sample(&grid, 2, |p| {
         vec![3.0 * p[0] - 1.0, -2.0 * p[1] + 0.5 * p[0]]
     });
@@ -75,10 +75,10 @@ fn vector_fields_use_the_same_weights_per_component() {
 
 /// Max error of interpolating a smooth field at fixed points on an n x n grid of [0, 1]^2.
 fn smooth_error(n: usize, points: &[[f64; 2]]) -> f64 {
-    let grid = Grid::new(0.0, 1.0, 0.0, 1.0, n, n).unwrap();
+    let grid = flume_grid(0.0, 1.0, 0.0, 1.0, n, n).unwrap();
     let f = |p: [f64; 2]| (3.0 * p[0]).sin() * (2.0 * p[1]).cos() + p[0] * p[1] * p[1];
     let field = sample(&grid, 1, |p| vec![f(p)]);
-    let got = NodeWeights::build(&grid, &points_mesh(points), &vec![false; grid.cells()])
+    let got = NodeWeights::build(&grid, &points_mesh(points), &vec![false; grid.cell_count()])
         .interpolate(&field, 1)
         .unwrap();
     points
@@ -114,7 +114,7 @@ fn smooth_field_converges_at_second_order() {
 
 #[test]
 fn nodes_outside_the_grid_get_zero() {
-    let grid = Grid::new(0.0, 1.0, 0.0, 1.0, 10, 10).unwrap();
+    let grid = flume_grid(0.0, 1.0, 0.0, 1.0, 10, 10).unwrap();
     let field = vec![7.0; 100];
     let points = [
         [-0.001, 0.5],
@@ -136,7 +136,7 @@ fn nodes_outside_the_grid_get_zero() {
 fn hydrostatic_pressure_with_a_free_surface() {
     // Water at rest up to h = 0.73 m on a 2 cm grid; the fluid puts p = 0 in the air cells.
     let (rho, g, h) = (1000.0, 9.81, 0.73);
-    let grid = Grid::new(-1.0, 5.5, 0.0, 1.6, 325, 80).unwrap();
+    let grid = flume_grid(-1.0, 5.5, 0.0, 1.6, 325, 80).unwrap();
     let field = sample(&grid, 1, |p| {
         vec![if p[1] < h { rho * g * (h - p[1]) } else { 0.0 }]
     });
@@ -148,9 +148,13 @@ fn hydrostatic_pressure_with_a_free_surface() {
         [4.0, 1.5],
         [2.0, 1.6],
     ];
-    let got = NodeWeights::build(&grid, &points_mesh(&points), &vec![false; grid.cells()])
-        .interpolate(&field, 1)
-        .unwrap();
+    let got = NodeWeights::build(
+        &grid,
+        &points_mesh(&points),
+        &vec![false; grid.cell_count()],
+    )
+    .interpolate(&field, 1)
+    .unwrap();
     // Below the last wet cell centre (z = 0.71): exact, bottom node included (extrapolated).
     for k in 0..2 {
         let exact = rho * g * (h - points[k][1]);
@@ -170,7 +174,7 @@ fn hydrostatic_pressure_with_a_free_surface() {
 fn cells_inside_an_obstacle_are_not_used() {
     // Case B's core: cells with centre in x -0.10..0.00 hold garbage; a node on the core's face
     // and one half a cell away take only water cells.
-    let grid = Grid::new(-0.10, 4.50, 0.0, 1.50, 230, 75).unwrap();
+    let grid = flume_grid(-0.10, 4.50, 0.0, 1.50, 230, 75).unwrap();
     let core = Obstacle {
         x_min: -0.10,
         x_max: 0.0,
@@ -209,10 +213,10 @@ fn cells_inside_an_obstacle_are_not_used() {
 #[test]
 fn interpolation_at_the_nodes_of_a_mesh() {
     // A solid mesh's nodes: the consistent transfer is exact for linear fields.
-    let grid = Grid::new(0.0, 1.0, 0.0, 1.0, 17, 13).unwrap();
+    let grid = flume_grid(0.0, 1.0, 0.0, 1.0, 17, 13).unwrap();
     let mesh = jittered_rectangle(1, 0.0, 1.0, 0.0, 0.5, 30, 15, 0.2, 3).unwrap();
     let field = sample(&grid, 1, |p| vec![9810.0 * (0.5 - p[1]) + 5.0 * p[0]]);
-    let got = NodeWeights::build(&grid, &mesh, &vec![false; grid.cells()])
+    let got = NodeWeights::build(&grid, &mesh, &vec![false; grid.cell_count()])
         .interpolate(&field, 1)
         .unwrap();
     for (k, g) in got.iter().enumerate() {
@@ -224,7 +228,7 @@ fn interpolation_at_the_nodes_of_a_mesh() {
 
 #[test]
 fn a_field_of_the_wrong_length_is_an_error_not_a_panic() {
-    let grid = Grid::new(0.0, 1.0, 0.0, 1.0, 4, 4).unwrap();
+    let grid = flume_grid(0.0, 1.0, 0.0, 1.0, 4, 4).unwrap();
     let mesh = jittered_rectangle(1, 0.2, 0.8, 0.2, 0.8, 3, 3, 0.0, 0).unwrap();
     let w = NodeWeights::build(&grid, &mesh, &[false; 16]);
     assert!(matches!(

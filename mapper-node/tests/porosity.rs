@@ -2,22 +2,22 @@
 
 use mapper_node::fixtures::{case_a_dam, jittered_rectangle, Rng};
 use mapper_node::sum::sum;
-use mapper_node::{Grid, Overlaps, SolidMesh};
+use mapper_node::{flume_grid, Grid, Overlaps, SolidMesh};
 use proptest::prelude::*;
 
 /// Sum over the cells of the raw covered areas [m2]. Compensated sums here and below, so that
 /// the test measures the mapping, not the round-off of adding 1e4 cell areas.
 fn covered_total(grid: &Grid, mesh: &SolidMesh) -> (f64, Overlaps) {
     let o = Overlaps::build(grid, mesh).unwrap();
-    let total = sum(o.covered_area_per_cell(grid.cells()));
+    let total = sum(o.covered_area_per_cell(grid.cell_count()));
     (total, o)
 }
 
 /// Integral of (1 - n) over the grid, n = 1 - min(f, 1) (1 - n_r) as the component does it.
 fn solid_integral(grid: &Grid, mesh: &SolidMesh, n_r: f64) -> f64 {
     let o = Overlaps::build(grid, mesh).unwrap();
-    let a = grid.cell_area();
-    sum(o.covered_area_per_cell(grid.cells()).iter().map(|&c| {
+    let a = grid.cell_volume();
+    sum(o.covered_area_per_cell(grid.cell_count()).iter().map(|&c| {
         let n = 1.0 - (c / a).clamp(0.0, 1.0) * (1.0 - n_r);
         (1.0 - n) * a
     }))
@@ -43,7 +43,7 @@ proptest! {
         fx0 in 0.0f64..0.5, fx1 in 0.5f64..1.0, fz0 in 0.0f64..0.5, fz1 in 0.5f64..1.0,
         n_r in 0.0f64..0.9,
     ) {
-        let grid = Grid::new(x_min, x_min + width, z_min, z_min + height, nx, nz).unwrap();
+        let grid = flume_grid(x_min, x_min + width, z_min, z_min + height, nx, nz).unwrap();
         let (x0, x1) = (x_min + fx0 * width, x_min + fx1 * width);
         let (z0, z1) = (z_min + fz0 * height, z_min + fz1 * height);
         let mesh = jittered_rectangle(1, x0, x1, z0, z1, mx, mz, jitter, seed).unwrap();
@@ -67,7 +67,7 @@ proptest! {
         jitter in 0.0f64..0.24, seed in any::<u64>(),
     ) {
         prop_assume!(x1 > x0 + 0.05 && z1 > z0 + 0.05);
-        let grid = Grid::new(0.0, 1.0, 0.0, 1.0, nx, nz).unwrap();
+        let grid = flume_grid(0.0, 1.0, 0.0, 1.0, nx, nz).unwrap();
         let mesh = jittered_rectangle(3, x0, x1, z0, z1, mx, mz, jitter, seed).unwrap();
         let (total, _) = covered_total(&grid, &mesh);
         let inside = (x1.min(1.0) - x0.max(0.0)).max(0.0) * (z1.min(1.0) - z0.max(0.0)).max(0.0);
@@ -80,7 +80,7 @@ proptest! {
     /// covered areas add up to the sum of the triangle areas.
     #[test]
     fn random_triangle_soup_is_conserved(seed in any::<u64>(), count in 1usize..200, nx in 1usize..50, nz in 1usize..50) {
-        let grid = Grid::new(0.0, 1.0, 0.0, 1.0, nx, nz).unwrap();
+        let grid = flume_grid(0.0, 1.0, 0.0, 1.0, nx, nz).unwrap();
         let mut rng = Rng::new(seed);
         let mut nodes = Vec::new();
         let mut triangles = Vec::new();
@@ -106,10 +106,10 @@ proptest! {
 #[test]
 fn triangles_much_smaller_than_a_cell() {
     // 2 x 2 cells of 0.5 m, a mesh of 2 * 100 * 100 triangles of 5 mm: thousands per cell.
-    let grid = Grid::new(0.0, 1.0, 0.0, 1.0, 2, 2).unwrap();
+    let grid = flume_grid(0.0, 1.0, 0.0, 1.0, 2, 2).unwrap();
     let mesh = jittered_rectangle(1, 0.1, 0.6, 0.2, 0.7, 100, 100, 0.2, 7).unwrap();
     let o = Overlaps::build(&grid, &mesh).unwrap();
-    let covered = o.covered_area_per_cell(grid.cells());
+    let covered = o.covered_area_per_cell(grid.cell_count());
     // The rectangle [0.1, 0.6] x [0.2, 0.7] covers 0.4 x 0.3, 0.1 x 0.3, 0.4 x 0.2, 0.1 x 0.2
     // of the four cells (the cell edges at 0.5 are crossed by the jittered interior).
     let expect = [0.12, 0.03, 0.08, 0.02];
@@ -121,7 +121,7 @@ fn triangles_much_smaller_than_a_cell() {
 #[test]
 fn one_triangle_over_many_cells() {
     // A single triangle over a 50 x 40 grid: full cells, cut cells, corner cells.
-    let grid = Grid::new(-1.0, 4.0, 0.0, 2.0, 50, 40).unwrap();
+    let grid = flume_grid(-1.0, 4.0, 0.0, 2.0, 50, 40).unwrap();
     let mesh = SolidMesh::new(1, vec![-0.73, 0.11, 3.91, 0.37, 1.23, 1.97], vec![0, 1, 2]).unwrap();
     let (total, o) = covered_total(&grid, &mesh);
     let exact = 0.5 * ((3.91 + 0.73) * (1.97 - 0.11) - (0.37 - 0.11) * (1.23 + 0.73));
@@ -132,8 +132,8 @@ fn one_triangle_over_many_cells() {
         (total - exact).abs() / exact
     );
     // Every covered fraction is within [0, 1] to round-off (a single triangle never overlaps).
-    let a = grid.cell_area();
-    for c in o.covered_area_per_cell(grid.cells()) {
+    let a = grid.cell_volume();
+    for c in o.covered_area_per_cell(grid.cell_count()) {
         assert!(c >= -1e-15 && c <= a * (1.0 + 1e-12), "{c}");
     }
 }
@@ -141,7 +141,7 @@ fn one_triangle_over_many_cells() {
 #[test]
 fn case_a_dam_on_the_a2_grid() {
     // The A2 sizes: grid 325 x 80 at 2 cm over x -1..5.5, z 0..1.6; the dam 1.90 m2.
-    let grid = Grid::new(-1.0, 5.5, 0.0, 1.6, 325, 80).unwrap();
+    let grid = flume_grid(-1.0, 5.5, 0.0, 1.6, 325, 80).unwrap();
     let mesh = case_a_dam(1).unwrap();
     assert_eq!(mesh.triangle_count(), 3422);
     let (total, o) = covered_total(&grid, &mesh);
@@ -178,11 +178,11 @@ fn cells_cut_by_several_triangles() {
         .flat_map(|k| [0, 1 + k, 1 + (k + 1) % 6])
         .collect();
     let mesh = SolidMesh::new(1, nodes, triangles).unwrap();
-    let one = Grid::new(0.0, 1.0, 0.0, 1.0, 1, 1).unwrap();
+    let one = flume_grid(0.0, 1.0, 0.0, 1.0, 1, 1).unwrap();
     let (total, _) = covered_total(&one, &mesh);
     // 0.8 x 0.8 = 0.64; round-off only.
     assert!((total - 0.64).abs() < 1e-15, "{total}");
-    let four = Grid::new(0.0, 1.0, 0.0, 1.0, 2, 2).unwrap();
+    let four = flume_grid(0.0, 1.0, 0.0, 1.0, 2, 2).unwrap();
     let covered = Overlaps::build(&four, &mesh)
         .unwrap()
         .covered_area_per_cell(4);

@@ -9,6 +9,7 @@
 
 mod cbor;
 pub mod component;
+pub mod grid;
 pub mod keys;
 pub mod model;
 pub mod value;

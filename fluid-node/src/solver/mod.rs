@@ -35,7 +35,7 @@ pub use config::{
     Boundaries, FluidConfig, FluidError, Numerics, Physics, Rect, SideCondition, WallKind,
 };
 
-use crate::grid::Grid2;
+use crate::grid::{Grid2, MIN_CELLS};
 use crate::pressure::{LowerCsc, PressureSolver};
 
 /// A cell counts as wet (a pressure unknown) when its centre is in water: f >= 0.5.
@@ -112,6 +112,8 @@ pub struct AdvanceReport {
 impl FluidSolver {
     pub fn new(cfg: FluidConfig) -> Result<Self, FluidError> {
         let g = cfg.grid;
+        g.require_cells(MIN_CELLS)
+            .map_err(|e| FluidError::Input(format!("grid: {e}")))?;
         let [nx, nz] = g.cells;
         let p = &cfg.physics;
         if !(p.density > 0.0 && p.viscosity >= 0.0 && p.flume_width > 0.0) {
@@ -434,5 +436,37 @@ impl FluidSolver {
             self.pressure_solver.symbolic_builds,
             self.pressure_solver.symbolic_reuses,
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::GridParams;
+    use crate::resistance::Hydrograph;
+
+    #[test]
+    fn a_grid_one_cell_wide_is_refused_by_name() {
+        let grid = GridParams {
+            x_min: 0.0,
+            x_max: 1.0,
+            z_min: 0.0,
+            z_max: 1.0,
+            nx: 1,
+            nz: 8,
+        }
+        .to_grid()
+        .expect("one column is a grid");
+        let e = FluidSolver::new(FluidConfig {
+            grid,
+            physics: Physics::default(),
+            numerics: Numerics::default(),
+            boundaries: Boundaries::flume((0.0, 0.3), None),
+            obstacles: vec![],
+            hydrograph: Hydrograph::new(&[[0.0, 0.0]]).expect("hydrograph"),
+        })
+        .err()
+        .expect("the stencils need two cells");
+        assert!(e.to_string().contains("grid: grid needs at least 2"), "{e}");
     }
 }
