@@ -151,6 +151,10 @@ pub struct Output {
     /// many seconds of simulated time [s]; 0: every coupling step. The first and the last
     /// state of a run are always written.
     pub foxglove_every_s: f64,
+    /// Save a checkpoint every this many seconds of simulated time [s] (0: none), that
+    /// `run --resume` continues from. 5 s: B2a.3, the slowest case, takes up to 70 s of
+    /// wall time per simulated second, so a crash loses at most about 6 minutes.
+    pub checkpoint_every_s: f64,
 }
 
 impl Default for Output {
@@ -158,6 +162,7 @@ impl Default for Output {
         Output {
             vtk_every_s: 0.0,
             foxglove_every_s: 0.5,
+            checkpoint_every_s: 5.0,
         }
     }
 }
@@ -342,6 +347,7 @@ impl Case {
         for (key, v) in [
             ("output.foxglove_every_s", self.output.foxglove_every_s),
             ("output.vtk_every_s", self.output.vtk_every_s),
+            ("output.checkpoint_every_s", self.output.checkpoint_every_s),
             ("steady.min_time_s", self.steady.min_time_s),
             ("steady.head_tolerance_m", self.steady.head_tolerance_m),
             ("steady.flow_tolerance", self.steady.flow_tolerance),

@@ -2,9 +2,13 @@
 //! the MCAP record, replay, inspection and the outputs of a run.
 
 pub mod case;
+pub mod checkpoint;
+pub mod export;
+pub mod failure_map;
 pub mod foxglove;
 pub mod inspect;
 pub mod launch;
+pub mod log_codec;
 pub mod master;
 pub mod outputs;
 pub mod plots;

@@ -27,11 +27,16 @@ struct Cli {
 enum Command {
     /// Run a case: start the components, drive the staggered loop, write the outputs.
     Run {
-        /// The case file (TOML).
-        case: PathBuf,
+        /// The case file (TOML); with --resume, the checkpoint's own by default.
+        #[arg(required_unless_present = "resume")]
+        case: Option<PathBuf>,
         /// Output folder (default: out/<case name>).
-        #[arg(long)]
+        #[arg(long, conflicts_with = "resume")]
         out: Option<PathBuf>,
+        /// Continue the run in DIR from its last checkpoint (the case and build must be
+        /// those that wrote it).
+        #[arg(long, value_name = "DIR")]
+        resume: Option<PathBuf>,
         /// Override a case key with a TOML value, e.g. --set coupling.ratio=5 --set solid.model='"pfem"'.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
@@ -111,6 +116,17 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The fields of a run as a VTK time series for ParaView (fluid.pvd, solid.pvd and a file
+    /// per frame), from the log alone.
+    Export {
+        log: PathBuf,
+        /// Output folder of the VTK files.
+        #[arg(long, value_name = "DIR")]
+        vtk: PathBuf,
+        /// Simulated time between two frames [s] (0: every coupling step).
+        #[arg(long, value_name = "S", default_value_t = 0.5)]
+        every: f64,
+    },
     /// Serve one of the built-in components (what the orchestrator starts when the sibling
     /// binary is missing): `orchestrator component fluid --run RUN --connect EP`.
     #[command(hide = true)]
@@ -142,16 +158,41 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         None => {
             let path = default_case()?;
-            run(&path, None, &[], &[], "zstd", false)
+            run(&path, None, &[], &[], "zstd", false, false)
         }
         Some(Command::Run {
             case,
             out,
+            resume,
             set,
             listen,
             log_compression,
             quiet,
-        }) => run(&case, out, &set, &listen, &log_compression, quiet),
+        }) => match resume {
+            Some(dir) => {
+                // The case file and overrides the checkpoint was written with, unless given.
+                let (case, set) = match case {
+                    Some(case) => (case, set),
+                    None => {
+                        let cp = orchestrator::checkpoint::Checkpoint::load(&dir)?;
+                        (cp.case_path, cp.overrides)
+                    }
+                };
+                run(
+                    &case,
+                    Some(dir),
+                    &set,
+                    &listen,
+                    &log_compression,
+                    quiet,
+                    true,
+                )
+            }
+            None => match case {
+                Some(case) => run(&case, out, &set, &listen, &log_compression, quiet, false),
+                None => bail!("give a case file, or --resume DIR"),
+            },
+        },
         Some(Command::Table {
             cases,
             out,
@@ -229,6 +270,20 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             } else {
                 ExitCode::from(1)
             })
+        }
+        Some(Command::Export { log, vtk, every }) => {
+            if !(every.is_finite() && every >= 0.0) {
+                bail!("--every {every}: must be a number of seconds >= 0");
+            }
+            let done = orchestrator::export::export_vtk(&log, &vtk, every)
+                .with_context(|| format!("exporting {}", log.display()))?;
+            eprintln!(
+                "{} fluid and {} solid frames in {}",
+                done.fluid.len(),
+                done.solid.len(),
+                vtk.display()
+            );
+            Ok(ExitCode::SUCCESS)
         }
         Some(Command::Component { role, args }) => Ok(serve_builtin(&role, args)),
     }
@@ -371,6 +426,7 @@ fn settings(set: &[String], listen: &[String], log_compression: &str, quiet: boo
         compression: compression(log_compression),
         quiet,
         interrupted: interrupt_flag(),
+        resume: false,
     }
 }
 
@@ -388,8 +444,12 @@ fn run(
     listen: &[String],
     log_compression: &str,
     quiet: bool,
+    resume: bool,
 ) -> Result<ExitCode> {
-    let settings = settings(set, listen, log_compression, quiet);
+    let settings = RunSettings {
+        resume,
+        ..settings(set, listen, log_compression, quiet)
+    };
     let Finished {
         out_dir, summary, ..
     } = runner::run_case_file(path, out.as_deref(), &settings)?;

@@ -30,6 +30,11 @@ pub struct RunOptions {
     pub compression: Option<mcap::Compression>,
     pub progress: bool,
     pub interrupted: Arc<AtomicBool>,
+    /// The case file and its overrides, kept in the checkpoints.
+    pub case_path: PathBuf,
+    pub overrides: Vec<String>,
+    /// The checkpoint to resume from (`run --resume`), checked against the case and build.
+    pub resume: Option<Box<crate::checkpoint::Checkpoint>>,
 }
 
 /// Why a run stopped early.
@@ -45,6 +50,8 @@ pub enum RunError {
     Contract(String),
     #[error("interrupted by the user at t = {0} s")]
     Interrupted(f64),
+    #[error("{0}")]
+    Checkpoint(#[from] crate::checkpoint::CheckpointError),
 }
 
 impl RunError {
@@ -95,6 +102,14 @@ pub struct Master<'c> {
     /// Displacement at which a solid node counts as failed [m] (the solid's parameter).
     failure_threshold: f64,
     timeseries_schema: String,
+    /// Simulated time of the next checkpoint [s] (infinite: none).
+    next_checkpoint_time: f64,
+    checkpoint_number: u64,
+    /// What identifies each role's component, kept in the checkpoints.
+    identities: BTreeMap<String, crate::checkpoint::ComponentIdentity>,
+    wall_start: Instant,
+    /// The failure maps and the animation, drawn from the frames' fields.
+    maps: Option<crate::failure_map::MapWriter>,
 }
 
 /// The solid's `failure_threshold` when the case does not set it [m] (solid-node's default).
@@ -121,11 +136,6 @@ impl<'c> Master<'c> {
             .collect();
         let (session, token, own) = open_run_session(&run_id, &opts.listen, attach_connect)?;
         let connect = vec![own];
-        let csv_path = opts.out_dir.join("timeseries.csv");
-        let csv = std::fs::File::create(&csv_path)
-            .map(std::io::BufWriter::new)
-            .map_err(|e| RunError::Setup(format!("{}: {e}", csv_path.display())))?;
-        let recorder = Recorder::create(&opts.out_dir.join("run.mcap"), opts.compression)?;
         let log_dir = opts.out_dir.join("logs");
         std::fs::create_dir_all(&log_dir)
             .map_err(|e| RunError::Setup(format!("{}: {e}", log_dir.display())))?;
@@ -183,6 +193,30 @@ impl<'c> Master<'c> {
             }
             peers.insert(role, Peer { proxy, info, child });
         }
+        let identities: BTreeMap<String, crate::checkpoint::ComponentIdentity> = peers
+            .iter()
+            .map(|(role, p)| {
+                let command = p.child.as_ref().map(|c| c.command.as_slice());
+                (
+                    role.to_string(),
+                    crate::checkpoint::identity(&p.info, command),
+                )
+            })
+            .collect();
+        // A resumed run's outputs are touched only once its components are those that
+        // wrote the checkpoint.
+        let log_path = opts.out_dir.join("run.mcap");
+        let recorder = match &opts.resume {
+            Some(cp) => {
+                cp.check_components(&identities, &opts.out_dir)?;
+                crate::checkpoint::continue_log(&log_path, opts.compression, cp)?
+            }
+            None => Recorder::create(&log_path, opts.compression)?,
+        };
+        let csv_path = opts.out_dir.join("timeseries.csv");
+        let csv = std::fs::File::create(&csv_path)
+            .map(std::io::BufWriter::new)
+            .map_err(|e| RunError::Setup(format!("{}: {e}", csv_path.display())))?;
         let failure_threshold = case
             .solid
             .as_ref()
@@ -209,6 +243,29 @@ impl<'c> Master<'c> {
             prefetched: BTreeMap::new(),
             failure_threshold,
             timeseries_schema,
+            next_checkpoint_time: if case.output.checkpoint_every_s > 0.0 {
+                case.case.start_time + case.output.checkpoint_every_s
+            } else {
+                f64::INFINITY
+            },
+            checkpoint_number: 0,
+            identities,
+            wall_start: Instant::now(),
+            maps: Some(crate::failure_map::MapWriter::start(
+                crate::failure_map::MapSettings {
+                    dir: opts.out_dir.join("plots"),
+                    case: case.case.name.clone(),
+                    grid: case.grid.clone().and_then(|g| g.try_into().ok()),
+                    failure_threshold,
+                    x_toe: crate::outputs::x_toe(case),
+                    step_ends: crate::outputs::discharge_step_ends(&crate::outputs::hydrograph(
+                        case,
+                    ))
+                    .into_iter()
+                    .map(|(t, _)| t)
+                    .collect(),
+                },
+            )),
         })
     }
 
@@ -376,7 +433,9 @@ impl<'c> Master<'c> {
         let start = case.case.start_time;
         let stop = case.case.end_time;
         let roles: Vec<&'static str> = self.peers.keys().copied().collect();
-        for role in &roles {
+        let opts = self.opts;
+        let resume = opts.resume.as_deref();
+        for role in roles.iter().filter(|_| resume.is_none()) {
             self.call(
                 role,
                 Call::Instantiate {
@@ -384,7 +443,7 @@ impl<'c> Master<'c> {
                 },
             )?;
         }
-        for role in &roles {
+        for role in roles.iter().filter(|_| resume.is_none()) {
             self.call(
                 role,
                 Call::EnterInitialization {
@@ -420,17 +479,7 @@ impl<'c> Master<'c> {
             }
         }
 
-        // The solid's initial state (at rest under gravity) first; its shape then gives the
-        // fluid its porosity before the fluid fixes its initial water volume.
-        if has_solid {
-            self.call("solid", Call::ExitInitialization)?;
-        }
         let none = BTreeMap::new();
-        self.transfer(&before_fluid, &none)?;
-        for role in roles.iter().filter(|r| **r != "solid") {
-            self.call(role, Call::ExitInitialization)?;
-        }
-
         let ratio = case.coupling.ratio;
         let dt_s = case.coupling.solid_dt;
         let dt_f = dt_s / ratio as f64;
@@ -439,12 +488,28 @@ impl<'c> Master<'c> {
         let frame_every = case.output.foxglove_every_s;
         // Within this of a frame time, a coupling step's end counts as reaching it.
         let frame_slack = 1e-6 * dt_s;
-        self.frame_due = true;
-        self.record_row(start, &next_ahead)?;
-        self.next_frame_time = start + frame_every;
-        self.recorder.flush()?;
+        let first_step = match resume {
+            Some(cp) => self.restore(cp)?,
+            None => {
+                // The solid's initial state (at rest under gravity) first; its shape then
+                // gives the fluid its porosity before the fluid fixes its initial water
+                // volume.
+                if has_solid {
+                    self.call("solid", Call::ExitInitialization)?;
+                }
+                self.transfer(&before_fluid, &none)?;
+                for role in roles.iter().filter(|r| **r != "solid") {
+                    self.call(role, Call::ExitInitialization)?;
+                }
+                self.frame_due = true;
+                self.record_row(start, &next_ahead)?;
+                self.next_frame_time = start + frame_every;
+                self.recorder.flush()?;
+                0
+            }
+        };
 
-        for k in 0..n_steps {
+        for k in first_step..n_steps {
             if self.opts.interrupted.load(Ordering::SeqCst) {
                 return Err(RunError::Interrupted(self.sim_time));
             }
@@ -505,9 +570,130 @@ impl<'c> Master<'c> {
                 self.report.steady = true;
                 break;
             }
+            if t1 >= self.next_checkpoint_time - frame_slack && k + 1 < n_steps {
+                self.save_checkpoint(k + 1, t1, frame_slack)?;
+            }
         }
         progress.finish(self.sim_time);
         Ok(())
+    }
+
+    /// Save a checkpoint at the end of a coupling step (simulated time `t`), the loop to
+    /// continue with step `next_step` ([`crate::checkpoint`]).
+    fn save_checkpoint(&mut self, next_step: u64, t: f64, slack: f64) -> Result<(), RunError> {
+        let every = self.case.output.checkpoint_every_s;
+        while self.next_checkpoint_time <= t + slack {
+            self.next_checkpoint_time += every;
+        }
+        if let Some(p) = self.peers.values().find(|p| !p.info.can_get_and_set_state) {
+            tracing::warn!(
+                "no checkpoints: the component `{}` cannot save its state",
+                p.info.name
+            );
+            self.next_checkpoint_time = f64::INFINITY;
+            return Ok(());
+        }
+        let started = Instant::now();
+        let mut states = BTreeMap::new();
+        let mut sequence = BTreeMap::new();
+        for (role, peer) in self.peers.iter_mut() {
+            // Straight to the proxy: a get_state changes nothing, so what was fetched
+            // ahead stays good.
+            let recorder = &mut self.recorder;
+            match peer.proxy.call(Call::GetState, t, &mut |tr: Traffic<'_>| {
+                recorder.record(&tr)
+            })? {
+                ReplyData::State { state } => {
+                    states.insert(role.to_string(), serde_bytes::ByteBuf::from(state));
+                }
+                other => {
+                    return Err(RunError::Contract(format!(
+                        "`{role}` answered get_state with {other:?}"
+                    )))
+                }
+            }
+            sequence.insert(role.to_string(), peer.proxy.last_seq());
+        }
+        self.checkpoint_number += 1;
+        let wall_before = self.opts.resume.as_ref().map_or(0.0, |c| c.wall_time_s);
+        let cp = crate::checkpoint::Checkpoint {
+            format: crate::checkpoint::FORMAT_VERSION,
+            build: crate::checkpoint::this_build(),
+            case: crate::checkpoint::case_text(self.case),
+            case_path: self.opts.case_path.clone(),
+            overrides: self.opts.overrides.clone(),
+            components: self.identities.clone(),
+            number: self.checkpoint_number,
+            sim_time: t,
+            next_step,
+            wall_time_s: wall_before + self.wall_start.elapsed().as_secs_f64(),
+            states,
+            sequence,
+            master: crate::checkpoint::MasterState {
+                rows: self.report.rows.clone(),
+                fluid_steps: self.report.fluid_steps,
+                fluid_substeps: self.report.fluid_substeps,
+                solid_steps: self.report.solid_steps,
+                next_frame_time: self.next_frame_time,
+                last_row_was_frame: self.last_row_was_frame,
+                frame_cache: self.frame_cache.clone(),
+                prefetched: self.prefetched.clone(),
+                next_checkpoint_time: self.next_checkpoint_time,
+            },
+        };
+        self.recorder.json(
+            crate::checkpoint::MARKER_TOPIC,
+            "dam.Checkpoint",
+            crate::checkpoint::MARKER_SCHEMA,
+            bus::now_ns(),
+            &cp.marker(),
+        );
+        // The checkpoint stands only with the log up to its marker on disk.
+        self.recorder.sync()?;
+        let bytes = cp.write(&self.opts.out_dir)?;
+        let seconds = started.elapsed().as_secs_f64();
+        tracing::info!(
+            "checkpoint {} at t = {t} s: {bytes} bytes in {seconds:.3} s",
+            cp.number
+        );
+        self.recorder.json(
+            crate::checkpoint::SAVED_TOPIC,
+            "dam.CheckpointSaved",
+            crate::checkpoint::SAVED_SCHEMA,
+            bus::now_ns(),
+            &serde_json::json!({"checkpoint": cp.number, "bytes": bytes, "seconds": seconds}),
+        );
+        Ok(())
+    }
+
+    /// Bring the fresh components to the checkpoint `cp` and the master to its state;
+    /// returns the coupling step to continue with.
+    fn restore(&mut self, cp: &crate::checkpoint::Checkpoint) -> Result<u64, RunError> {
+        for (role, peer) in self.peers.iter_mut() {
+            crate::checkpoint::restore_component(
+                role,
+                &mut peer.proxy,
+                self.case,
+                cp,
+                &mut self.recorder,
+            )?;
+        }
+        let m = &cp.master;
+        self.report.rows = m.rows.clone();
+        self.report.fluid_steps = m.fluid_steps;
+        self.report.fluid_substeps = m.fluid_substeps;
+        self.report.solid_steps = m.solid_steps;
+        self.frame_cache = m.frame_cache.clone();
+        self.prefetched = m.prefetched.clone();
+        self.next_frame_time = m.next_frame_time;
+        self.last_row_was_frame = m.last_row_was_frame;
+        self.next_checkpoint_time = m.next_checkpoint_time;
+        self.checkpoint_number = cp.number;
+        self.sim_time = cp.sim_time;
+        let csv_path = self.opts.out_dir.join("timeseries.csv");
+        self.csv = crate::checkpoint::rewrite_csv(&csv_path, &self.report)
+            .map_err(|e| RunError::Setup(format!("{}: {e}", csv_path.display())))?;
+        Ok(cp.next_step)
     }
 
     /// The quantities of `role` that a row of the time series reads (those it has).
@@ -575,6 +761,9 @@ impl<'c> Master<'c> {
             &json,
         );
         if frame {
+            if let Some(maps) = &mut self.maps {
+                maps.frame(t, &frame_fluid, &frame_solid, row.advance_of_failure);
+            }
             self.write_frame(t, frame_fluid, frame_solid);
         }
         self.last_row_was_frame = frame;
@@ -699,6 +888,11 @@ impl<'c> Master<'c> {
                 c.finish(Duration::from_secs(3));
             }
         }
+        if let Some(maps) = self.maps.take() {
+            if let Err(e) = maps.finish() {
+                tracing::warn!("the failure maps: {e}");
+            }
+        }
         self.recorder.finish()?;
         Ok(())
     }
@@ -749,10 +943,15 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Summary {
         }
     })();
     match result {
-        Ok(report) => summary.complete(report),
+        Ok(report) => {
+            summary.complete(report);
+            // Nothing left to resume.
+            crate::checkpoint::remove(&opts.out_dir);
+        }
         Err((e, report)) => summary.fail(&e, report),
     }
-    summary.wall_time_s = wall.elapsed().as_secs_f64();
+    summary.wall_time_s =
+        wall.elapsed().as_secs_f64() + opts.resume.as_ref().map_or(0.0, |c| c.wall_time_s);
     summary
 }
 

@@ -6,8 +6,8 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// One row of the time series, read after each coupling step.
-#[derive(Debug, Clone, Default)]
+/// One row of the time series, read after each coupling step (kept in checkpoints).
+#[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
 pub struct Row {
     pub time: f64,
     pub heads: Option<Vec<f64>>,
@@ -73,6 +73,10 @@ pub struct Report {
     pub head_window_s: f64,
     /// The case's hydrograph, rows (time [s], Q [m3/s]) for the whole flume, piecewise linear.
     pub hydrograph: Vec<(f64, f64)>,
+    /// Displacement at which a solid node counts as failed [m] (the failure map's).
+    pub failure_threshold: f64,
+    /// The solid's initial downstream toe [m], where B is measured from.
+    pub x_toe: Option<f64>,
 }
 
 impl Report {
@@ -83,6 +87,9 @@ impl Report {
             reference_heads: case.sensors.iter().map(|s| s.reference_head).collect(),
             head_window_s: case.steady.window_s,
             hydrograph: hydrograph(case),
+            failure_threshold: solid_number(case, "failure_threshold")
+                .unwrap_or(DEFAULT_FAILURE_THRESHOLD),
+            x_toe: x_toe(case),
             ..Default::default()
         }
     }
@@ -272,6 +279,22 @@ impl Report {
                 .collect(),
         )
     }
+}
+
+/// The solid's `failure_threshold` when the case does not set it [m] (solid-node's default).
+pub const DEFAULT_FAILURE_THRESHOLD: f64 = 0.03;
+
+/// A number of the case's `[solid]` section.
+fn solid_number(case: &Case, key: &str) -> Option<f64> {
+    case.solid
+        .as_ref()
+        .and_then(|s| s.get(key))
+        .and_then(crate::table::toml_number)
+}
+
+/// The solid's `x_toe` [m], the initial downstream toe.
+pub fn x_toe(case: &Case) -> Option<f64> {
+    solid_number(case, "x_toe")
 }
 
 /// The rows `[t s, Q m3/s]` of `fluid.hydrograph`; none when the case has no hydrograph.
@@ -604,6 +627,20 @@ impl Summary {
             if let Some(f) = &report.end_fields {
                 crate::vtk::write_end_fields(&dir.join("vtk"), f, self.sim_time_s)
                     .map_err(|e| format!("vtk: {e}"))?;
+                if !f.solid.is_empty() {
+                    let frame = crate::failure_map::MapFrame {
+                        case: &self.case,
+                        time: self.sim_time_s,
+                        grid: f.grid.as_ref(),
+                        fluid: &f.fluid,
+                        solid: &f.solid,
+                        failure_threshold: report.failure_threshold,
+                        x_toe: report.x_toe,
+                        advance_of_failure: self.advance_of_failure_m,
+                    };
+                    crate::failure_map::write_map(&dir.join("plots"), &frame)
+                        .map_err(|e| format!("failure map: {e}"))?;
+                }
             }
         }
         Ok(())

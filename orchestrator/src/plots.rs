@@ -46,6 +46,7 @@ fn axes<'a, 'b>(
 }
 
 pub fn write_plots(dir: &Path, report: &Report, summary: &Summary) -> Result<(), String> {
+    crate::failure_map::register_fonts();
     std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
     let profiles = report.step_profiles();
     write_profiles_csv(&dir.join("pressure_head_profiles.csv"), report, &profiles)?;

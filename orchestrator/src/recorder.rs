@@ -18,6 +18,8 @@ pub enum RecordError {
     Mcap(#[from] mcap::McapError),
     #[error("the log's writer thread stopped")]
     Writer,
+    #[error("continuing the log {path}: {message}")]
+    Continue { path: String, message: String },
 }
 
 /// JSON Schema of the CBOR call envelope (CBOR's data model is JSON's plus byte strings);
@@ -69,6 +71,8 @@ enum Command {
         body: JsonBody,
     },
     Flush,
+    /// Flush, sync the file to disk, and say so.
+    Sync(std::sync::mpsc::Sender<Result<(), RecordError>>),
     Finish(std::sync::mpsc::Sender<Result<(), RecordError>>),
 }
 
@@ -81,6 +85,11 @@ struct LogWriter {
     json_channels: HashMap<String, u16>,
     sequence: u32,
     written: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    /// The compact encoding of the calls and replies ([`crate::log_codec`]); None writes
+    /// them as plain CBOR.
+    codec: Option<crate::log_codec::CodecState>,
+    /// The log file, for syncing it to disk (the writer owns another handle of it).
+    file: File,
 }
 
 impl LogWriter {
@@ -88,7 +97,7 @@ impl LogWriter {
         if let Some(id) = self.channels.get(&(role.to_string(), direction)) {
             return Ok(*id);
         }
-        let schema = if direction == "call" {
+        let schema = if direction.ends_with("call") {
             self.request_schema
         } else {
             self.reply_schema
@@ -100,9 +109,14 @@ impl LogWriter {
             "protocol_version".to_string(),
             schemas::PROTOCOL_VERSION.to_string(),
         );
-        let id = self
-            .writer
-            .add_channel(schema, &format!("/{role}/{direction}"), "cbor", &meta)?;
+        let encoding = if self.codec.is_some() {
+            crate::log_codec::MESSAGE_ENCODING
+        } else {
+            "cbor"
+        };
+        let id =
+            self.writer
+                .add_channel(schema, &format!("/{role}/{direction}"), encoding, &meta)?;
         self.channels.insert((role.to_string(), direction), id);
         Ok(id)
     }
@@ -126,7 +140,15 @@ impl LogWriter {
         Ok(id)
     }
 
-    fn write(&mut self, channel_id: u16, time_ns: u64, bytes: &[u8]) -> Result<(), RecordError> {
+    /// Write one message; `original` is its length before the compact encoding (the bytes
+    /// counted as written).
+    fn write(
+        &mut self,
+        channel_id: u16,
+        time_ns: u64,
+        bytes: &[u8],
+        original: usize,
+    ) -> Result<(), RecordError> {
         self.sequence = self.sequence.wrapping_add(1);
         let header = mcap::records::MessageHeader {
             channel_id,
@@ -136,7 +158,7 @@ impl LogWriter {
         };
         self.writer.write_to_known_channel(&header, bytes)?;
         self.written
-            .fetch_add(bytes.len() as u64, std::sync::atomic::Ordering::Relaxed);
+            .fetch_add(original as u64, std::sync::atomic::Ordering::Relaxed);
         Ok(())
     }
 
@@ -149,7 +171,13 @@ impl LogWriter {
                 bytes,
             } => {
                 let id = self.channel(&role, direction)?;
-                self.write(id, time_ns, &bytes)
+                match &mut self.codec {
+                    Some(codec) => {
+                        let compact = codec.encode(&format!("/{role}/{direction}"), &bytes);
+                        self.write(id, time_ns, &compact, bytes.len())
+                    }
+                    None => self.write(id, time_ns, &bytes, bytes.len()),
+                }
             }
             Command::Json {
                 topic,
@@ -166,9 +194,23 @@ impl LogWriter {
                     },
                 };
                 let id = self.json_channel(&topic, &schema_name, &schema)?;
-                self.write(id, time_ns, &bytes)
+                self.write(id, time_ns, &bytes, bytes.len())
             }
             Command::Flush => Ok(self.writer.flush()?),
+            Command::Sync(done) => {
+                let synced = self
+                    .writer
+                    .flush()
+                    .map_err(RecordError::from)
+                    .and_then(|_| {
+                        self.file.sync_data().map_err(|source| RecordError::Create {
+                            path: "the log".into(),
+                            source,
+                        })
+                    });
+                let _ = done.send(synced);
+                Ok(())
+            }
             // Handled by the loop.
             Command::Finish(_) => Ok(()),
         }
@@ -181,6 +223,10 @@ impl Recorder {
         compression: Option<mcap::Compression>,
     ) -> Result<Self, RecordError> {
         let file = File::create(path).map_err(|source| RecordError::Create {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let sync_handle = file.try_clone().map_err(|source| RecordError::Create {
             path: path.display().to_string(),
             source,
         })?;
@@ -203,6 +249,8 @@ impl Recorder {
             json_channels: HashMap::new(),
             sequence: 0,
             written: std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0)),
+            codec: compression.map(|_| crate::log_codec::CodecState::new()),
+            file: sync_handle,
         };
         let written = log.written.clone();
         let error = std::sync::Arc::new(std::sync::Mutex::new(None));
@@ -316,6 +364,123 @@ impl Recorder {
         Ok(())
     }
 
+    /// Write out everything queued and sync the file to disk; returns when it is there (a
+    /// checkpoint is valid only with the log up to its marker on disk).
+    pub fn sync(&mut self) -> Result<(), RecordError> {
+        if let Some(e) = self.take_error() {
+            return Err(e);
+        }
+        let (done, result) = std::sync::mpsc::channel();
+        self.send(Command::Sync(done));
+        result.recv().unwrap_or(Err(RecordError::Writer))
+    }
+
+    /// A new log at `path` that starts with the messages of the log `source` up to and
+    /// including the marker of checkpoint `number` (on [`crate::checkpoint::MARKER_TOPIC`]),
+    /// written again through this recorder (so the compact encoding's state is that of the
+    /// messages copied); the run that resumes from the checkpoint continues it. Returns
+    /// the recorder, synced.
+    pub fn continue_from(
+        path: &Path,
+        source: &Path,
+        compression: Option<mcap::Compression>,
+        number: u64,
+    ) -> Result<Self, RecordError> {
+        let fail = |message: String| RecordError::Continue {
+            path: source.display().to_string(),
+            message,
+        };
+        let buf = std::fs::read(source).map_err(|e| fail(e.to_string()))?;
+        let stream = mcap::MessageStream::new_with_options(
+            &buf,
+            enumset::enum_set!(mcap::read::Options::IgnoreEndMagic),
+        )
+        .map_err(|e| fail(format!("not an MCAP file: {e}")))?;
+        let mut recorder = Recorder::create(path, compression)?;
+        let mut decoder = crate::log_codec::LogDecoder::new();
+        let mut found = false;
+        for m in stream {
+            // A truncated tail (the killed run's last chunk) ends the copy.
+            let Ok(m) = m else { break };
+            let topic = m.channel.topic.clone();
+            let (bytes, encoding) = decoder
+                .decode(&topic, &m.channel.message_encoding, m.data)
+                .map_err(|e| fail(format!("message {}: {e}", m.sequence)))?;
+            let parts: Vec<&str> = topic.trim_start_matches('/').split('/').collect();
+            let direction = match parts.get(1..) {
+                Some(["call"]) => Some("call"),
+                Some(["reply"]) => Some("reply"),
+                Some(["restore", "call"]) => Some("restore/call"),
+                Some(["restore", "reply"]) => Some("restore/reply"),
+                _ => None,
+            };
+            match (direction, encoding.as_str()) {
+                (Some(direction), "cbor") => recorder.send(Command::Traffic {
+                    role: parts[0].to_string(),
+                    direction,
+                    time_ns: m.log_time,
+                    bytes,
+                }),
+                (_, "json") => {
+                    let (schema_name, schema) = m
+                        .channel
+                        .schema
+                        .as_ref()
+                        .map(|s| {
+                            (
+                                s.name.clone(),
+                                String::from_utf8_lossy(&s.data).into_owned(),
+                            )
+                        })
+                        .unwrap_or_default();
+                    let marker = topic == crate::checkpoint::MARKER_TOPIC
+                        && serde_json::from_slice::<serde_json::Value>(&bytes)
+                            .ok()
+                            .and_then(|v| v["checkpoint"].as_u64())
+                            == Some(number);
+                    recorder.send(Command::Json {
+                        topic,
+                        schema_name,
+                        schema,
+                        time_ns: m.log_time,
+                        body: JsonBody::Encoded(bytes),
+                    });
+                    if marker {
+                        found = true;
+                        break;
+                    }
+                }
+                (_, other) => {
+                    return Err(fail(format!(
+                        "a message of encoding `{other}` on `{topic}`, which this program does not write"
+                    )))
+                }
+            }
+        }
+        if !found {
+            return Err(fail(format!(
+                "the log ends before the marker of checkpoint {number}"
+            )));
+        }
+        recorder.sync()?;
+        Ok(recorder)
+    }
+
+    /// Record a message on `/ROLE/restore/call` or `/ROLE/restore/reply`: the calls that
+    /// bring a fresh component to a checkpoint's state.
+    pub fn record_restore(&mut self, t: &Traffic<'_>) {
+        self.send(Command::Traffic {
+            role: t.role.to_string(),
+            direction: if t.direction == "call" {
+                "restore/call"
+            } else {
+                "restore/reply"
+            },
+            time_ns: t.send_time_ns,
+            bytes: t.bytes.to_vec(),
+        });
+    }
+
     /// Write out everything queued and close the log (its summary and index); returns the
     /// message bytes written (uncompressed).
     pub fn finish(mut self) -> Result<u64, RecordError> {
@@ -364,44 +529,70 @@ pub struct LoggedMessage {
     /// The writer's message number, 1, 2, ... in the order written.
     pub sequence: u32,
     pub data: Vec<u8>,
-    /// The channel's message encoding (`cbor`, `json`).
+    /// The channel's message encoding (`cbor`, `json`); a compact-encoded message
+    /// ([`crate::log_codec`]) is decoded, its bytes and encoding are the CBOR ones.
     pub message_encoding: String,
     /// The channel's schema name and encoding (`foxglove.Grid`, `jsonschema`), if it has one.
     pub schema: Option<(String, String)>,
 }
 
-/// Every complete message of a log, also of a log whose writer was killed mid-run.
+/// Every complete message of a log, also of a log whose writer was killed mid-run; the
+/// flag is false for a log cut short.
 pub fn read_log(path: &Path) -> Result<(Vec<LoggedMessage>, bool), String> {
-    let buf = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let mut out = Vec::new();
-    let mut complete = true;
+    let complete = for_each_message(path, |m| {
+        out.push(m);
+        Ok(true)
+    })?;
+    Ok((out, complete))
+}
+
+/// Hand every complete message of a log to `f`, in file order, decoded (a compact message
+/// as its CBOR bytes), until `f` returns false; returns false for a log cut short (a
+/// killed writer: everything before its tail is read).
+pub fn for_each_message(
+    path: &Path,
+    mut f: impl FnMut(LoggedMessage) -> Result<bool, String>,
+) -> Result<bool, String> {
+    let buf = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let stream = mcap::MessageStream::new_with_options(
         &buf,
         enumset::enum_set!(mcap::read::Options::IgnoreEndMagic),
     )
     .map_err(|e| format!("{} is not an MCAP file: {e}", path.display()))?;
+    let mut decoder = crate::log_codec::LogDecoder::new();
     for m in stream {
-        match m {
-            Ok(m) => out.push(LoggedMessage {
-                topic: m.channel.topic.clone(),
-                log_time: m.log_time,
-                sequence: m.sequence,
-                message_encoding: m.channel.message_encoding.clone(),
-                schema: m
-                    .channel
-                    .schema
-                    .as_ref()
-                    .map(|s| (s.name.clone(), s.encoding.clone())),
-                data: m.data.into_owned(),
-            }),
-            Err(_) => {
-                // A truncated tail (a killed writer): everything before it is good.
-                complete = false;
-                break;
-            }
+        let Ok(m) = m else {
+            // A truncated tail (a killed writer): everything before it is good.
+            return Ok(false);
+        };
+        let (data, message_encoding) = decoder
+            .decode(&m.channel.topic, &m.channel.message_encoding, m.data)
+            .map_err(|e| {
+                format!(
+                    "{}: message {} of {}: {e}",
+                    path.display(),
+                    m.sequence,
+                    m.channel.topic
+                )
+            })?;
+        let message = LoggedMessage {
+            topic: m.channel.topic.clone(),
+            log_time: m.log_time,
+            sequence: m.sequence,
+            message_encoding,
+            schema: m
+                .channel
+                .schema
+                .as_ref()
+                .map(|s| (s.name.clone(), s.encoding.clone())),
+            data,
+        };
+        if !f(message)? {
+            break;
         }
     }
-    Ok((out, complete))
+    Ok(true)
 }
 
 #[cfg(test)]

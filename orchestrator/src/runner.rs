@@ -19,6 +19,8 @@ pub struct RunSettings {
     pub quiet: bool,
     /// Set by Ctrl-C; the run stops after the current coupling step.
     pub interrupted: Arc<AtomicBool>,
+    /// Continue the run in the output folder from its checkpoint (`run --resume`).
+    pub resume: bool,
 }
 
 impl RunSettings {
@@ -29,6 +31,7 @@ impl RunSettings {
             compression: Some(mcap::Compression::Zstd),
             quiet: false,
             interrupted,
+            resume: false,
         }
     }
 }
@@ -44,6 +47,8 @@ pub enum RunFileError {
     },
     #[error("writing the outputs into {path}: {message}")]
     Outputs { path: PathBuf, message: String },
+    #[error(transparent)]
+    Resume(#[from] crate::checkpoint::CheckpointError),
 }
 
 /// A run that reached its outputs (completed or failed: see `summary.status`).
@@ -85,6 +90,13 @@ pub fn run_loaded_case(
         path: out_dir.clone(),
         source,
     })?;
+    let resume = if settings.resume {
+        Some(Box::new(crate::checkpoint::Checkpoint::load_matching(
+            &out_dir, &case,
+        )?))
+    } else {
+        None
+    };
     let opts = master::RunOptions {
         out_dir: out_dir.clone(),
         case_dir: master::case_dir(path),
@@ -92,6 +104,9 @@ pub fn run_loaded_case(
         compression: settings.compression,
         progress: !settings.quiet,
         interrupted: settings.interrupted.clone(),
+        case_path: path.to_path_buf(),
+        overrides: settings.overrides.clone(),
+        resume,
     };
     if !settings.quiet {
         eprintln!(

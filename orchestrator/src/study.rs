@@ -387,6 +387,8 @@ pub fn write_plot(
     values: &[String],
     rows: &[RunRow],
 ) -> Result<(), StudyError> {
+    // plotters' ab_glyph text needs its font registered.
+    crate::failure_map::register_fonts();
     let err = |e: String| StudyError::Write {
         path: path.to_path_buf(),
         message: e,

@@ -33,6 +33,32 @@ fn data_array(out: &mut String, name: &str, comps: usize, data: &[f64]) {
     out.push_str("\n</DataArray>\n");
 }
 
+/// Errors of writing the VTK files.
+#[derive(Debug, thiserror::Error)]
+pub enum VtkError {
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+}
+
+/// Write `text` (a `.vti`, `.vtu` or `.pvd`) to `path`.
+pub fn write_text(path: &Path, text: &str) -> Result<(), VtkError> {
+    std::fs::write(path, text).map_err(|source| VtkError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+/// A ParaView collection (`.pvd`) of `files` (time [s], file name beside the collection).
+pub fn write_collection(path: &Path, files: &[(f64, String)]) -> Result<(), VtkError> {
+    collection(path, files).map_err(|source| VtkError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
 fn collection(path: &Path, files: &[(f64, String)]) -> std::io::Result<()> {
     let mut s = String::from(
         "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>\n",

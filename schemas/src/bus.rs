@@ -348,6 +348,17 @@ impl RemoteComponent {
         &self.role
     }
 
+    /// The sequence number of the last call sent.
+    pub fn last_seq(&self) -> u64 {
+        self.seq
+    }
+
+    /// Number the next call `last + 1`: a run resumed from a checkpoint keeps each role's
+    /// sequence across the interruption.
+    pub fn continue_after(&mut self, last: u64) {
+        self.seq = last;
+    }
+
     /// Wait until the component's queryable answers (it may still be starting).
     pub fn wait_ready(&mut self, within: Duration) -> Result<crate::ComponentInfo, BusError> {
         let start = Instant::now();

@@ -1,0 +1,933 @@
+//! The failure map: the dam section at one time, drawn from the run's own fields. The solid
+//! mesh coloured by the magnitude of its displacement, the failed nodes (displacement over
+//! `solid.failure_threshold`, docs/MODEL.md section 4) marked in [`FAILED`], the outline of
+//! the body at its initial position (its nodes moved back by their displacement), the
+//! porous region and the water as the fluid sees them (cells with porosity under 1, wet
+//! cells shaded by their wet fraction, the free surface as the wet fraction's 0.5
+//! contour), and B as the distance from the initial toe, in metres on both axes at one
+//! scale.
+//!
+//! Written as `plots/failure_<t>s.svg` and `.png` at the end of each discharge step and of
+//! the run, and as the frames of `plots/run.gif`, on a thread of its own while the run goes
+//! on ([`MapWriter`]).
+
+use crate::vtk::GridSpec;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use schemas::{Location, Value};
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+/// The colour of a failed node (no colour of the displacement scale comes near it).
+pub const FAILED: RGBColor = RGBColor(230, 0, 0);
+const WATER: RGBColor = RGBColor(30, 110, 230);
+const FREE_SURFACE: RGBColor = RGBColor(0, 40, 150);
+const POROUS: RGBColor = RGBColor(236, 226, 200);
+/// Width of a map [px]; the height follows from the section's proportions.
+pub const WIDTH: u32 = 1200;
+/// Width of an animation frame [px].
+pub const GIF_WIDTH: u32 = 800;
+
+/// The font of the PNG and GIF text (DejaVu Sans, `assets/fonts`, Bitstream Vera licence),
+/// registered with plotters once; with plotters' `ab_glyph` every plot's text needs it.
+pub fn register_fonts() {
+    static DONE: std::sync::OnceLock<()> = std::sync::OnceLock::new();
+    DONE.get_or_init(|| {
+        let font: &'static [u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+        for style in [FontStyle::Normal, FontStyle::Bold, FontStyle::Italic] {
+            let _ = plotters::style::register_font("sans-serif", style, font);
+        }
+    });
+}
+
+/// What one map is drawn from.
+pub struct MapFrame<'a> {
+    pub case: &'a str,
+    /// Simulated time [s].
+    pub time: f64,
+    pub grid: Option<&'a GridSpec>,
+    /// Fluid cell fields: `porosity`, `wet_fraction` (others are not drawn).
+    pub fluid: &'a BTreeMap<String, Value>,
+    /// Solid fields: `nodes`, `triangles`, `displacement`.
+    pub solid: &'a BTreeMap<String, Value>,
+    /// [m]
+    pub failure_threshold: f64,
+    /// The initial downstream toe [m], when the solid has one.
+    pub x_toe: Option<f64>,
+    /// B at this time [m].
+    pub advance_of_failure: Option<f64>,
+}
+
+/// The solid's geometry of one frame.
+struct Mesh<'a> {
+    nodes: &'a [f64],
+    triangles: &'a [u32],
+    /// |displacement| per node [m].
+    moved: Vec<f64>,
+    /// Node positions at the start: current minus displacement.
+    initial: Vec<(f64, f64)>,
+}
+
+fn mesh<'a>(solid: &'a BTreeMap<String, Value>) -> Option<Mesh<'a>> {
+    let nodes = solid.get("nodes")?.as_field()?;
+    let triangles = solid.get("triangles")?.as_indices()?;
+    if nodes.components != 2 || triangles.components != 3 {
+        return None;
+    }
+    let n = nodes.entries();
+    if triangles.data.iter().any(|i| *i as usize >= n) {
+        return None;
+    }
+    let d = solid
+        .get("displacement")
+        .and_then(Value::as_field)
+        .filter(|d| d.components == 2 && d.entries() == n);
+    let (moved, initial) = (0..n)
+        .map(|k| {
+            let (x, z) = (nodes.data[2 * k], nodes.data[2 * k + 1]);
+            match d {
+                Some(d) => {
+                    let (ux, uz) = (d.data[2 * k], d.data[2 * k + 1]);
+                    (ux.hypot(uz), (x - ux, z - uz))
+                }
+                None => (0.0, (x, z)),
+            }
+        })
+        .unzip();
+    Some(Mesh {
+        nodes: &nodes.data,
+        triangles: &triangles.data[..triangles.data.len() / 3 * 3],
+        moved,
+        initial,
+    })
+}
+
+/// The mesh's boundary: the edges that belong to one triangle only.
+fn boundary_edges(triangles: &[u32]) -> Vec<(u32, u32)> {
+    let mut count: HashMap<(u32, u32), u32> = HashMap::new();
+    for t in triangles.chunks_exact(3) {
+        for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+            *count.entry((a.min(b), a.max(b))).or_default() += 1;
+        }
+    }
+    let mut edges: Vec<(u32, u32)> = count
+        .into_iter()
+        .filter(|(_, c)| *c == 1)
+        .map(|(e, _)| e)
+        .collect();
+    edges.sort_unstable();
+    edges
+}
+
+/// The displacement scale: light grey at rest through blue and green to yellow at `max`
+/// (no red, kept for the failed nodes).
+fn displacement_colour(d: f64, max: f64) -> RGBColor {
+    const STOPS: [(f64, (f64, f64, f64)); 5] = [
+        (0.0, (225.0, 225.0, 215.0)),
+        (0.25, (120.0, 160.0, 215.0)),
+        (0.5, (40.0, 130.0, 140.0)),
+        (0.75, (100.0, 185.0, 80.0)),
+        (1.0, (245.0, 220.0, 40.0)),
+    ];
+    let s = if max > 0.0 {
+        (d / max).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    for w in STOPS.windows(2) {
+        let ((s0, c0), (s1, c1)) = (w[0], w[1]);
+        if s <= s1 {
+            let f = (s - s0) / (s1 - s0);
+            let mix = |a: f64, b: f64| (a + (b - a) * f).round() as u8;
+            return RGBColor(mix(c0.0, c1.0), mix(c0.1, c1.1), mix(c0.2, c1.2));
+        }
+    }
+    RGBColor(245, 220, 40)
+}
+
+/// The region drawn: the body (now and at the start) with a margin, and the water above it.
+fn view(frame: &MapFrame<'_>, m: Option<&Mesh<'_>>) -> ((f64, f64), (f64, f64)) {
+    let mut points: Vec<(f64, f64)> = Vec::new();
+    if let Some(m) = m {
+        points.extend(m.nodes.chunks_exact(2).map(|p| (p[0], p[1])));
+        points.extend(m.initial.iter().copied());
+    }
+    points.retain(|(x, z)| x.is_finite() && z.is_finite());
+    if points.is_empty() {
+        match frame.grid {
+            Some(g) => points.extend([(g.x_min, g.z_min), (g.x_max, g.z_max)]),
+            None => points.extend([(0.0, 0.0), (1.0, 1.0)]),
+        }
+    }
+    let fold = |f: fn(&(f64, f64)) -> f64| {
+        points
+            .iter()
+            .map(f)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            })
+    };
+    let xs = fold(|p| p.0);
+    let zs = fold(|p| p.1);
+    let height = (zs.1 - zs.0).max(0.1);
+    let x_pad = 0.15 * (xs.1 - xs.0).max(0.1);
+    let mut x = (xs.0 - x_pad, xs.1 + x_pad);
+    let mut z = (zs.0.min(0.0), zs.1 + 0.35 * height);
+    if let Some(g) = frame.grid {
+        x = (x.0.max(g.x_min), x.1.min(g.x_max));
+        z = (z.0.max(g.z_min), z.1.min(g.z_max));
+    }
+    (x, z)
+}
+
+/// Image size [px] for a map `width` wide: the plot keeps one scale on both axes.
+pub fn image_size(frame: &MapFrame<'_>, width: u32) -> (u32, u32) {
+    let m = mesh(frame.solid);
+    let ((x0, x1), (z0, z1)) = view(frame, m.as_ref());
+    let plot_width = width.saturating_sub(LEFT + RIGHT) as f64;
+    let plot_height = plot_width * (z1 - z0) / (x1 - x0).max(1e-9);
+    (width, (plot_height.round() as u32 + TOP + BOTTOM).max(200))
+}
+
+const LEFT: u32 = 70;
+const RIGHT: u32 = 30;
+const TOP: u32 = 45;
+const BOTTOM: u32 = 95;
+
+/// The pixels of the solid's nodes on a drawn map (for tests and checks).
+pub struct Drawn {
+    pub node_pixels: Vec<(i32, i32)>,
+}
+
+fn err(e: impl std::fmt::Display) -> String {
+    e.to_string()
+}
+
+/// Draw the map of `frame` on `root`.
+pub fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    frame: &MapFrame<'_>,
+) -> Result<Drawn, String> {
+    register_fonts();
+    let m = mesh(frame.solid);
+    let ((x0, x1), (z0, z1)) = view(frame, m.as_ref());
+    root.fill(&WHITE).map_err(err)?;
+    let (width, _) = root.dim_in_pixel();
+    let font = (width as f64 / 60.0).clamp(11.0, 20.0);
+    let caption = format!(
+        "{}: t = {:.1} s{}",
+        frame.case,
+        frame.time,
+        frame
+            .advance_of_failure
+            .map(|b| format!(", B = {b:.3} m"))
+            .unwrap_or_default()
+    );
+    let (main, legend) = root.split_vertically(root.dim_in_pixel().1 - BOTTOM + 40);
+    let mut chart = ChartBuilder::on(&main)
+        .caption(caption, ("sans-serif", font * 1.2))
+        .margin_left(10)
+        .margin_right(RIGHT)
+        .margin_top(5)
+        .x_label_area_size(40)
+        .y_label_area_size(LEFT - 10)
+        .build_cartesian_2d(x0..x1, z0..z1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("x [m]")
+        .y_desc("z [m]")
+        .label_style(("sans-serif", font))
+        .draw()
+        .map_err(err)?;
+    // The porous region and the water, from the fluid's cells in view.
+    let cell_field = |name: &str, g: &GridSpec| {
+        frame
+            .fluid
+            .get(name)
+            .and_then(Value::as_field)
+            .filter(|f| {
+                f.location == Location::GridCells
+                    && f.components == 1
+                    && f.data.len() == g.nx * g.nz
+            })
+            .map(|f| f.data.as_slice())
+    };
+    if let Some(g) = frame.grid {
+        let (dx, dz) = (
+            (g.x_max - g.x_min) / g.nx as f64,
+            (g.z_max - g.z_min) / g.nz as f64,
+        );
+        let cols = |a: f64, b: f64| {
+            let i0 = ((a - g.x_min) / dx).floor().max(0.0) as usize;
+            let i1 = (((b - g.x_min) / dx).ceil() as usize).min(g.nx);
+            i0..i1
+        };
+        let rows = {
+            let j0 = ((z0 - g.z_min) / dz).floor().max(0.0) as usize;
+            let j1 = (((z1 - g.z_min) / dz).ceil() as usize).min(g.nz);
+            j0..j1
+        };
+        // Runs of cells of one shade in a row are one rectangle (a short SVG).
+        let runs = |level: &dyn Fn(usize) -> u8| {
+            let mut out = Vec::new();
+            for j in rows.clone() {
+                let mut start: Option<(usize, u8)> = None;
+                for i in cols(x0, x1).chain([usize::MAX]) {
+                    let l = if i == usize::MAX {
+                        0
+                    } else {
+                        level(i + g.nx * j)
+                    };
+                    match start {
+                        Some((_, s)) if s == l => {}
+                        _ => {
+                            if let Some((i0, s)) = start.take() {
+                                if s > 0 {
+                                    out.push((i0, i, j, s));
+                                }
+                            }
+                            if i != usize::MAX {
+                                start = Some((i, l));
+                            }
+                        }
+                    }
+                }
+            }
+            out
+        };
+        let rect = |(i0, i1, j, _): &(usize, usize, usize, u8)| {
+            [
+                (g.x_min + *i0 as f64 * dx, g.z_min + *j as f64 * dz),
+                (g.x_min + *i1 as f64 * dx, g.z_min + (*j + 1) as f64 * dz),
+            ]
+        };
+        if let Some(n) = cell_field("porosity", g) {
+            let porous = runs(&|c| u8::from(n[c] < 0.999));
+            chart
+                .draw_series(
+                    porous
+                        .iter()
+                        .map(|r| Rectangle::new(rect(r), POROUS.filled())),
+                )
+                .map_err(err)?;
+        }
+        if let Some(m) = &m {
+            draw_mesh(&mut chart, m)?;
+        }
+        if let Some(f) = cell_field("wet_fraction", g) {
+            // Four shades of the wet fraction; a dry cell is not drawn.
+            let wet = runs(&|c| (f[c].clamp(0.0, 1.0) * 4.0).ceil() as u8);
+            chart
+                .draw_series(
+                    wet.iter().map(|r| {
+                        Rectangle::new(rect(r), WATER.mix(0.12 * f64::from(r.3)).filled())
+                    }),
+                )
+                .map_err(err)?;
+            let segments = contour(f, g, 0.5);
+            chart
+                .draw_series(
+                    segments
+                        .into_iter()
+                        .map(|s| PathElement::new(vec![s.0, s.1], FREE_SURFACE.stroke_width(2))),
+                )
+                .map_err(err)?;
+        }
+    } else if let Some(m) = &m {
+        draw_mesh(&mut chart, m)?;
+    }
+    let mut node_pixels = Vec::new();
+    if let Some(m) = &m {
+        // The outline at the start, dashed.
+        for (a, b) in boundary_edges(m.triangles) {
+            let (p, q) = (m.initial[a as usize], m.initial[b as usize]);
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [p, q],
+                    4,
+                    3,
+                    BLACK.stroke_width(1).into(),
+                ))
+                .map_err(err)?;
+        }
+        let radius = (width / 300).max(2) as i32;
+        let failed: Vec<(f64, f64)> = (0..m.moved.len())
+            .filter(|k| m.moved[*k] > frame.failure_threshold)
+            .map(|k| (m.nodes[2 * k], m.nodes[2 * k + 1]))
+            .collect();
+        chart
+            .draw_series(
+                failed
+                    .iter()
+                    .map(|p| Circle::new(*p, radius, FAILED.filled())),
+            )
+            .map_err(err)?;
+        node_pixels = m
+            .nodes
+            .chunks_exact(2)
+            .map(|p| chart.backend_coord(&(p[0], p[1])))
+            .collect();
+    }
+    if let (Some(toe), Some(b)) = (frame.x_toe, frame.advance_of_failure) {
+        if b > 0.0 {
+            let z = z0 + 0.04 * (z1 - z0);
+            let arrow = FAILED.stroke_width(3);
+            chart
+                .draw_series([
+                    PathElement::new(vec![(toe - b, z), (toe, z)], arrow),
+                    PathElement::new(vec![(toe - b, z0), (toe - b, z0 + 0.09 * (z1 - z0))], arrow),
+                    PathElement::new(vec![(toe, z0), (toe, z0 + 0.09 * (z1 - z0))], arrow),
+                ])
+                .map_err(err)?;
+            chart
+                .draw_series([Text::new(
+                    format!("B = {b:.2} m"),
+                    (toe - b, z0 + 0.11 * (z1 - z0)),
+                    ("sans-serif", font).into_font().color(&FAILED),
+                )])
+                .map_err(err)?;
+        }
+    }
+    draw_legend(&legend, m.as_ref(), frame.failure_threshold, font)?;
+    root.present().map_err(err)?;
+    Ok(Drawn { node_pixels })
+}
+
+type Chart<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+fn draw_mesh<DB: DrawingBackend>(chart: &mut Chart<'_, DB>, m: &Mesh<'_>) -> Result<(), String> {
+    let max = m.moved.iter().copied().fold(0.0, f64::max);
+    chart
+        .draw_series(m.triangles.chunks_exact(3).map(|t| {
+            let d = t.iter().map(|i| m.moved[*i as usize]).sum::<f64>() / 3.0;
+            let p = |i: u32| (m.nodes[2 * i as usize], m.nodes[2 * i as usize + 1]);
+            Polygon::new(
+                vec![p(t[0]), p(t[1]), p(t[2])],
+                displacement_colour(d, max).filled(),
+            )
+        }))
+        .map_err(err)?;
+    Ok(())
+}
+
+/// The colour scale and the key under the map.
+fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    m: Option<&Mesh<'_>>,
+    threshold: f64,
+    font: f64,
+) -> Result<(), String> {
+    let (w, _) = area.dim_in_pixel();
+    let max = m.map_or(0.0, |m| m.moved.iter().copied().fold(0.0, f64::max));
+    let (bar_x, bar_y, bar_w, bar_h) = (LEFT as i32, 12, (w as i32 / 3).max(100), 14);
+    for k in 0..bar_w {
+        let c = displacement_colour(max * k as f64 / bar_w as f64, max);
+        area.draw(&Rectangle::new(
+            [(bar_x + k, bar_y), (bar_x + k + 1, bar_y + bar_h)],
+            c.filled(),
+        ))
+        .map_err(err)?;
+    }
+    let style = ("sans-serif", font).into_font().color(&BLACK);
+    area.draw(&Text::new(
+        format!("displacement 0 .. {max:.3} m"),
+        (bar_x, bar_y + bar_h + 4),
+        style.clone(),
+    ))
+    .map_err(err)?;
+    let key_x = bar_x + bar_w + 30;
+    area.draw(&Circle::new((key_x, bar_y + 7), 5, FAILED.filled()))
+        .map_err(err)?;
+    area.draw(&Text::new(
+        format!("failed node (moved > {threshold} m)"),
+        (key_x + 10, bar_y),
+        style.clone(),
+    ))
+    .map_err(err)?;
+    area.draw(&Rectangle::new(
+        [(key_x, bar_y + 22), (key_x + 14, bar_y + 34)],
+        WATER.mix(0.48).filled(),
+    ))
+    .map_err(err)?;
+    area.draw(&Text::new(
+        "water (shade: wet fraction; line: free surface)",
+        (key_x + 20, bar_y + 20),
+        style.clone(),
+    ))
+    .map_err(err)?;
+    let key2 = key_x + (w as i32 - key_x) / 2 + 60;
+    area.draw(&PathElement::new(
+        vec![(key2, bar_y + 7), (key2 + 25, bar_y + 7)],
+        BLACK.stroke_width(1),
+    ))
+    .map_err(err)?;
+    area.draw(&Text::new(
+        "initial outline (dashed)",
+        (key2 + 30, bar_y),
+        style.clone(),
+    ))
+    .map_err(err)?;
+    area.draw(&Rectangle::new(
+        [(key2, bar_y + 22), (key2 + 14, bar_y + 34)],
+        POROUS.filled(),
+    ))
+    .map_err(err)?;
+    area.draw(&Text::new("porous region", (key2 + 20, bar_y + 20), style))
+        .map_err(err)?;
+    Ok(())
+}
+
+/// Segments of the `level` contour of a cell field (marching squares on the cell centres).
+fn contour(f: &[f64], g: &GridSpec, level: f64) -> Vec<((f64, f64), (f64, f64))> {
+    let (dx, dz) = (
+        (g.x_max - g.x_min) / g.nx as f64,
+        (g.z_max - g.z_min) / g.nz as f64,
+    );
+    let centre = |i: usize, j: usize| {
+        (
+            g.x_min + (i as f64 + 0.5) * dx,
+            g.z_min + (j as f64 + 0.5) * dz,
+        )
+    };
+    let mut out = Vec::new();
+    for j in 0..g.nz.saturating_sub(1) {
+        for i in 0..g.nx.saturating_sub(1) {
+            // Corners counter-clockwise from the bottom left.
+            let c = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)];
+            let v: Vec<f64> = c.iter().map(|(a, b)| f[a + g.nx * b]).collect();
+            let mut points = Vec::new();
+            for e in 0..4 {
+                let (a, b) = (e, (e + 1) % 4);
+                if (v[a] >= level) != (v[b] >= level) {
+                    let s = (level - v[a]) / (v[b] - v[a]);
+                    let (pa, pb) = (centre(c[a].0, c[a].1), centre(c[b].0, c[b].1));
+                    points.push((pa.0 + s * (pb.0 - pa.0), pa.1 + s * (pb.1 - pa.1)));
+                }
+            }
+            // Two crossings: one segment; four (a saddle): two.
+            for pair in points.chunks_exact(2) {
+                out.push((pair[0], pair[1]));
+            }
+        }
+    }
+    out
+}
+
+/// The map as RGB pixels, `width` wide.
+pub fn render_rgb(
+    frame: &MapFrame<'_>,
+    width: u32,
+) -> Result<(Vec<u8>, (u32, u32), Drawn), String> {
+    let size = image_size(frame, width);
+    let mut buf = vec![0u8; (size.0 * size.1 * 3) as usize];
+    let drawn = {
+        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
+        draw(&root, frame)?
+    };
+    Ok((buf, size, drawn))
+}
+
+/// A PNG of `rgb` (8-bit RGB rows, top first): the image data as zlib stored (not
+/// deflated) blocks, which every PNG reader takes; no dependency beyond std.
+pub fn png_bytes(rgb: &[u8], (w, h): (u32, u32)) -> Vec<u8> {
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut crc = 0xffff_ffffu32;
+        for b in bytes {
+            crc ^= u32::from(*b);
+            for _ in 0..8 {
+                crc = if crc & 1 != 0 {
+                    (crc >> 1) ^ 0xedb8_8320
+                } else {
+                    crc >> 1
+                };
+            }
+        }
+        !crc
+    }
+    fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
+        out.extend_from_slice(&(data.len() as u32).to_be_bytes());
+        let start = out.len();
+        out.extend_from_slice(kind);
+        out.extend_from_slice(data);
+        let crc = crc32(&out[start..]);
+        out.extend_from_slice(&crc.to_be_bytes());
+    }
+    let row = 3 * w as usize;
+    let mut raw = Vec::with_capacity((row + 1) * h as usize);
+    for line in rgb.chunks_exact(row).take(h as usize) {
+        raw.push(0); // filter: none
+        raw.extend_from_slice(line);
+    }
+    let mut zlib = vec![0x78, 0x01];
+    let blocks: Vec<&[u8]> = raw.chunks(65_535).collect();
+    for (k, block) in blocks.iter().enumerate() {
+        zlib.push(u8::from(k + 1 == blocks.len()));
+        let len = block.len() as u16;
+        zlib.extend_from_slice(&len.to_le_bytes());
+        zlib.extend_from_slice(&(!len).to_le_bytes());
+        zlib.extend_from_slice(block);
+    }
+    let (mut a, mut b) = (1u32, 0u32);
+    for byte in &raw {
+        a = (a + u32::from(*byte)) % 65_521;
+        b = (b + a) % 65_521;
+    }
+    zlib.extend_from_slice(&((b << 16) | a).to_be_bytes());
+    let mut out = vec![0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
+    let mut ihdr = Vec::with_capacity(13);
+    ihdr.extend_from_slice(&w.to_be_bytes());
+    ihdr.extend_from_slice(&h.to_be_bytes());
+    ihdr.extend_from_slice(&[8, 2, 0, 0, 0]); // 8 bits, RGB, deflate, no filter, no interlace
+    chunk(&mut out, b"IHDR", &ihdr);
+    chunk(&mut out, b"IDAT", &zlib);
+    chunk(&mut out, b"IEND", &[]);
+    out
+}
+
+fn write_png(path: &Path, rgb: &[u8], size: (u32, u32)) -> Result<(), String> {
+    std::fs::write(path, png_bytes(rgb, size)).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The file name of the map at `t`: `failure_<t>s` with t to 0.1 s.
+pub fn file_stem(t: f64) -> String {
+    format!("failure_{t:.1}s")
+}
+
+/// `DIR/failure_<t>s.svg` and `.png`.
+pub fn write_map(dir: &Path, frame: &MapFrame<'_>) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let stem = file_stem(frame.time);
+    let size = image_size(frame, WIDTH);
+    let svg = dir.join(format!("{stem}.svg"));
+    {
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
+        draw(&root, frame)?;
+    }
+    let (rgb, size, _) = render_rgb(frame, WIDTH)?;
+    write_png(&dir.join(format!("{stem}.png")), &rgb, size)
+}
+
+/// One frame handed to the [`MapWriter`].
+struct Job {
+    time: f64,
+    fluid: BTreeMap<String, Value>,
+    solid: BTreeMap<String, Value>,
+    advance_of_failure: Option<f64>,
+}
+
+/// The maps drawn while a run goes on: the animation `run.gif` (a frame every
+/// [`GIF_EVERY_S`] of simulated time) and a map at the end of each discharge step, on a
+/// thread of its own.
+pub struct MapWriter {
+    queue: Option<std::sync::mpsc::SyncSender<Job>>,
+    thread: Option<std::thread::JoinHandle<Result<(), String>>>,
+}
+
+/// Simulated time between two frames of the animation [s].
+pub const GIF_EVERY_S: f64 = 1.0;
+
+/// What the map writer needs of the case.
+#[derive(Clone)]
+pub struct MapSettings {
+    pub dir: PathBuf,
+    pub case: String,
+    pub grid: Option<GridSpec>,
+    pub failure_threshold: f64,
+    pub x_toe: Option<f64>,
+    /// Ends of the discharge steps [s].
+    pub step_ends: Vec<f64>,
+}
+
+impl MapWriter {
+    pub fn start(settings: MapSettings) -> Self {
+        let (queue, jobs) = std::sync::mpsc::sync_channel::<Job>(4);
+        let thread = std::thread::Builder::new()
+            .name("failure-map".into())
+            .spawn(move || run_writer(settings, jobs))
+            .ok();
+        MapWriter {
+            queue: thread.as_ref().map(|_| queue),
+            thread,
+        }
+    }
+
+    /// Hand a frame over (it is drawn when due); never holds the run for longer than the
+    /// writer's backlog of a few frames.
+    pub fn frame(
+        &mut self,
+        time: f64,
+        fluid: &BTreeMap<String, Value>,
+        solid: &BTreeMap<String, Value>,
+        advance_of_failure: Option<f64>,
+    ) {
+        if let Some(q) = &self.queue {
+            let _ = q.send(Job {
+                time,
+                fluid: fluid.clone(),
+                solid: solid.clone(),
+                advance_of_failure,
+            });
+        }
+    }
+
+    /// Draw what is queued and close the animation.
+    pub fn finish(mut self) -> Result<(), String> {
+        self.queue = None;
+        match self.thread.take() {
+            Some(t) => t
+                .join()
+                .unwrap_or_else(|_| Err("the map writer panicked".into())),
+            None => Ok(()),
+        }
+    }
+}
+
+fn run_writer(s: MapSettings, jobs: std::sync::mpsc::Receiver<Job>) -> Result<(), String> {
+    std::fs::create_dir_all(&s.dir).map_err(|e| format!("{}: {e}", s.dir.display()))?;
+    let mut animation: Option<Animation> = None;
+    let mut next_gif = f64::NEG_INFINITY;
+    let mut steps = s.step_ends.iter().copied().peekable();
+    let mut first_error = None;
+    for job in jobs {
+        let frame = MapFrame {
+            case: &s.case,
+            time: job.time,
+            grid: s.grid.as_ref(),
+            fluid: &job.fluid,
+            solid: &job.solid,
+            failure_threshold: s.failure_threshold,
+            x_toe: s.x_toe,
+            advance_of_failure: job.advance_of_failure,
+        };
+        let slack = 1e-6;
+        while steps.peek().is_some_and(|t| *t < job.time - slack) {
+            steps.next();
+        }
+        if steps.peek().is_some_and(|t| (*t - job.time).abs() <= slack) {
+            steps.next();
+            if let Err(e) = write_map(&s.dir, &frame) {
+                first_error.get_or_insert(e);
+            }
+        }
+        if job.time >= next_gif - slack {
+            next_gif = job.time + GIF_EVERY_S;
+            match add_gif_frame(&s.dir, &mut animation, &frame) {
+                Ok(()) => {}
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+    }
+    drop(animation);
+    first_error.map_or(Ok(()), Err)
+}
+
+/// The animation's encoder and its frame size [px].
+type Animation = (gif::Encoder<std::io::BufWriter<std::fs::File>>, (u32, u32));
+
+fn add_gif_frame(
+    dir: &Path,
+    animation: &mut Option<Animation>,
+    frame: &MapFrame<'_>,
+) -> Result<(), String> {
+    // The first frame sets the size; later ones are drawn to it.
+    let size = match animation {
+        Some((_, size)) => *size,
+        None => image_size(frame, GIF_WIDTH),
+    };
+    let mut buf = vec![0u8; (size.0 * size.1 * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
+        draw(&root, frame)?;
+    }
+    if animation.is_none() {
+        let path = dir.join("run.gif");
+        let file = std::fs::File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let mut encoder = gif::Encoder::new(
+            std::io::BufWriter::new(file),
+            size.0 as u16,
+            size.1 as u16,
+            &[],
+        )
+        .map_err(err)?;
+        encoder.set_repeat(gif::Repeat::Infinite).map_err(err)?;
+        *animation = Some((encoder, size));
+    }
+    if let Some((encoder, _)) = animation {
+        let mut f = gif::Frame::from_rgb_speed(size.0 as u16, size.1 as u16, &buf, 20);
+        // 1/100 s units: ten frames a second.
+        f.delay = 10;
+        encoder.write_frame(&f).map_err(err)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use schemas::{Field, IndexField};
+
+    /// A 2 x 1 m block of 4 x 2 squares (two triangles each), whose top right node has
+    /// moved 5 cm (over the 3 cm threshold) and the node beside it 1 cm: the first is drawn
+    /// in the failed colour, the second and a node at rest are not; the initial toe and B
+    /// are given.
+    #[test]
+    fn a_failed_node_is_drawn_in_the_failed_colour() {
+        let (nx, nz) = (4usize, 2usize);
+        let mut nodes = Vec::new();
+        for j in 0..=nz {
+            for i in 0..=nx {
+                nodes.extend_from_slice(&[0.5 * i as f64, 0.5 * j as f64]);
+            }
+        }
+        let node = |i: usize, j: usize| (i + (nx + 1) * j) as u32;
+        let mut triangles = Vec::new();
+        for j in 0..nz {
+            for i in 0..nx {
+                triangles.extend_from_slice(&[node(i, j), node(i + 1, j), node(i + 1, j + 1)]);
+                triangles.extend_from_slice(&[node(i, j), node(i + 1, j + 1), node(i, j + 1)]);
+            }
+        }
+        let mut displacement = vec![0.0; nodes.len()];
+        let failed = node(nx, nz) as usize;
+        let moved = node(nx - 1, nz) as usize;
+        displacement[2 * failed] = 0.03;
+        displacement[2 * failed + 1] = -0.04;
+        displacement[2 * moved] = 0.01;
+        for (k, d) in displacement.iter().enumerate() {
+            nodes[k] += d;
+        }
+        let mut solid = BTreeMap::new();
+        solid.insert(
+            "nodes".into(),
+            Value::Field(Field::vector(Location::SolidNodes, 1, 2, nodes)),
+        );
+        solid.insert(
+            "triangles".into(),
+            Value::Indices(IndexField {
+                location: Location::SolidTriangles,
+                mesh_version: 1,
+                components: 3,
+                data: triangles,
+            }),
+        );
+        solid.insert(
+            "displacement".into(),
+            Value::Field(Field::vector(Location::SolidNodes, 1, 2, displacement)),
+        );
+        let grid = GridSpec {
+            x_min: -1.0,
+            x_max: 3.0,
+            z_min: 0.0,
+            z_max: 2.0,
+            nx: 40,
+            nz: 20,
+        };
+        let mut fluid = BTreeMap::new();
+        // Water up to z = 1.2 m everywhere.
+        let wet: Vec<f64> = (0..grid.nx * grid.nz)
+            .map(|c| if (c / grid.nx) < 12 { 1.0 } else { 0.0 })
+            .collect();
+        fluid.insert(
+            "wet_fraction".into(),
+            Value::Field(Field::scalar(Location::GridCells, 0, wet)),
+        );
+        let frame = MapFrame {
+            case: "block",
+            time: 12.5,
+            grid: Some(&grid),
+            fluid: &fluid,
+            solid: &solid,
+            failure_threshold: 0.03,
+            x_toe: Some(2.0),
+            advance_of_failure: Some(0.5),
+        };
+        let (rgb, (w, h), drawn) = render_rgb(&frame, WIDTH).unwrap();
+        let pixel = |(x, y): (i32, i32)| {
+            assert!(
+                x >= 0 && y >= 0 && (x as u32) < w && (y as u32) < h,
+                "{x} {y}"
+            );
+            let k = 3 * (y as usize * w as usize + x as usize);
+            RGBColor(rgb[k], rgb[k + 1], rgb[k + 2])
+        };
+        assert_eq!(pixel(drawn.node_pixels[failed]), FAILED);
+        assert_ne!(pixel(drawn.node_pixels[moved]), FAILED);
+        assert_ne!(pixel(drawn.node_pixels[node(1, 1) as usize]), FAILED);
+        // The SVG and PNG files.
+        let dir = tempfile::tempdir().unwrap();
+        write_map(dir.path(), &frame).unwrap();
+        let svg = std::fs::read_to_string(dir.path().join("failure_12.5s.svg")).unwrap();
+        assert!(svg.contains("B = 0.50 m"), "the SVG names B");
+        let png = std::fs::read(dir.path().join("failure_12.5s.png")).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+        assert_eq!(png, png_bytes(&rgb, (w, h)));
+        // The animation: two frames a simulated second apart.
+        let mut writer = MapWriter::start(MapSettings {
+            dir: dir.path().to_path_buf(),
+            case: "block".into(),
+            grid: Some(grid.clone()),
+            failure_threshold: 0.03,
+            x_toe: Some(2.0),
+            step_ends: vec![13.5],
+        });
+        for t in [12.5, 13.0, 13.5] {
+            writer.frame(t, &fluid, &solid, Some(0.5));
+        }
+        writer.finish().unwrap();
+        let gif = std::fs::read(dir.path().join("run.gif")).unwrap();
+        assert_eq!(&gif[..6], b"GIF89a");
+        assert!(dir.path().join("failure_13.5s.png").exists());
+    }
+
+    /// The PNG of a 2 x 1 image against its bytes worked out by hand: IHDR's CRC is the
+    /// published one for these fields, the zlib stream one stored block with its Adler-32.
+    #[test]
+    fn a_png_has_its_chunks_and_checksums() {
+        let png = png_bytes(&[255, 0, 0, 0, 0, 255], (2, 1));
+        assert_eq!(&png[..8], &[0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a]);
+        // IHDR: length 13, then width 2, height 1, 8-bit RGB.
+        assert_eq!(&png[8..16], &[0, 0, 0, 13, b'I', b'H', b'D', b'R']);
+        assert_eq!(&png[16..29], &[0, 0, 0, 2, 0, 0, 0, 1, 8, 2, 0, 0, 0]);
+        // The scanline: filter 0 then the six bytes; Adler-32 of them.
+        let idat = &png[33 + 8..];
+        assert_eq!(&idat[..2], &[0x78, 0x01]);
+        assert_eq!(&idat[2..7], &[1, 7, 0, 0xf8, 0xff]);
+        assert_eq!(&idat[7..14], &[0, 255, 0, 0, 0, 0, 255]);
+        let (mut a, mut b) = (1u32, 0u32);
+        for x in [0u32, 255, 0, 0, 0, 0, 255] {
+            a += x;
+            b += a;
+        }
+        assert_eq!(&idat[14..18], &((b << 16) | a).to_be_bytes());
+        assert!(png.ends_with(&[0, 0, 0, 0, b'I', b'E', b'N', b'D', 0xae, 0x42, 0x60, 0x82]));
+    }
+
+    #[test]
+    fn the_contour_of_a_flat_surface_is_level() {
+        let g = GridSpec {
+            x_min: 0.0,
+            x_max: 1.0,
+            z_min: 0.0,
+            z_max: 1.0,
+            nx: 10,
+            nz: 10,
+        };
+        let f: Vec<f64> = (0..100)
+            .map(|c| if c / 10 < 4 { 1.0 } else { 0.0 })
+            .collect();
+        let s = contour(&f, &g, 0.5);
+        assert_eq!(s.len(), 9);
+        // Between the centres of rows 3 and 4 (z = 0.35, 0.45): half way, at 0.4 m.
+        assert!(s
+            .iter()
+            .all(|(a, b)| (a.1 - 0.4).abs() < 1e-12 && (b.1 - 0.4).abs() < 1e-12));
+    }
+}
