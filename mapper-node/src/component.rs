@@ -211,6 +211,8 @@ impl Mapper {
         if let Some(g) = self.geometry.take() {
             self.spare = g;
         }
+        // The next rebuild is for the new mesh, not the restored geometry: it counts.
+        self.rebuild_after_restore = false;
         self.node_pressure = None;
         self.node_darcy_force = None;
         self.totals = None;

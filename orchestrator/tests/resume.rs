@@ -2,7 +2,7 @@
 //! `run --resume`, gives the time series and the components' replies of the same run left
 //! alone, byte for byte; its log replays through; a checkpoint of another case is refused.
 //! Also the compact log read by the Python reference decoder, and the VTK export read by
-//! vtkio and meshio.
+//! meshio.
 //!
 //! The case is A2.1 on a coarse grid, its rockfill given a friction angle of 25 degrees,
 //! under the 34 degrees of its downstream slope (1 : 1.5): the slope slides under its own
@@ -95,9 +95,10 @@ fn csv_rows(path: &Path) -> usize {
 
 #[test]
 fn a_run_killed_and_resumed_gives_the_same_series_and_replies() {
-    let root = tempfile::tempdir().unwrap();
-    let whole = root.path().join("whole");
-    let cut = root.path().join("cut");
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path();
+    let whole = root.join("whole");
+    let cut = root.join("cut");
 
     let status = orchestrator()
         .args(run_args(&whole))
@@ -211,8 +212,8 @@ fn a_run_killed_and_resumed_gives_the_same_series_and_replies() {
         "{text}"
     );
 
-    check_python_reads_the_compact_log(&cut.join("run.mcap"), root.path());
-    check_export(&whole.join("run.mcap"), &root.path().join("vtk"));
+    check_python_reads_the_compact_log(&cut.join("run.mcap"), root);
+    check_export(&whole.join("run.mcap"), &root.join("vtk"));
 }
 
 /// The Python reference decoder (orchestrator/tests/python/read_log.py, schemas/WIRE.md)
@@ -252,8 +253,8 @@ fn check_python_reads_the_compact_log(log: &Path, dir: &Path) {
     assert_eq!(at, bytes.len(), "Python decoded more messages");
 }
 
-/// `export --vtk`: every file reads back through vtkio, with the fields the run moved, and
-/// meshio (ParaView's formats as a Python user reads them) reads the last solid frame.
+/// `export --vtk`: every solid frame reads in meshio (ParaView's formats as a Python user
+/// reads them), every fluid frame has the pressure of every cell.
 fn check_export(log: &Path, dir: &Path) {
     let done = orchestrator()
         .args(["export"])
@@ -276,38 +277,38 @@ fn check_export(log: &Path, dir: &Path) {
         .collect();
     // 0, 0.4, 0.8, 1.2, 1.6 s and the end fields.
     assert!(files.len() >= 5, "{pvd}");
-    for f in &files {
-        let vtk = vtkio::Vtk::import(dir.join(f)).unwrap();
-        let vtkio::model::DataSet::UnstructuredGrid { pieces, .. } = vtk.data else {
-            panic!("{f}: not an unstructured grid")
-        };
-        let vtkio::model::Piece::Inline(piece) = &pieces[0] else {
-            panic!("{f}: not inline")
-        };
-        assert!(piece.num_points() > 100, "{f}");
-    }
+    // Each fluid frame holds the pressure of every cell (65 x 20), in ImageData.
     let fluid = std::fs::read_to_string(dir.join("fluid.pvd")).unwrap();
-    for f in fluid
+    let fluid_files: Vec<&str> = fluid
         .split("file=\"")
         .skip(1)
         .filter_map(|s| s.split('"').next())
-    {
-        let vtk = vtkio::Vtk::import(dir.join(f)).unwrap();
-        let vtkio::model::DataSet::ImageData { pieces, .. } = vtk.data else {
-            panic!("{f}: not image data")
-        };
-        let vtkio::model::Piece::Inline(piece) = &pieces[0] else {
-            panic!("{f}: not inline")
-        };
+        .collect();
+    assert!(fluid_files.len() >= 5, "{fluid}");
+    for f in &fluid_files {
+        let text = std::fs::read_to_string(dir.join(f)).unwrap();
         assert!(
-            piece.data.cell.iter().any(|a| a.name() == "pressure"),
-            "{f}: no pressure"
+            text.contains("<ImageData WholeExtent=\"0 65 0 20 0 0\""),
+            "{f}"
         );
+        let pressure = text
+            .split("Name=\"pressure\"")
+            .nth(1)
+            .and_then(|s| s.split('>').nth(1))
+            .and_then(|s| s.split('<').next())
+            .unwrap_or_else(|| panic!("{f}: no pressure"));
+        let values: Vec<f64> = pressure
+            .split_whitespace()
+            .map(|v| v.parse().unwrap())
+            .collect();
+        assert_eq!(values.len(), 65 * 20, "{f}");
     }
     let last = dir.join(files[files.len() - 1]);
-    let script = "import sys, meshio\nm = meshio.read(sys.argv[1])\nprint(len(m.points), sum(len(c.data) for c in m.cells), sorted(m.point_data))";
+    // meshio reads every solid frame; the last (the end fields) has the displacement.
+    let script = "import sys, meshio\nfor f in sys.argv[1:]:\n    m = meshio.read(f)\n    assert len(m.points) > 100 and len(m.cells[0].data) > 100, f\nprint(sorted(m.point_data))";
     let read = Command::new(python())
         .args(["-c", script])
+        .args(files.iter().map(|f| dir.join(f)))
         .arg(&last)
         .output()
         .unwrap();
