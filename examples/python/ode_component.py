@@ -8,7 +8,9 @@ with x_i(0) = x0 + i * x0_slope. The end-to-end test runs it under the orchestra
 of a Rust component and checks its answer bit for bit.
 
 Needs: eclipse-zenoh==1.10.2, cbor2, numpy (pip install -r requirements.txt).
-Usage (the orchestrator appends these): ode_component.py --run RUN --role ROLE --connect EP
+Usage (the orchestrator appends these): ode_component.py --run RUN --role ROLE --connect EP,
+with the role's bus password in the environment variable DAM_BUS_PASSWORD (schemas/WIRE.md,
+"Security").
 """
 
 import argparse
@@ -190,6 +192,17 @@ def main():
     conf.insert_json5("scouting/gossip/enabled", "false")
     conf.insert_json5("connect/endpoints", json.dumps(args.connect))
     conf.insert_json5("listen/endpoints", json.dumps(args.listen))
+    # Join as the zenoh user named after the role, with the password the orchestrator put
+    # in the environment (never on the command line); fail at once if refused.
+    password = os.environ.get("DAM_BUS_PASSWORD")
+    if not password:
+        print(f"{args.role}: no password in DAM_BUS_PASSWORD (schemas/WIRE.md, Security)", file=sys.stderr)
+        sys.exit(2)
+    conf.insert_json5("transport/auth/usrpwd/user", json.dumps(args.role))
+    conf.insert_json5("transport/auth/usrpwd/password", json.dumps(password))
+    if args.connect:
+        conf.insert_json5("connect/exit_on_failure", "true")
+        conf.insert_json5("connect/timeout_ms", "10000")
     session = zenoh.open(conf)
 
     def on_master(sample):

@@ -19,6 +19,11 @@ pub enum CaseError {
     Invalid { key: String, message: String },
 }
 
+/// Longest timeout a case may set [s]: one day. A wait longer than that is a mistake (a
+/// `do_step` of the cases takes well under a second), and beyond about 1.8e19 s the wait
+/// cannot even be represented (`std::time::Duration`).
+pub const MAX_TIMEOUT_S: f64 = 86_400.0;
+
 /// The roles the staggered loop knows: the fluid steps R times per coupling step, the solid
 /// once, the mapper only transfers.
 pub const ROLES: [&str; 3] = ["fluid", "mapper", "solid"];
@@ -333,11 +338,25 @@ impl Case {
             ("coupling.step_timeout_s", c.step_timeout_s),
             ("coupling.call_timeout_s", c.call_timeout_s),
             ("coupling.start_timeout_s", c.start_timeout_s),
-            ("steady.window_s", self.steady.window_s),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(key, format!("{v} must be > 0"));
+            if !(v.is_finite() && v > 0.0 && v <= MAX_TIMEOUT_S) {
+                // 1e300 in full would be 301 digits.
+                let shown = if v.abs() >= 1e9 {
+                    format!("{v:e}")
+                } else {
+                    format!("{v}")
+                };
+                return bad(
+                    key,
+                    format!("{shown} s must be > 0 and at most {MAX_TIMEOUT_S} s (one day)"),
+                );
             }
+        }
+        if !(self.steady.window_s.is_finite() && self.steady.window_s > 0.0) {
+            return bad(
+                "steady.window_s",
+                format!("{} must be > 0", self.steady.window_s),
+            );
         }
         for (key, v) in [
             ("output.foxglove_every_s", self.output.foxglove_every_s),
@@ -367,6 +386,7 @@ impl Case {
                 );
             }
         }
+        self.validate_geometry()?;
         for role in self.components.keys() {
             if !ROLES.contains(&role.as_str()) {
                 let near = schemas::nearest(role, &ROLES);
@@ -412,6 +432,110 @@ impl Case {
     }
 }
 
+impl Case {
+    /// The fluid grid's rectangle `[x_min, x_max, z_min, z_max]` [m], when the case has one.
+    fn grid_box(&self) -> Option<[f64; 4]> {
+        let g = self.grid.as_ref()?.as_table()?;
+        let num = |k: &str| {
+            g.get(k)
+                .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
+        };
+        Some([num("x_min")?, num("x_max")?, num("z_min")?, num("z_max")?])
+    }
+
+    /// Sensors and the dam inside the fluid grid: outside it a sensor reads nothing and a
+    /// dam is not seen by the water (a run would "complete" with no dam in the fluid).
+    fn validate_geometry(&self) -> Result<(), CaseError> {
+        let Some([x0, x1, z0, z1]) = self.grid_box() else {
+            return Ok(());
+        };
+        if !(x1 > x0 && z1 > z0) {
+            return Err(CaseError::Invalid {
+                key: "grid".into(),
+                message: format!("x_min {x0} < x_max {x1} and z_min {z0} < z_max {z1} needed"),
+            });
+        }
+        let slack = 1e-9 * (x1 - x0).max(z1 - z0);
+        let extent = format!("x {x0} .. {x1} m, z {z0} .. {z1} m");
+        for (i, s) in self.sensors.iter().enumerate() {
+            if !(s.x >= x0 - slack && s.x <= x1 + slack) {
+                return Err(CaseError::Invalid {
+                    key: format!("sensors[{i}].x"),
+                    message: format!(
+                        "sensor `{}` at x = {} m lies outside the fluid grid ({extent})",
+                        s.name, s.x
+                    ),
+                });
+            }
+        }
+        let polygons = [
+            (
+                "solid.polygon",
+                self.solid.as_ref().and_then(|t| t.get("polygon")),
+            ),
+            (
+                "fluid.rigid_dam.polygon",
+                self.fluid
+                    .as_ref()
+                    .and_then(|t| t.get("rigid_dam"))
+                    .and_then(|d| d.get("polygon")),
+            ),
+        ];
+        for (key, polygon) in polygons {
+            let Some(vertices) = polygon.and_then(toml::Value::as_array) else {
+                continue;
+            };
+            for (i, v) in vertices.iter().enumerate() {
+                let xz: Vec<f64> = v
+                    .as_array()
+                    .map(|a| {
+                        a.iter()
+                            .filter_map(|c| {
+                                c.as_float().or_else(|| c.as_integer().map(|i| i as f64))
+                            })
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                // A malformed vertex is the component's to refuse, with its own message.
+                let &[x, z] = xz.as_slice() else { continue };
+                let inside =
+                    x >= x0 - slack && x <= x1 + slack && z >= z0 - slack && z <= z1 + slack;
+                if !inside {
+                    return Err(CaseError::Invalid {
+                        key: format!("{key}[{i}]"),
+                        message: format!(
+                            "the dam vertex ({x}, {z}) m lies outside the fluid grid ({extent}): the water would not see that part of the dam"
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The first number of `value` that is NaN or infinite, by its dotted key (TOML has `nan`
+/// and `inf`; JSON, which carries the parameters to the components, has neither and would
+/// turn them into null).
+fn non_finite_key(value: &toml::Value, key: &str) -> Option<(String, f64)> {
+    match value {
+        toml::Value::Float(f) if !f.is_finite() => Some((key.to_string(), *f)),
+        toml::Value::Table(t) => t.iter().find_map(|(k, v)| {
+            let sub = if key.is_empty() {
+                k.clone()
+            } else {
+                format!("{key}.{k}")
+            };
+            non_finite_key(v, &sub)
+        }),
+        toml::Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .find_map(|(i, v)| non_finite_key(v, &format!("{key}[{i}]"))),
+        _ => None,
+    }
+}
+
 /// Read a case file, apply `--set key=value` overrides, validate.
 pub fn load(path: &Path, overrides: &[String]) -> Result<Case, CaseError> {
     let text = std::fs::read_to_string(path).map_err(|source| CaseError::Read {
@@ -430,6 +554,12 @@ pub fn parse(text: &str, path: &Path, overrides: &[String]) -> Result<Case, Case
         })?;
     for arg in overrides {
         apply_override(&mut doc, arg)?;
+    }
+    if let Some((key, v)) = doc.iter().find_map(|(k, v)| non_finite_key(v, k)) {
+        return Err(CaseError::Invalid {
+            key,
+            message: format!("{v} is not a finite number"),
+        });
     }
     let case: Case = toml::Value::Table(doc.clone())
         .try_into()

@@ -1,6 +1,6 @@
 //! `orchestrator inspect`: what a log holds.
 
-use crate::recorder::read_log;
+use crate::logread::LogReader;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -29,6 +29,8 @@ pub struct Inspection {
     pub sim_time_end_s: Option<f64>,
     /// False when the log was cut short (a killed writer); its complete messages are counted.
     pub complete: bool,
+    /// How far a truncated log reaches (null when complete).
+    pub truncated: Option<String>,
     /// Wall time from each call to its reply, summed per role and operation: the
     /// component's work plus the transport of the call and the reply. Calls are one at a
     /// time, so the rest of `time_span_s` is the orchestrator's own (recording, outputs).
@@ -94,7 +96,7 @@ struct OpOnly {
 }
 
 pub fn inspect(path: &Path) -> Result<Inspection, String> {
-    let (messages, complete) = read_log(path)?;
+    let mut log = LogReader::open(path).map_err(|e| e.to_string())?;
     let mut channels: BTreeMap<String, (u64, u64)> = BTreeMap::new();
     let mut components = Vec::new();
     let (mut fluid_steps, mut solid_steps) = (0u64, 0u64);
@@ -105,7 +107,7 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
     let mut pending: BTreeMap<String, (String, u64)> = BTreeMap::new();
     let mut call_time: BTreeMap<(String, String), (u64, u64)> = BTreeMap::new();
     let mut step_ns: BTreeMap<String, Vec<u64>> = BTreeMap::new();
-    for m in &messages {
+    while let Some(m) = log.next_message() {
         let e = channels.entry(m.topic.clone()).or_default();
         e.0 += 1;
         e.1 += m.data.len() as u64;
@@ -150,6 +152,15 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
             }
         }
     }
+    let end = log
+        .end()
+        .cloned()
+        .unwrap_or(crate::logread::LogEnd::Complete);
+    let complete = end.is_complete();
+    let truncated = end.describe().map(|d| match s1 {
+        Some(t) => format!("{d}; the last call in it was sent at simulated t = {t} s"),
+        None => format!("{d}; no call in it"),
+    });
     Ok(Inspection {
         components,
         channels: channels
@@ -173,6 +184,7 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
         sim_time_start_s: s0,
         sim_time_end_s: s1,
         complete,
+        truncated,
         time_in_calls: call_time
             .into_iter()
             .map(|((role, op), (calls, ns))| CallTime {
@@ -246,10 +258,8 @@ pub fn print_human(i: &Inspection) {
             );
         }
     }
-    if !i.complete {
-        println!(
-            "the log is truncated (its writer stopped mid-run); complete messages are counted"
-        );
+    if let Some(t) = &i.truncated {
+        println!("{t}; the complete messages before the cut are counted");
     }
 }
 

@@ -103,12 +103,16 @@ pub fn default_command(role: &str) -> Vec<String> {
     vec![exe.display().to_string(), "component".into(), role.into()]
 }
 
-/// Start the component of `role` for run `run`, connecting to `connect`.
+/// Start the component of `role` for run `run`, connecting to `connect`, with the role's
+/// bus password in its environment (never on its command line, which any local user can
+/// read).
+#[allow(clippy::too_many_arguments)]
 pub fn spawn(
     role: &str,
     launch: Option<&Launch>,
     run: &str,
     connect: &[String],
+    password: &str,
     log_dir: &Path,
     case_dir: &Path,
 ) -> Result<ChildComponent, String> {
@@ -139,6 +143,7 @@ pub fn spawn(
     for ep in connect {
         cmd.arg("--connect").arg(ep);
     }
+    cmd.env(schemas::auth::PASSWORD_ENV, password);
     cmd.stdin(Stdio::null()).stdout(log).stderr(log2);
     // Own process group: Ctrl-C reaches only the orchestrator, which then stops the
     // components in order instead of having them die under it.

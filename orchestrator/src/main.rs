@@ -126,6 +126,7 @@ fn main() -> ExitCode {
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(schemas::bus::QUIET_LOG_FILTER));
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_writer(std::io::stderr)
         .try_init();
     let cli = Cli::parse();
@@ -192,14 +193,20 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             abs_tolerance,
             json,
         }) => {
-            let dir = std::env::temp_dir().join(format!("dam-replay-{}", std::process::id()));
-            // The component's own log goes to `dir`: kept when the replay fails or the
-            // replies differ (and named), removed otherwise.
-            let keep_log = || eprintln!("the component's log is in {}", dir.display());
-            let r = match replay::replay(&log, &role, with.as_deref(), &dir) {
+            // A fresh private folder (unpredictable name, 0700) for the component's own log:
+            // kept when the replay fails or the replies differ (and named), removed
+            // otherwise. Nothing in it is opened that this process did not create.
+            let dir = tempfile::Builder::new()
+                .prefix("dam-replay-")
+                .tempdir()
+                .context("creating the replay's temporary folder")?;
+            let keep_log = |dir: tempfile::TempDir| {
+                eprintln!("the component's log is in {}", dir.keep().display())
+            };
+            let r = match replay::replay(&log, &role, with.as_deref(), dir.path()) {
                 Ok(r) => r,
                 Err(e) => {
-                    keep_log();
+                    keep_log(dir);
                     return Err(anyhow::Error::msg(e))
                         .with_context(|| format!("replaying {} for role `{role}`", log.display()));
                 }
@@ -212,17 +219,17 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             let ok = r.within(tolerance, abs_tolerance);
             println!(
                 "{}",
-                if ok {
-                    "replies match"
-                } else {
-                    "replies differ"
+                match (ok, r.truncated.is_some()) {
+                    (true, false) => "replies match",
+                    (true, true) => "replies match as far as the truncated log reaches",
+                    (false, _) => "replies differ",
                 }
             );
             if ok {
-                // Best effort: a log left in the temporary folder harms nothing.
-                let _ = std::fs::remove_dir_all(&dir);
+                // Dropping the folder removes it (best effort).
+                drop(dir);
             } else {
-                keep_log();
+                keep_log(dir);
             }
             Ok(if ok {
                 ExitCode::SUCCESS
@@ -346,21 +353,11 @@ fn default_case() -> Result<PathBuf> {
     bail!("the default case {DEFAULT_CASE} is not found; give one: orchestrator run CASE.toml")
 }
 
-/// The Ctrl-C flag shared by every run of this process: the first Ctrl-C stops after the
-/// current coupling step (the outputs are still written), the second at once.
+/// The interruption flag shared by every run of this process: the first Ctrl-C, SIGTERM or
+/// SIGHUP stops after the current coupling step (the outputs are still written, status
+/// "interrupted"), the second at once.
 fn interrupt_flag() -> Arc<AtomicBool> {
-    let interrupted = Arc::new(AtomicBool::new(false));
-    let flag = interrupted.clone();
-    let _ = ctrlc::set_handler(move || {
-        if flag.swap(true, Ordering::SeqCst) {
-            eprintln!("second Ctrl-C: stopping at once");
-            std::process::exit(130);
-        }
-        eprintln!(
-            "Ctrl-C: finishing the current step, then writing the outputs (Ctrl-C again to abort)"
-        );
-    });
-    interrupted
+    orchestrator::signals::interrupt_flag()
 }
 
 /// The settings of `run`, `table` and `study` from their shared options.

@@ -119,7 +119,18 @@ impl<'c> Master<'c> {
             .filter(|l| l.attach)
             .flat_map(|l| l.connect.clone())
             .collect();
-        let (session, token, own) = open_run_session(&run_id, &opts.listen, attach_connect)?;
+        let (started, attached): (Vec<&str>, Vec<&str>) = case
+            .roles()
+            .into_iter()
+            .partition(|r| !case.components.get(*r).is_some_and(|l| l.attach));
+        let access =
+            crate::access::RunAccess::new(&run_id, &started, &attached).map_err(RunError::Setup)?;
+        let (session, token, own) = open_run_session(
+            &run_id,
+            &opts.listen,
+            attach_connect,
+            &access.session_access(),
+        )?;
         let connect = vec![own];
         let csv_path = opts.out_dir.join("timeseries.csv");
         let csv = std::fs::File::create(&csv_path)
@@ -143,6 +154,7 @@ impl<'c> Master<'c> {
                         launch_cfg,
                         &run_id,
                         &connect,
+                        access.password(role).unwrap_or_default(),
                         &log_dir,
                         &opts.case_dir,
                     )
@@ -151,14 +163,14 @@ impl<'c> Master<'c> {
                 }
             };
             let mut proxy = RemoteComponent::new(&session, &run, role);
-            proxy.timeout = Duration::from_secs_f64(case.coupling.call_timeout_s);
-            proxy.step_timeout = Duration::from_secs_f64(case.coupling.step_timeout_s);
+            proxy.timeout = timeout("coupling.call_timeout_s", case.coupling.call_timeout_s)?;
+            proxy.step_timeout = timeout("coupling.step_timeout_s", case.coupling.step_timeout_s)?;
             if let Some(c) = &child {
                 proxy.set_death_probe(Box::new(c.death_probe()));
             }
             pending.push((role, proxy, child));
         }
-        let within = Duration::from_secs_f64(case.coupling.start_timeout_s);
+        let within = timeout("coupling.start_timeout_s", case.coupling.start_timeout_s)?;
         for (role, mut proxy, child) in pending {
             let info = proxy.wait_ready(within).map_err(|e| match (&child, e) {
                 (Some(c), BusError::Timeout { .. } | BusError::NoReply { .. }) => match c.death() {
@@ -750,27 +762,38 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Summary {
     })();
     match result {
         Ok(report) => summary.complete(report),
-        Err((e, report)) => summary.fail(&e, report),
+        Err((e, report)) => {
+            summary.fail(&e, report);
+            if matches!(e, RunError::Interrupted(_)) {
+                summary.status = "interrupted".into();
+            }
+        }
     }
+    // A component's log tail may carry its terminal colours: summary.json holds text.
+    summary.error = summary.error.as_deref().map(crate::plain::plain_text);
     summary.wall_time_s = wall.elapsed().as_secs_f64();
     summary
 }
 
 /// The orchestrator's session of one run: listening on a free loopback port (plus `listen`),
-/// connected to `connect`, holding `dam/<run>/orchestrator/alive` so that its components exit
+/// connected to `connect`, authenticated and accepting as `access` says, holding `dam/<run>/orchestrator/alive` so that its components exit
 /// when it goes. Returns the loopback endpoint its components connect to.
 pub fn open_run_session(
     run_id: &str,
     listen: &[String],
     connect: Vec<String>,
+    access: &schemas::auth::Access,
 ) -> Result<(zenoh::Session, zenoh::liveliness::LivelinessToken, String), RunError> {
     let own = bus::free_loopback_endpoint()?;
     let mut all_listen = vec![own.clone()];
     all_listen.extend(listen.iter().cloned());
-    let session = bus::open(&Endpoints {
-        listen: all_listen,
-        connect,
-    })?;
+    let session = bus::open(
+        &Endpoints {
+            listen: all_listen,
+            connect,
+        },
+        access,
+    )?;
     let token = zenoh::Wait::wait(
         session
             .liveliness()
@@ -782,6 +805,13 @@ pub fn open_run_session(
         ))
     })?;
     Ok((session, token, own))
+}
+
+/// A timeout of the case as a `Duration` (case.rs caps them; `Duration::from_secs_f64`
+/// would panic on a negative, non-finite or huge one).
+fn timeout(key: &str, seconds: f64) -> Result<Duration, RunError> {
+    Duration::try_from_secs_f64(seconds)
+        .map_err(|e| RunError::Setup(format!("case key `{key}`: {seconds} s: {e}")))
 }
 
 pub fn case_dir(path: &Path) -> PathBuf {

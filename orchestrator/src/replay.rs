@@ -2,7 +2,7 @@
 //! run, and compare its replies with the recorded ones.
 
 use crate::launch;
-use crate::recorder::read_log;
+use crate::logread::LogReader;
 use schemas::bus::{self, RemoteComponent};
 use schemas::wire::{self, Reply, ReplyData, Request};
 use schemas::Value;
@@ -29,6 +29,8 @@ pub struct ReplayReport {
     pub differences: BTreeMap<String, Difference>,
     /// Replies where one side is an error and the other is not, or the errors differ.
     pub outcome_mismatches: Vec<String>,
+    /// How far a truncated log reaches (null when the log is complete).
+    pub truncated: Option<String>,
 }
 
 impl ReplayReport {
@@ -167,45 +169,46 @@ pub fn replay(
     command: Option<&str>,
     log_dir: &Path,
 ) -> Result<ReplayReport, String> {
-    let (messages, _complete) = read_log(log)?;
+    let mut log = LogReader::open(log).map_err(|e| e.to_string())?;
     let call_topic = format!("/{role}/call");
     let reply_topic = format!("/{role}/reply");
-    let mut replies: BTreeMap<u64, (Reply, Vec<u8>)> = BTreeMap::new();
-    let mut calls: Vec<(Request, Vec<u8>)> = Vec::new();
-    for m in &messages {
-        if m.topic == call_topic {
-            let r: Request =
-                wire::decode(&m.data).map_err(|e| format!("a recorded call is unreadable: {e}"))?;
-            calls.push((r, m.data.clone()));
-        } else if m.topic == reply_topic {
-            let r: Reply = wire::decode(&m.data)
-                .map_err(|e| format!("a recorded reply is unreadable: {e}"))?;
-            replies.insert(r.seq, (r, m.data.clone()));
+    let decode_call = |data: &[u8]| -> Result<Request, String> {
+        wire::decode(data).map_err(|e| format!("a recorded call is unreadable: {e}"))
+    };
+    // Up to the role's first call before starting anything: a log without one is an error.
+    let mut roles = std::collections::BTreeSet::new();
+    let first = loop {
+        match log.next_message() {
+            Some(m) if m.topic == call_topic => break m,
+            Some(m) => {
+                if let Some(r) = m.topic.strip_suffix("/call") {
+                    roles.insert(r.trim_start_matches('/').to_string());
+                }
+            }
+            None => {
+                let roles: Vec<String> = roles.into_iter().collect();
+                let cut = log
+                    .end()
+                    .and_then(|e| e.describe())
+                    .map(|d| format!("; {d}"))
+                    .unwrap_or_default();
+                return Err(format!(
+                    "the log has no calls to role `{role}` (roles in it: {}){cut}",
+                    roles.join(", ")
+                ));
+            }
         }
-    }
-    if calls.is_empty() {
-        let roles: Vec<String> = messages
-            .iter()
-            .filter_map(|m| {
-                m.topic
-                    .strip_suffix("/call")
-                    .map(|t| t.trim_start_matches('/').to_string())
-            })
-            .collect::<std::collections::BTreeSet<_>>()
-            .into_iter()
-            .collect();
-        return Err(format!(
-            "the log has no calls to role `{role}` (roles in it: {})",
-            roles.join(", ")
-        ));
-    }
+    };
+    let mut pending: Option<(Request, Vec<u8>)> = Some((decode_call(&first.data)?, first.data));
     let command: Option<Vec<String>> = match command {
         Some(c) => Some(shlex::split(c).ok_or_else(|| format!("cannot split the command `{c}`"))?),
         None => None,
     };
     let run_id = bus::new_run_id();
+    let access = crate::access::RunAccess::new(&run_id, &[role], &[])?;
     let (session, _token, own) =
-        crate::master::open_run_session(&run_id, &[], vec![]).map_err(|e| e.to_string())?;
+        crate::master::open_run_session(&run_id, &[], vec![], &access.session_access())
+            .map_err(|e| e.to_string())?;
     let connect = vec![own];
     std::fs::create_dir_all(log_dir).map_err(|e| e.to_string())?;
     let launch_cfg = command.map(|c| crate::case::Launch {
@@ -217,6 +220,7 @@ pub fn replay(
         launch_cfg.as_ref(),
         &run_id,
         &connect,
+        access.password(role).unwrap_or_default(),
         log_dir,
         Path::new("."),
     )?;
@@ -230,17 +234,40 @@ pub fn replay(
         role: role.into(),
         ..Default::default()
     };
-    for (request, bytes) in calls {
-        let Some((recorded, recorded_bytes)) = replies.get(&request.seq) else {
-            // The run stopped before this reply: nothing to compare against.
-            break;
+    // Calls are one at a time: each call of the role is followed by its reply, and only
+    // one call is held while the log is read on to that reply.
+    let mut last_sim_time = None;
+    while let Some(m) = log.next_message() {
+        if m.topic == call_topic {
+            if pending.is_some() {
+                // The run stopped waiting for that reply: nothing to compare against.
+                break;
+            }
+            pending = Some((decode_call(&m.data)?, m.data));
+            continue;
+        }
+        if m.topic != reply_topic {
+            continue;
+        }
+        let recorded: Reply =
+            wire::decode(&m.data).map_err(|e| format!("a recorded reply is unreadable: {e}"))?;
+        let Some((request, bytes)) = pending.take() else {
+            continue;
         };
+        if recorded.seq != request.seq {
+            return Err(format!(
+                "the log's reply number {} follows call number {} of `{role}`: the log is not a run's record",
+                recorded.seq, request.seq
+            ));
+        }
+        let recorded_bytes = m.data;
         let op = request.call.op();
         let fresh_bytes = proxy
             .call_bytes(op, bytes, request.sim_time, &mut |_| {})
             .map_err(|e| format!("call {} ({op}): {e}", request.seq))?;
         report.calls += 1;
-        if *recorded_bytes == fresh_bytes {
+        last_sim_time = Some(request.sim_time);
+        if recorded_bytes == fresh_bytes {
             report.identical_replies += 1;
             // Count the values compared, so the table shows what was checked.
             if let Some(ReplyData::Values { values }) = &recorded.ok {
@@ -252,8 +279,24 @@ pub fn replay(
         }
         let fresh: Reply =
             wire::decode(&fresh_bytes).map_err(|e| format!("an unreadable reply: {e}"))?;
-        compare(&mut report, request.seq, op, recorded, &fresh);
+        if fresh.seq != request.seq {
+            report.outcome_mismatches.push(format!(
+                "call {} ({op}): the reply carries sequence number {}",
+                request.seq, fresh.seq
+            ));
+        }
+        compare(&mut report, request.seq, op, &recorded, &fresh);
     }
+    report.truncated = log
+        .end()
+        .and_then(|e| e.describe())
+        .map(|d| match last_sim_time {
+            Some(t) => format!(
+                "{d}; {} calls replayed, the last sent at simulated t = {t} s",
+                report.calls
+            ),
+            None => format!("{d}; no call of `{role}` with its reply in it"),
+        });
     child.finish(Duration::from_secs(2));
     Ok(report)
 }
@@ -275,6 +318,9 @@ pub fn print_report(r: &ReplayReport) {
     }
     for m in &r.outcome_mismatches {
         println!("outcome differs: {m}");
+    }
+    if let Some(t) = &r.truncated {
+        println!("{t}");
     }
 }
 

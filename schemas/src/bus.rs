@@ -1,6 +1,7 @@
 //! The contract over zenoh: serve a [`Component`] as a queryable with a liveliness token,
 //! and call a remote one with timeouts.
 
+use crate::auth::Access;
 use crate::component::{Component, State};
 use crate::keys;
 use crate::model::{Model, ModelError};
@@ -59,9 +60,17 @@ pub struct Endpoints {
     pub connect: Vec<String>,
 }
 
+/// A zenoh configuration, with the password dictionary it names (a private temporary
+/// file that must exist until the session is open).
+pub struct BusConfig {
+    pub zenoh: zenoh::Config,
+    dictionary: Option<tempfile::TempDir>,
+}
+
 /// A zenoh configuration that keeps the session on the given endpoints: peer mode, no
-/// multicast scouting, no gossip, so nothing is announced or heard beyond them.
-pub fn config(endpoints: &Endpoints) -> Result<zenoh::Config, BusError> {
+/// multicast scouting, no gossip, so nothing is announced or heard beyond them; and the
+/// session authenticated as `access` says (crate::auth).
+pub fn config(endpoints: &Endpoints, access: &Access) -> Result<BusConfig, BusError> {
     let mut c = zenoh::Config::default();
     c.insert_json5("mode", r#""peer""#).map_err(z)?;
     c.insert_json5("scouting/multicast/enabled", "false")
@@ -73,14 +82,32 @@ pub fn config(endpoints: &Endpoints) -> Result<zenoh::Config, BusError> {
         .map_err(z)?;
     c.insert_json5("connect/endpoints", &list(&endpoints.connect))
         .map_err(z)?;
+    if !endpoints.connect.is_empty() {
+        // A session that cannot connect (refused credentials, nobody listening) fails to
+        // open with zenoh's reason, instead of retrying unseen for ever.
+        c.insert_json5("connect/exit_on_failure", "true")
+            .map_err(z)?;
+        c.insert_json5("connect/timeout_ms", "10000").map_err(z)?;
+    }
     // Large fields go through shared memory between processes on this machine.
     c.insert_json5("transport/shared_memory/enabled", "true")
         .map_err(z)?;
-    Ok(c)
+    let dictionary = crate::auth::apply(&mut c, access).map_err(BusError::Zenoh)?;
+    Ok(BusConfig {
+        zenoh: c,
+        dictionary,
+    })
 }
 
-pub fn open(endpoints: &Endpoints) -> Result<Session, BusError> {
-    zenoh::open(config(endpoints)?).wait().map_err(z)
+/// Open a session; the password dictionary is removed once zenoh has read it.
+pub fn open_config(config: BusConfig) -> Result<Session, BusError> {
+    let session = zenoh::open(config.zenoh).wait().map_err(z);
+    drop(config.dictionary);
+    session
+}
+
+pub fn open(endpoints: &Endpoints, access: &Access) -> Result<Session, BusError> {
+    open_config(config(endpoints, access)?)
 }
 
 /// A loopback TCP endpoint on a port that is free now. (zenoh's own query of the listening
@@ -180,7 +207,15 @@ pub fn component_main_with_args<M: Model + 'static>(
         }
         return ExitCode::SUCCESS;
     }
-    let session = match open(&parsed.endpoints) {
+    // The password comes from the environment, never the command line.
+    let access = match Access::component_from_env(&parsed.role) {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("{}: {e}", parsed.role);
+            return ExitCode::from(2);
+        }
+    };
+    let session = match open(&parsed.endpoints, &access) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("{}: cannot open the zenoh session: {e}", parsed.role);
@@ -218,8 +253,12 @@ pub const QUIET_LOG_FILTER: &str = "warn,zenoh=error,zenoh_transport=error,zenoh
 fn tracing_subscriber_init() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(QUIET_LOG_FILTER));
+    use std::io::IsTerminal;
+    // Colours only on a terminal: the orchestrator keeps a component's stderr in a file and
+    // quotes its tail in error messages.
     tracing_subscriber::fmt()
         .with_env_filter(filter)
+        .with_ansi(std::io::stderr().is_terminal())
         .with_writer(std::io::stderr)
         .try_init()
 }
@@ -231,8 +270,9 @@ struct ComponentArgs {
     describe: bool,
 }
 
-const COMPONENT_USAGE: &str = "usage: COMPONENT --run RUN [--role ROLE] [--connect ENDPOINT]... \
+const COMPONENT_USAGE: &str = "usage: DAM_BUS_PASSWORD=... COMPONENT --run RUN [--role ROLE] [--connect ENDPOINT]... \
 [--listen ENDPOINT]... | --describe\n\
+  DAM_BUS_PASSWORD   (environment) the role's password for this run, given by the orchestrator\n\
   --run RUN          run id: the component serves dam/RUN/ROLE/rpc\n\
   --role ROLE        role on the bus (default: the component's own)\n\
   --connect EP       zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447\n\
@@ -401,6 +441,20 @@ impl RemoteComponent {
             op: op.into(),
             message: e.to_string(),
         })?;
+        // Calls are one at a time: a reply for another call is no answer to this one. (An
+        // error with seq 0 is a component that could not read the call at all: its error
+        // says why.)
+        let unreadable_call = reply.seq == 0 && reply.error.is_some();
+        if reply.seq != self.seq && !unreadable_call {
+            return Err(BusError::BadReply {
+                role: self.role.clone(),
+                op: op.into(),
+                message: format!(
+                    "the reply carries sequence number {} but the call was number {}",
+                    reply.seq, self.seq
+                ),
+            });
+        }
         reply.into_result().map_err(|error| BusError::Remote {
             role: self.role.clone(),
             op: op.into(),

@@ -5,7 +5,8 @@
 //! - [`component`]: the state machine that wraps every model ([`Component`]);
 //! - [`wire`]: the versioned CBOR envelope (documented for other languages in `WIRE.md`);
 //! - [`keys`]: zenoh key expressions `dam/<run>/<role>/...`;
-//! - `bus` (feature `bus`): serve a component over zenoh, call a remote one.
+//! - `bus` (feature `bus`): serve a component over zenoh, call a remote one;
+//! - `auth` (feature `bus`): who may join a run's bus (zenoh authentication, access control).
 
 mod cbor;
 pub mod component;
@@ -14,6 +15,8 @@ pub mod model;
 pub mod value;
 pub mod wire;
 
+#[cfg(feature = "bus")]
+pub mod auth;
 #[cfg(feature = "bus")]
 pub mod bus;
 

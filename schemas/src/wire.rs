@@ -200,15 +200,34 @@ fn check_version<T: HasVersion>(
     }
 }
 
-/// The sequence number of a message that may not decode fully (to answer it anyway).
+/// The sequence number of a message that may not decode fully (to answer it anyway): the
+/// map is read entry by entry up to `seq`, so a message damaged after it still gives it.
 pub fn peek_seq(bytes: &[u8]) -> Option<u64> {
-    #[derive(Deserialize)]
-    struct SeqOnly {
-        seq: u64,
+    struct SeqOnly(Option<u64>);
+    struct SeqVisitor;
+    impl<'de> serde::de::Visitor<'de> for SeqVisitor {
+        type Value = SeqOnly;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a message map")
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<SeqOnly, A::Error> {
+            while let Some(key) = map.next_key::<String>()? {
+                if key == "seq" {
+                    return Ok(SeqOnly(map.next_value::<u64>().ok()));
+                }
+                map.next_value::<serde::de::IgnoredAny>()?;
+            }
+            Ok(SeqOnly(None))
+        }
+    }
+    impl<'de> Deserialize<'de> for SeqOnly {
+        fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            d.deserialize_map(SeqVisitor)
+        }
     }
     ciborium::from_reader::<SeqOnly, _>(bytes)
         .ok()
-        .map(|s| s.seq)
+        .and_then(|s| s.0)
 }
 
 pub trait HasVersion {

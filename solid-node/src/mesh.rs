@@ -17,6 +17,8 @@ pub enum MeshError {
     Triangulation(String),
     #[error("meshing produced no triangles")]
     Empty,
+    #[error("the dam polygon is not simple: {0}")]
+    NotSimple(String),
 }
 
 /// A triangle mesh: node positions [m] and counter-clockwise node-index triples.
@@ -133,6 +135,10 @@ pub fn mesh_polygon(polygon: &[[f64; 2]], target_triangles: usize) -> Result<Mes
     if !(area > 0.0) || polygon.iter().flatten().any(|v| !v.is_finite()) {
         return Err(MeshError::DegeneratePolygon(area));
     }
+    // spade panics ("Conflicting edge") on crossing constraint edges: refuse them first.
+    if let Some(defect) = simple_polygon_defect(polygon) {
+        return Err(MeshError::NotSimple(defect));
+    }
     let target = target_triangles.max(2) as f64;
     // Refinement leaves the mean area below the allowed maximum: start at twice the mean and
     // correct with the measured ratio (the count scales like 1 / max_area).
@@ -154,6 +160,64 @@ pub fn mesh_polygon(polygon: &[[f64; 2]], target_triangles: usize) -> Result<Mes
         max_area *= n / target;
     }
     best.ok_or(MeshError::Empty)
+}
+
+/// Why `polygon` (closed, either orientation) is not simple, or None when it is: a repeated
+/// vertex, two edges that cross or touch, or two consecutive edges that fold back on each
+/// other. O(n^2) in the vertices, which a dam section has tens of.
+pub fn simple_polygon_defect(polygon: &[[f64; 2]]) -> Option<String> {
+    let n = polygon.len();
+    let edge = |i: usize| (polygon[i], polygon[(i + 1) % n]);
+    // The sign of the turn a -> b -> c (positive: counter-clockwise).
+    let orient = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| signed_area(a, b, c).signum();
+    let on_segment = |p: [f64; 2], (a, b): ([f64; 2], [f64; 2])| {
+        orient(a, b, p) == 0.0
+            && p[0] >= a[0].min(b[0])
+            && p[0] <= a[0].max(b[0])
+            && p[1] >= a[1].min(b[1])
+            && p[1] <= a[1].max(b[1])
+    };
+    for i in 0..n {
+        for j in i + 1..n {
+            if polygon[i] == polygon[j] {
+                return Some(format!(
+                    "vertices {i} and {j} are the same point ({}, {})",
+                    polygon[i][0], polygon[i][1]
+                ));
+            }
+        }
+    }
+    for i in 0..n {
+        for j in i + 1..n {
+            let (a, b) = edge(i);
+            let (c, d) = edge(j);
+            let adjacent = j == i + 1 || (i == 0 && j == n - 1);
+            let meet = if adjacent {
+                // They share a vertex; they meet elsewhere only by folding back along it.
+                let (shared, p, q) = if j == i + 1 { (b, a, d) } else { (a, b, c) };
+                orient(p, shared, q) == 0.0
+                    && (p[0] - shared[0]) * (q[0] - shared[0])
+                        + (p[1] - shared[1]) * (q[1] - shared[1])
+                        > 0.0
+            } else {
+                let (o1, o2) = (orient(a, b, c), orient(a, b, d));
+                let (o3, o4) = (orient(c, d, a), orient(c, d, b));
+                (o1 * o2 < 0.0 && o3 * o4 < 0.0)
+                    || on_segment(c, (a, b))
+                    || on_segment(d, (a, b))
+                    || on_segment(a, (c, d))
+                    || on_segment(b, (c, d))
+            };
+            if meet {
+                return Some(format!(
+                    "its edges {i} (vertices {i}-{}) and {j} (vertices {j}-{}) cross or overlap",
+                    (i + 1) % n,
+                    (j + 1) % n
+                ));
+            }
+        }
+    }
+    None
 }
 
 fn refine_polygon(polygon: &[[f64; 2]], max_area: f64) -> Result<Mesh, MeshError> {
@@ -344,6 +408,31 @@ mod tests {
             triangles: tris,
         };
         assert!((again.area() - 0.75).abs() < 1e-3, "area {}", again.area());
+    }
+
+    /// A bow tie, a polygon folding back on an edge, a vertex touching an edge and a
+    /// repeated vertex are refused before spade sees them (it panics on crossing edges);
+    /// case A's section and a square in either orientation pass.
+    #[test]
+    fn polygons_that_are_not_simple_are_errors_not_panics() {
+        let bow_tie = [[0.0, 0.0], [2.0, 2.0], [2.0, 0.0], [0.0, 1.0]];
+        assert!(matches!(
+            mesh_polygon(&bow_tie, 100),
+            Err(MeshError::NotSimple(m)) if m.contains("edges 0") && m.contains("and 2")
+        ));
+        let folds = [[0.0, 0.0], [2.0, 0.0], [1.0, 0.0], [1.0, 1.0]];
+        assert!(simple_polygon_defect(&folds).is_some());
+        let touches = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [1.0, 0.0], [0.0, 2.0]];
+        assert!(simple_polygon_defect(&touches).is_some());
+        let repeated = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.5, 0.5]];
+        assert!(simple_polygon_defect(&repeated)
+            .unwrap()
+            .contains("same point"));
+        let square = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+        assert_eq!(simple_polygon_defect(&square), None);
+        let clockwise: Vec<[f64; 2]> = square.iter().rev().copied().collect();
+        assert_eq!(simple_polygon_defect(&clockwise), None);
+        assert_eq!(simple_polygon_defect(&case_a()), None);
     }
 
     #[test]

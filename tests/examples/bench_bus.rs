@@ -19,7 +19,8 @@
 //!
 //! The `ode-component` binary is looked up next to this example's target directory
 //! (`target/release/`), or taken from `$ODE_COMPONENT`. `BENCH_SHM=off` opens this side's
-//! session without shared memory, to see what zenoh's shared memory brings.
+//! session without shared memory, to see what zenoh's shared memory brings. `BENCH_AUTH=off`
+//! runs both sides without authentication and access control, to see what they cost.
 //!
 //! The rows `no bus: ...` time the same set and get with the component in this process,
 //! piece by piece: the CPU work of both ends without any transport.
@@ -259,17 +260,28 @@ fn bench_zenoh(field: &[f64]) -> Result<(Vec<Row>, Stats), BoxError> {
         listen: vec![endpoint.clone()],
         connect: vec![],
     };
+    let run = bus::new_run_id();
+    // BENCH_AUTH=off: neither side authenticates (what zenoh's authentication and access
+    // control cost); by default both do, as in a run.
+    let authenticated = !std::env::var("BENCH_AUTH").is_ok_and(|v| v == "off");
+    let run_access = orchestrator::access::RunAccess::new(&run, &["solid"], &[])?;
+    let access = if authenticated {
+        run_access.session_access()
+    } else {
+        println!("authentication OFF on both sides (BENCH_AUTH=off)");
+        schemas::auth::Access::Open
+    };
     // BENCH_SHM=off: this side without shared memory (a diagnosis of the transport).
     let session = if std::env::var("BENCH_SHM").is_ok_and(|v| v == "off") {
         println!("shared memory OFF on the caller's side (BENCH_SHM=off)");
-        let mut c = bus::config(&endpoints)?;
-        c.insert_json5("transport/shared_memory/enabled", "false")
+        let mut c = bus::config(&endpoints, &access)?;
+        c.zenoh
+            .insert_json5("transport/shared_memory/enabled", "false")
             .map_err(|e| format!("config: {e}"))?;
-        zenoh::open(c).wait().map_err(|e| format!("zenoh: {e}"))?
+        bus::open_config(c)?
     } else {
-        bus::open(&endpoints)?
+        bus::open(&endpoints, &access)?
     };
-    let run = bus::new_run_id();
     // The component exits when this token goes away, so a killed bench leaves no orphan.
     let _token = session
         .liveliness()
@@ -278,7 +290,16 @@ fn bench_zenoh(field: &[f64]) -> Result<(Vec<Row>, Stats), BoxError> {
         .map_err(|e| format!("liveliness token: {e}"))?;
 
     let bin = ode_component_bin()?;
-    let child = Command::new(&bin)
+    let mut command = Command::new(&bin);
+    if authenticated {
+        command.env(
+            schemas::auth::PASSWORD_ENV,
+            run_access.password("solid").unwrap_or_default(),
+        );
+    } else {
+        command.env(schemas::auth::INSECURE_ENV, "1");
+    }
+    let child = command
         .args(["--run", &run, "--role", "solid", "--connect", &endpoint])
         .stdin(Stdio::null())
         .stdout(Stdio::null())

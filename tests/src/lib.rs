@@ -34,6 +34,9 @@ pub struct OdeParams {
     pub crash_after_steps: Option<u64>,
 }
 
+/// Largest n (two fields of 8 bytes per entry: 1.6 GB).
+pub const MAX_ENTRIES: usize = 100_000_000;
+
 fn one() -> usize {
     1
 }
@@ -104,8 +107,12 @@ impl Model for OdeModel {
 
     fn instantiate(&mut self, params: &Params) -> Result<(), ModelError> {
         let p: OdeParams = params_into(params)?;
-        if p.n == 0 {
-            return Err(ModelError::BadParameter("n must be at least 1".into()));
+        // Two fields of n f64: a bound keeps an absurd n an error, not an aborted process.
+        if p.n == 0 || p.n > MAX_ENTRIES {
+            return Err(ModelError::BadParameter(format!(
+                "n must be in 1 ..= {MAX_ENTRIES}, got {}",
+                p.n
+            )));
         }
         self.x = Self::initial(&p);
         self.u = vec![0.0; p.n];

@@ -36,14 +36,22 @@ fn set_u(data: Vec<f64>) -> Call {
 #[test]
 fn bad_calls_get_clear_errors_and_the_component_stays_usable() {
     let endpoint = bus::free_loopback_endpoint().unwrap();
-    let session = bus::open(&Endpoints {
-        listen: vec![endpoint.clone()],
-        connect: vec![],
-    })
-    .unwrap();
     let run = bus::new_run_id();
+    let access = orchestrator::access::RunAccess::new(&run, &["solid"], &[]).unwrap();
+    let session = bus::open(
+        &Endpoints {
+            listen: vec![endpoint.clone()],
+            connect: vec![],
+        },
+        &access.session_access(),
+    )
+    .unwrap();
     let child = Command::new(ode_bin())
         .args(["--run", &run, "--role", "solid", "--connect", &endpoint])
+        .env(
+            schemas::auth::PASSWORD_ENV,
+            access.password("solid").unwrap(),
+        )
         .stdout(Stdio::null())
         .spawn()
         .unwrap();

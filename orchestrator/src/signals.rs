@@ -1,0 +1,34 @@
+//! SIGINT (Ctrl-C), SIGTERM and SIGHUP all stop a run the same way: the current coupling
+//! step ends, every output is written, and `summary.json` says "interrupted". A second
+//! signal stops at once.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, OnceLock};
+
+/// Exit status after a second signal: 128 + SIGINT, as a shell reports an interrupted job.
+pub const ABORT_STATUS: i32 = 130;
+
+static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+
+/// The process's one interruption flag, with the handler installed on first use (ctrlc's
+/// `termination` feature covers SIGINT, SIGTERM and SIGHUP with one handler).
+pub fn interrupt_flag() -> Arc<AtomicBool> {
+    FLAG.get_or_init(|| {
+        let interrupted = Arc::new(AtomicBool::new(false));
+        let flag = interrupted.clone();
+        let installed = ctrlc::set_handler(move || {
+            if flag.swap(true, Ordering::SeqCst) {
+                eprintln!("second interruption: stopping at once");
+                std::process::exit(ABORT_STATUS);
+            }
+            eprintln!(
+                "interrupted (Ctrl-C, SIGTERM or SIGHUP): finishing the current step, then writing the outputs (again to abort)"
+            );
+        });
+        if let Err(e) = installed {
+            eprintln!("warning: no handler for Ctrl-C/SIGTERM/SIGHUP: {e}");
+        }
+        interrupted
+    })
+    .clone()
+}
