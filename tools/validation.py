@@ -156,10 +156,12 @@ def failure_lines(summary_by_run):
     keys = [
         ("advance_of_failure_m", "B [m]"),
         ("failure_onset_s", "onset [s]"),
-        ("failure_end_s", "stopped [s]"),
+        ("failure_stopped_s", "stopped [s]"),
         ("failure_depth_m", "depth [m]"),
         ("failed_area_m2", "failed area [m2/m]"),
         ("toe_advance_m", "toe advance [m]"),
+        ("coupling.solid_fallbacks", "solid fallbacks"),
+        ("coupling.solid_halved_steps", "halved solid steps"),
         ("wall_time_s", "wall [s]"),
     ]
     rows = []
@@ -168,7 +170,9 @@ def failure_lines(summary_by_run):
             continue
         cells = []
         for k, _ in keys:
-            v = s.get(k, s.get("failure", {}).get(k) if isinstance(s.get("failure"), dict) else None)
+            v = s
+            for part in k.split("."):
+                v = v.get(part) if isinstance(v, dict) else None
             cells.append("-" if v is None else (f"{v:.3f}" if isinstance(v, float) else str(v)))
         rows.append(f"| {run_name} | " + " | ".join(cells) + " |")
     if not rows:

@@ -134,7 +134,18 @@ impl<'c> Master<'c> {
             .filter(|l| l.attach)
             .flat_map(|l| l.connect.clone())
             .collect();
-        let (session, token, own) = open_run_session(&run_id, &opts.listen, attach_connect)?;
+        let (started, attached): (Vec<&str>, Vec<&str>) = case
+            .roles()
+            .into_iter()
+            .partition(|r| !case.components.get(*r).is_some_and(|l| l.attach));
+        let access =
+            crate::access::RunAccess::new(&run_id, &started, &attached).map_err(RunError::Setup)?;
+        let (session, token, own) = open_run_session(
+            &run_id,
+            &opts.listen,
+            attach_connect,
+            &access.session_access(),
+        )?;
         let connect = vec![own];
         let log_dir = opts.out_dir.join("logs");
         std::fs::create_dir_all(&log_dir)
@@ -153,6 +164,7 @@ impl<'c> Master<'c> {
                         launch_cfg,
                         &run_id,
                         &connect,
+                        access.password(role).unwrap_or_default(),
                         &log_dir,
                         &opts.case_dir,
                     )
@@ -161,14 +173,14 @@ impl<'c> Master<'c> {
                 }
             };
             let mut proxy = RemoteComponent::new(&session, &run, role);
-            proxy.timeout = Duration::from_secs_f64(case.coupling.call_timeout_s);
-            proxy.step_timeout = Duration::from_secs_f64(case.coupling.step_timeout_s);
+            proxy.timeout = timeout("coupling.call_timeout_s", case.coupling.call_timeout_s)?;
+            proxy.step_timeout = timeout("coupling.step_timeout_s", case.coupling.step_timeout_s)?;
             if let Some(c) = &child {
                 proxy.set_death_probe(Box::new(c.death_probe()));
             }
             pending.push((role, proxy, child));
         }
-        let within = Duration::from_secs_f64(case.coupling.start_timeout_s);
+        let within = timeout("coupling.start_timeout_s", case.coupling.start_timeout_s)?;
         for (role, mut proxy, child) in pending {
             let info = proxy.wait_ready(within).map_err(|e| match (&child, e) {
                 (Some(c), BusError::Timeout { .. } | BusError::NoReply { .. }) => match c.death() {
@@ -715,14 +727,11 @@ impl<'c> Master<'c> {
                 "advance_of_failure",
                 "kinetic_energy",
                 "failed_anywhere",
-<<<<<<< HEAD
                 "failure_depth",
                 "failed_area",
                 "toe_advance",
                 "failed_nodes",
-=======
                 "fallbacks",
->>>>>>> solid
             ],
             _ => &[],
         };
@@ -765,16 +774,13 @@ impl<'c> Master<'c> {
             row.advance_of_failure = v.get("advance_of_failure").and_then(Value::as_f64);
             row.kinetic_energy = v.get("kinetic_energy").and_then(Value::as_f64);
             row.failed_anywhere = v.get("failed_anywhere").and_then(Value::as_f64);
-<<<<<<< HEAD
             row.failure_depth = v.get("failure_depth").and_then(Value::as_f64);
             row.failed_area = v.get("failed_area").and_then(Value::as_f64);
             row.toe_advance = v.get("toe_advance").and_then(Value::as_f64);
             row.failed_nodes = v.get("failed_nodes").and_then(Value::as_f64);
-=======
             if let Some(f) = v.get("fallbacks").and_then(Value::as_f64) {
                 self.report.solid_fallbacks += f as u64;
             }
->>>>>>> solid
             if frame {
                 frame_solid = self.frame_values("solid", &foxglove::SOLID_VARIABLES, &mut v);
             }
@@ -975,28 +981,39 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Summary {
             // Nothing left to resume.
             crate::checkpoint::remove(&opts.out_dir);
         }
-        Err((e, report)) => summary.fail(&e, report),
+        Err((e, report)) => {
+            summary.fail(&e, report);
+            if matches!(e, RunError::Interrupted(_)) {
+                summary.status = "interrupted".into();
+            }
+        }
     }
+    // A component's log tail may carry its terminal colours: summary.json holds text.
+    summary.error = summary.error.as_deref().map(crate::plain::plain_text);
     summary.wall_time_s =
         wall.elapsed().as_secs_f64() + opts.resume.as_ref().map_or(0.0, |c| c.wall_time_s);
     summary
 }
 
 /// The orchestrator's session of one run: listening on a free loopback port (plus `listen`),
-/// connected to `connect`, holding `dam/<run>/orchestrator/alive` so that its components exit
+/// connected to `connect`, authenticated and accepting as `access` says, holding `dam/<run>/orchestrator/alive` so that its components exit
 /// when it goes. Returns the loopback endpoint its components connect to.
 pub fn open_run_session(
     run_id: &str,
     listen: &[String],
     connect: Vec<String>,
+    access: &schemas::auth::Access,
 ) -> Result<(zenoh::Session, zenoh::liveliness::LivelinessToken, String), RunError> {
     let own = bus::free_loopback_endpoint()?;
     let mut all_listen = vec![own.clone()];
     all_listen.extend(listen.iter().cloned());
-    let session = bus::open(&Endpoints {
-        listen: all_listen,
-        connect,
-    })?;
+    let session = bus::open(
+        &Endpoints {
+            listen: all_listen,
+            connect,
+        },
+        access,
+    )?;
     let token = zenoh::Wait::wait(
         session
             .liveliness()
@@ -1008,6 +1025,13 @@ pub fn open_run_session(
         ))
     })?;
     Ok((session, token, own))
+}
+
+/// A timeout of the case as a `Duration` (case.rs caps them; `Duration::from_secs_f64`
+/// would panic on a negative, non-finite or huge one).
+fn timeout(key: &str, seconds: f64) -> Result<Duration, RunError> {
+    Duration::try_from_secs_f64(seconds)
+        .map_err(|e| RunError::Setup(format!("case key `{key}`: {seconds} s: {e}")))
 }
 
 pub fn case_dir(path: &Path) -> PathBuf {
