@@ -5,7 +5,7 @@ use crate::component::{FluidParams, InitialWater, InletParams, RigidDam, Sensor}
 use crate::grid::GridParams;
 
 /// Case A with the rockfill held rigid, cells of about `dx` metres, discharge `q_total`
-/// [m^3/s] for the whole flume (A1: 0.02546), and still water up to `initial_level` [m]
+/// [m^3/s] for the whole flume (A1: 0.02546), and still water up to `initial_level` \[m\]
 /// upstream of the dam's upstream toe to shorten the filling.
 pub fn case_a(
     dx: f64,
@@ -120,7 +120,7 @@ pub struct UncoupledRun {
     pub steady: bool,
     pub substeps: u64,
     pub wall_seconds: f64,
-    /// (x [m], bottom head [m]) at the sensors, mean over the last window (the
+    /// (x \[m\], bottom head \[m\]) at the sensors, mean over the last window (the
     /// instantaneous heads when no window completed).
     pub heads: Vec<(f64, f64)>,
 }

@@ -16,11 +16,11 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields)]
 pub struct Sensor {
     pub name: String,
-    /// Position along the flume [m].
+    /// Position along the flume \[m\].
     pub x: f64,
 }
 
-/// Inlet segment on the upstream wall [m].
+/// Inlet segment on the upstream wall \[m\].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InletParams {
@@ -38,7 +38,7 @@ impl Default for InletParams {
     }
 }
 
-/// Still water at the start: filled up to `level` upstream of `x_max` [m].
+/// Still water at the start: filled up to `level` upstream of `x_max` \[m\].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InitialWater {
@@ -51,9 +51,9 @@ pub struct InitialWater {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RigidDam {
-    /// Vertices (x, z) [m], either orientation.
+    /// Vertices (x, z) \[m\], either orientation.
     pub polygon: Vec<[f64; 2]>,
-    /// Porosity of the rockfill [1].
+    /// Porosity of the rockfill \[1\].
     #[serde(default = "default_rock_porosity")]
     pub porosity: f64,
     /// Sub-cell samples per direction.
@@ -110,7 +110,7 @@ pub struct FluidParams {
     /// g [m/s^2], default 9.81, acting along -z.
     #[serde(default = "default_gravity")]
     pub gravity: f64,
-    /// Flume width W [m], default 2.46: q = Q / W.
+    /// Flume width W \[m\], default 2.46: q = Q / W.
     #[serde(default = "default_width")]
     pub flume_width: f64,
     /// Hydrograph rows [t s, Q m^3/s] for the whole flume, piecewise linear; default no inflow.
@@ -118,7 +118,7 @@ pub struct FluidParams {
     pub hydrograph: Vec<[f64; 2]>,
     #[serde(default)]
     pub inlet: InletParams,
-    /// The upstream wall is a zero-pressure outflow above this height [m] (Case B).
+    /// The upstream wall is a zero-pressure outflow above this height \[m\] (Case B).
     #[serde(default)]
     pub left_outflow_above: Option<f64>,
     /// Resistance law: `{law = "ergun", d50 = 0.03504}` (default), `{law = "quadratic",
@@ -132,7 +132,7 @@ pub struct FluidParams {
     /// Courant number (pore velocity + sqrt(g dx)), default 0.4.
     #[serde(default = "default_cfl")]
     pub cfl: f64,
-    /// Largest internal sub-step [s], default 0.05.
+    /// Largest internal sub-step \[s\], default 0.05.
     #[serde(default = "default_max_substep")]
     pub max_substep: f64,
     /// A pore speed above this is a diverging step [m/s], default 20.

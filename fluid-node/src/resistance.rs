@@ -10,7 +10,7 @@ pub enum ResistanceLaw {
     /// Ergun coefficients from the porosity and the grain size (the default):
     /// `k = n^3 D50^2 / (150 (1 - n)^2)`, `D = mu/k u + 1.75/sqrt(150) rho/(sqrt(k) n^1.5) |u| u`.
     Ergun {
-        /// Mean grain size D50 [m].
+        /// Mean grain size D50 \[m\].
         #[serde(default = "default_d50")]
         d50: f64,
     },
@@ -25,7 +25,7 @@ pub enum ResistanceLaw {
     None,
 }
 
-/// D50 of the reference rockfill [m] (docs/MODEL.md section 5).
+/// D50 of the reference rockfill \[m\] (docs/MODEL.md section 5).
 pub fn default_d50() -> f64 {
     0.03504
 }

@@ -383,7 +383,9 @@ fn dam_break_front_is_grid_converged_at_20_cells_per_a() {
     // The lead over Martin & Moyce is not discretisation error: the fronts at 20 and 40
     // cells per a agree within 1% for T >= 1.4 (measured 0.5%), while both lead the data
     // by 10-20%; at 10 cells per a the front is within 3% of the 40-cell one.
-    let runs: Vec<(usize, Vec<(f64, f64, f64)>)> = [10, 20, 40]
+    // (cells per a, [(T, Z, reference Z)])
+    type Fronts = Vec<(f64, f64, f64)>;
+    let runs: Vec<(usize, Fronts)> = [10, 20, 40]
         .into_iter()
         .map(|c| (c, dam_break(c)))
         .collect();

@@ -104,7 +104,7 @@ fn case(name: &str, grid: Grid, mesh: SolidMesh, runs: usize) {
     // The component, as a coupling step uses it: nodes moved (same version), porosity, fluid
     // fields in, the three nodal fields out.
     let mut mapper = Mapper::new();
-    let params = serde_json::json!({ "grid": grid, "solid_porosity": 0.41 });
+    let params = serde_json::json!({ "grid": schemas::grid::GridParams::from(&grid), "solid_porosity": 0.41 });
     mapper.instantiate(&params).unwrap();
     let tri = Value::Indices(IndexField {
         location: Location::SolidTriangles,

@@ -168,7 +168,7 @@ impl Polygon {
         Ok(())
     }
 
-    /// Signed area [m2] (positive counter-clockwise) and centroid [m], by a fan from the
+    /// Signed area \[m2\] (positive counter-clockwise) and centroid \[m\], by a fan from the
     /// first vertex in coordinates relative to it (keeps the cancellation small).
     pub fn area_and_centroid(&self) -> (f64, [f64; 2]) {
         if self.is_empty() {

@@ -37,7 +37,7 @@ pub struct MapperParams {
     /// Fixed impermeable rectangles (shared parameter); none by default.
     #[serde(default)]
     pub obstacles: Vec<Obstacle>,
-    /// Porosity n_r of the rockfill [1], in [0, 1). Default 0.41.
+    /// Porosity n_r of the rockfill \[1\], in [0, 1). Default 0.41.
     #[serde(default = "default_solid_porosity")]
     pub solid_porosity: f64,
 }

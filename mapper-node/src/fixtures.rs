@@ -100,7 +100,7 @@ pub fn jittered_rectangle(
 }
 
 /// The Case A dam section: a trapezoid with its base from `toe_up` to `toe_down` at z = 0 and
-/// its crest from `crest_up` to `crest_down` at z = `height` [m], in `2 mx mz` triangles of
+/// its crest from `crest_up` to `crest_down` at z = `height` \[m\], in `2 mx mz` triangles of
 /// `(mx + 1) (mz + 1)` nodes. Its area is `height (toe_down - toe_up + crest_down - crest_up) / 2`.
 #[allow(clippy::too_many_arguments)]
 pub fn dam_section(

@@ -110,7 +110,7 @@ fn axis(s: f64, n: usize) -> (usize, usize, f64) {
     (i0 as usize, i0 as usize + 1, s - i0)
 }
 
-/// The bilinear stencil of point `p` [m].
+/// The bilinear stencil of point `p` \[m\].
 pub fn node_weights(grid: &Grid, p: [f64; 2], blocked: &[bool]) -> Placement {
     let (dx, dz) = (grid.spacing[0], grid.spacing[1]);
     let sx = (p[0] - grid.origin[0]) / dx;

@@ -33,7 +33,7 @@ impl SolidMesh {
         self.version
     }
 
-    /// Node positions [m], (x, z) interleaved.
+    /// Node positions \[m\], (x, z) interleaved.
     pub fn nodes(&self) -> &[f64] {
         &self.nodes
     }
@@ -61,7 +61,7 @@ impl SolidMesh {
         [ix[0] as usize, ix[1] as usize, ix[2] as usize]
     }
 
-    /// Vertex positions of triangle `t` [m].
+    /// Vertex positions of triangle `t` \[m\].
     pub fn triangle(&self, t: usize) -> [[f64; 2]; 3] {
         let [a, b, c] = self.triangle_nodes(t);
         [self.node(a), self.node(b), self.node(c)]

@@ -6,7 +6,7 @@ use crate::error::MapError;
 use crate::grid::Grid;
 use serde::{Deserialize, Serialize};
 
-/// An impermeable fixed rectangle [m].
+/// An impermeable fixed rectangle \[m\].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Obstacle {

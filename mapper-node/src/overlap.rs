@@ -18,9 +18,9 @@ pub struct Overlaps {
     /// Nodes of the mesh and cells of the grid the pieces were built on.
     nodes: usize,
     cells: usize,
-    /// Total area of the triangles [m2].
+    /// Total area of the triangles \[m2\].
     pub solid_area: f64,
-    /// Area of the triangles that lie entirely inside the grid [m2], and the sum of their
+    /// Area of the triangles that lie entirely inside the grid \[m2\], and the sum of their
     /// pieces: equal to round-off when the clipping is right.
     pub inside_area: f64,
     pub inside_piece_area: f64,
@@ -91,7 +91,7 @@ impl Overlaps {
         self.chunks.iter().map(|c| c.cell.len()).sum()
     }
 
-    /// Solid area in each cell [m2] (the raw sum of pieces: above the cell area only where
+    /// Solid area in each cell \[m2\] (the raw sum of pieces: above the cell area only where
     /// triangles overlap each other).
     pub fn covered_area_per_cell(&self, cells: usize) -> Vec<f64> {
         let mut covered = Vec::new();

@@ -19,7 +19,7 @@ pub enum CaseError {
     Invalid { key: String, message: String },
 }
 
-/// Longest timeout a case may set [s]: one day. A wait longer than that is a mistake (a
+/// Longest timeout a case may set \[s\]: one day. A wait longer than that is a mistake (a
 /// `do_step` of the cases takes well under a second), and beyond about 1.8e19 s the wait
 /// cannot even be represented (`std::time::Duration`).
 pub const MAX_TIMEOUT_S: f64 = 86_400.0;
@@ -67,25 +67,25 @@ pub struct CaseInfo {
     pub name: String,
     #[serde(default)]
     pub description: String,
-    /// [s]
+    /// \[s\]
     #[serde(default)]
     pub start_time: f64,
-    /// [s]
+    /// \[s\]
     pub end_time: f64,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Coupling {
-    /// Solid (coupling) step dt_s [s].
+    /// Solid (coupling) step dt_s \[s\].
     pub solid_dt: f64,
     /// Fluid steps per solid step R; dt_f = dt_s / R.
     pub ratio: u32,
-    /// Longest wait for one `do_step` reply [s].
+    /// Longest wait for one `do_step` reply \[s\].
     pub step_timeout_s: f64,
-    /// Longest wait for any other reply [s].
+    /// Longest wait for any other reply \[s\].
     pub call_timeout_s: f64,
-    /// Longest wait for a component to appear on the bus [s].
+    /// Longest wait for a component to appear on the bus \[s\].
     pub start_timeout_s: f64,
 }
 
@@ -106,12 +106,12 @@ impl Default for Coupling {
 #[serde(deny_unknown_fields, default)]
 pub struct Steady {
     pub enabled: bool,
-    /// Earliest time a run may be declared steady [s].
+    /// Earliest time a run may be declared steady \[s\].
     pub min_time_s: f64,
-    /// The sensor heads, water balance and kinetic energy are compared over this window [s].
+    /// The sensor heads, water balance and kinetic energy are compared over this window \[s\].
     pub window_s: f64,
     /// Largest drift of any sensor head over the window, beyond twice the drift's standard
-    /// error from the head's fluctuation [m] (`outputs::Report::is_steady`).
+    /// error from the head's fluctuation \[m\] (`outputs::Report::is_steady`).
     pub head_tolerance_m: f64,
     /// Largest |inflow rate - outflow rate| / inflow rate over the window.
     pub flow_tolerance: f64,
@@ -125,7 +125,7 @@ pub struct Steady {
     /// 6e-7 J/m, to 2.1e-6 and 4.4e-6 J/m over two 10 s windows, under `kinetic_energy_j`.
     /// The cases' steady stops had 1.00 to 1.05.
     pub kinetic_energy_growth: f64,
-    /// Largest change of the advance of failure B over the window [m]; 0: B must not
+    /// Largest change of the advance of failure B over the window \[m\]; 0: B must not
     /// change. A failure still advancing is no steady state, however quietly it creeps: A1
     /// with a 37.5 Pa cohesion ravelled from 0.13 to 0.34 m over 35 s with the solid's
     /// kinetic energy at 1e-6 to 3e-6 J/m, under `kinetic_energy_j` and not growing.
@@ -153,10 +153,10 @@ pub struct Output {
     /// Write VTK fields every this many seconds of simulated time (0: only at the end).
     pub vtk_every_s: f64,
     /// Write the derived Foxglove channels (`/foxglove/fluid`, `/foxglove/solid`) every this
-    /// many seconds of simulated time [s]; 0: every coupling step. The first and the last
+    /// many seconds of simulated time \[s\]; 0: every coupling step. The first and the last
     /// state of a run are always written.
     pub foxglove_every_s: f64,
-    /// Save a checkpoint every this many seconds of simulated time [s] (0: none), that
+    /// Save a checkpoint every this many seconds of simulated time \[s\] (0: none), that
     /// `run --resume` continues from. 5 s: B2a.3, the slowest case, takes up to 70 s of
     /// wall time per simulated second, so a crash loses at most about 6 minutes.
     pub checkpoint_every_s: f64,
@@ -176,9 +176,9 @@ impl Default for Output {
 #[serde(deny_unknown_fields)]
 pub struct Sensor {
     pub name: String,
-    /// [m]
+    /// \[m\]
     pub x: f64,
-    /// Published steady head, drawn in the plots when given [m].
+    /// Published steady head, drawn in the plots when given \[m\].
     #[serde(default)]
     pub reference_head: Option<f64>,
     /// One of the sensors the publication reports (docs/CASES.md); `orchestrator table` and

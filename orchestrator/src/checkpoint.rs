@@ -68,11 +68,11 @@ pub struct Checkpoint {
     pub components: BTreeMap<String, ComponentIdentity>,
     /// 1 for the run's first checkpoint, then 2, ...; the log's marker carries it.
     pub number: u64,
-    /// Simulated time of the checkpoint: the end of a coupling step [s].
+    /// Simulated time of the checkpoint: the end of a coupling step \[s\].
     pub sim_time: f64,
     /// The coupling step the loop continues with (0 is the first).
     pub next_step: u64,
-    /// Wall time of the run up to the checkpoint [s] (the resumed run adds its own).
+    /// Wall time of the run up to the checkpoint \[s\] (the resumed run adds its own).
     pub wall_time_s: f64,
     /// Each role's `get_state` bytes.
     pub states: BTreeMap<String, serde_bytes::ByteBuf>,

@@ -41,7 +41,7 @@ pub enum ExportError {
 /// What was written.
 #[derive(Debug, Default, serde::Serialize)]
 pub struct Exported {
-    /// (simulated time [s], file) of each fluid frame.
+    /// (simulated time \[s\], file) of each fluid frame.
     pub fluid: Vec<(f64, String)>,
     pub solid: Vec<(f64, String)>,
 }

@@ -23,9 +23,9 @@ pub const FAILED: RGBColor = RGBColor(230, 0, 0);
 const WATER: RGBColor = RGBColor(30, 110, 230);
 const FREE_SURFACE: RGBColor = RGBColor(0, 40, 150);
 const POROUS: RGBColor = RGBColor(236, 226, 200);
-/// Width of a map [px]; the height follows from the section's proportions.
+/// Width of a map \[px\]; the height follows from the section's proportions.
 pub const WIDTH: u32 = 1200;
-/// Width of an animation frame [px].
+/// Width of an animation frame \[px\].
 pub const GIF_WIDTH: u32 = 800;
 
 /// The font of the PNG and GIF text (DejaVu Sans, `assets/fonts`, Bitstream Vera licence),
@@ -43,18 +43,18 @@ pub fn register_fonts() {
 /// What one map is drawn from.
 pub struct MapFrame<'a> {
     pub case: &'a str,
-    /// Simulated time [s].
+    /// Simulated time \[s\].
     pub time: f64,
     pub grid: Option<&'a GridSpec>,
     /// Fluid cell fields: `porosity`, `wet_fraction` (others are not drawn).
     pub fluid: &'a BTreeMap<String, Value>,
     /// Solid fields: `nodes`, `triangles`, `displacement`.
     pub solid: &'a BTreeMap<String, Value>,
-    /// [m]
+    /// \[m\]
     pub failure_threshold: f64,
-    /// The initial downstream toe [m], when the solid has one.
+    /// The initial downstream toe \[m\], when the solid has one.
     pub x_toe: Option<f64>,
-    /// B at this time [m].
+    /// B at this time \[m\].
     pub advance_of_failure: Option<f64>,
 }
 
@@ -180,7 +180,7 @@ fn view(frame: &MapFrame<'_>, m: Option<&Mesh<'_>>) -> ((f64, f64), (f64, f64)) 
     (x, z)
 }
 
-/// Image size [px] for a map `width` wide: the plot keeps one scale on both axes.
+/// Image size \[px\] for a map `width` wide: the plot keeps one scale on both axes.
 pub fn image_size(frame: &MapFrame<'_>, width: u32) -> (u32, u32) {
     let m = mesh(frame.solid);
     let ((x0, x1), (z0, z1)) = view(frame, m.as_ref());
@@ -344,12 +344,7 @@ pub fn draw<DB: DrawingBackend>(
         for (a, b) in boundary_edges(m.triangles) {
             let (p, q) = (m.initial[a as usize], m.initial[b as usize]);
             chart
-                .draw_series(DashedLineSeries::new(
-                    [p, q],
-                    4,
-                    3,
-                    BLACK.stroke_width(1).into(),
-                ))
+                .draw_series(DashedLineSeries::new([p, q], 4, 3, BLACK.stroke_width(1)))
                 .map_err(err)?;
         }
         let radius = (width / 300).max(2) as i32;
@@ -519,11 +514,11 @@ fn contour(f: &[f64], g: &GridSpec, level: f64) -> Vec<((f64, f64), (f64, f64))>
     out
 }
 
+/// RGB pixels (8-bit rows, top first), the image's (width, height) \[px\], and what was drawn.
+pub type Rendered = (Vec<u8>, (u32, u32), Drawn);
+
 /// The map as RGB pixels, `width` wide.
-pub fn render_rgb(
-    frame: &MapFrame<'_>,
-    width: u32,
-) -> Result<(Vec<u8>, (u32, u32), Drawn), String> {
+pub fn render_rgb(frame: &MapFrame<'_>, width: u32) -> Result<Rendered, String> {
     let size = image_size(frame, width);
     let mut buf = vec![0u8; (size.0 * size.1 * 3) as usize];
     let drawn = {
@@ -629,7 +624,7 @@ pub struct MapWriter {
     thread: Option<std::thread::JoinHandle<Result<(), String>>>,
 }
 
-/// Simulated time between two frames of the animation [s].
+/// Simulated time between two frames of the animation \[s\].
 pub const GIF_EVERY_S: f64 = 1.0;
 
 /// What the map writer needs of the case.
@@ -640,7 +635,7 @@ pub struct MapSettings {
     pub grid: Option<GridSpec>,
     pub failure_threshold: f64,
     pub x_toe: Option<f64>,
-    /// Ends of the discharge steps [s].
+    /// Ends of the discharge steps \[s\].
     pub step_ends: Vec<f64>,
 }
 

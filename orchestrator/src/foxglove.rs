@@ -19,8 +19,8 @@ pub const SOLID_TOPIC: &str = "/foxglove/solid";
 /// The frame both channels are drawn in.
 pub const FRAME_ID: &str = "flume";
 
-/// The fluid fields a frame carries, in this order, as 32-bit floats: water pressure [Pa],
-/// porosity n [1], wet fraction f [1], magnitude of the (Darcy) velocity [m/s]. A field the
+/// The fluid fields a frame carries, in this order, as 32-bit floats: water pressure \[Pa\],
+/// porosity n \[1\], wet fraction f \[1\], magnitude of the (Darcy) velocity [m/s]. A field the
 /// run does not have is left out of `fields`.
 pub const GRID_LAYERS: [&str; 4] = ["pressure", "porosity", "wet_fraction", "velocity_magnitude"];
 
@@ -55,7 +55,7 @@ pub fn scene_schema() -> String {
     )
 }
 
-/// `{sec, nsec}` of a simulated time [s] (the messages carry simulated time; the log time
+/// `{sec, nsec}` of a simulated time \[s\] (the messages carry simulated time; the log time
 /// of a message is the wall-clock moment it was written, as for every channel).
 pub fn timestamp(t: f64) -> serde_json::Value {
     let t = if t.is_finite() { t.max(0.0) } else { 0.0 };
@@ -139,7 +139,7 @@ pub fn fluid_grid(
     }))
 }
 
-/// Colour of a node displaced by `d` [m]: rock grey-brown at rest, red at and beyond the
+/// Colour of a node displaced by `d` \[m\]: rock grey-brown at rest, red at and beyond the
 /// failure threshold (a node counts as failed there, docs/MODEL.md section 4), linear between.
 pub fn displacement_colour(d: f64, failure_threshold: f64) -> [f64; 4] {
     let s = if failure_threshold > 0.0 {
@@ -153,7 +153,7 @@ pub fn displacement_colour(d: f64, failure_threshold: f64) -> [f64; 4] {
 
 /// A `foxglove.SceneUpdate` with the rockfill mesh at simulated time `t`: one entity
 /// `rockfill`, one indexed triangle list, vertices coloured by the magnitude of their
-/// displacement against `failure_threshold` [m]. None without nodes and triangles.
+/// displacement against `failure_threshold` \[m\]. None without nodes and triangles.
 pub fn solid_scene(
     t: f64,
     fields: &BTreeMap<String, Value>,

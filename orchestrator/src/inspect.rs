@@ -23,7 +23,7 @@ pub struct Inspection {
     /// Fewest and most fluid steps between two solid steps (they are equal in a sound run).
     pub ratio_min: Option<u64>,
     pub ratio_max: Option<u64>,
-    /// Wall-clock span of the log [s].
+    /// Wall-clock span of the log \[s\].
     pub time_span_s: f64,
     pub sim_time_start_s: Option<f64>,
     pub sim_time_end_s: Option<f64>,

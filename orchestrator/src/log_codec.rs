@@ -26,7 +26,7 @@ pub const MESSAGE_ENCODING: &str = "dam-compact-cbor";
 pub const FORMAT_VERSION: u8 = 1;
 /// First byte of a message stored whole (one the encoder's CBOR walker does not read).
 pub const STORED_WHOLE: u8 = 0;
-/// Byte strings at least this long are taken out of the message [bytes].
+/// Byte strings at least this long are taken out of the message \[bytes\].
 pub const MIN_EXTRACTED: u64 = 64;
 /// How many of the log's latest large byte strings a copy may refer to.
 pub const HISTORY: usize = 32;

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 /// The MCAP magic that starts (and ends) every MCAP file.
 const MCAP_MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
-/// Largest record accepted [bytes]: far above the project's largest message (a fine fluid
+/// Largest record accepted \[bytes\]: far above the project's largest message (a fine fluid
 /// field, tens of MB), low enough that a corrupt length cannot claim the machine's memory.
 pub const RECORD_LENGTH_LIMIT: usize = 1 << 30;
 

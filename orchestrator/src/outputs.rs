@@ -19,8 +19,8 @@ pub struct Row {
     pub kinetic_energy: Option<f64>,
     /// B from the highest failed node, connected to the toe's failed region or not.
     pub failed_anywhere: Option<f64>,
-    /// The failure's own measurements (the solid's `failure_depth` [m], `failed_area`
-    /// [m2/m], `toe_advance` [m], `failed_nodes`).
+    /// The failure's own measurements (the solid's `failure_depth` \[m\], `failed_area`
+    /// [m2/m], `toe_advance` \[m\], `failed_nodes`).
     pub failure_depth: Option<f64>,
     pub failed_area: Option<f64>,
     pub toe_advance: Option<f64>,
@@ -84,13 +84,13 @@ pub struct Report {
     pub solid_halved_steps: u64,
     pub steady: bool,
     pub end_fields: Option<EndFields>,
-    /// The window of the steady-state test [s]: the summary's mean heads are over it.
+    /// The window of the steady-state test \[s\]: the summary's mean heads are over it.
     pub head_window_s: f64,
-    /// The case's hydrograph, rows (time [s], Q [m3/s]) for the whole flume, piecewise linear.
+    /// The case's hydrograph, rows (time \[s\], Q [m3/s]) for the whole flume, piecewise linear.
     pub hydrograph: Vec<(f64, f64)>,
-    /// Displacement at which a solid node counts as failed [m] (the failure map's).
+    /// Displacement at which a solid node counts as failed \[m\] (the failure map's).
     pub failure_threshold: f64,
-    /// The solid's initial downstream toe [m], where B is measured from.
+    /// The solid's initial downstream toe \[m\], where B is measured from.
     pub x_toe: Option<f64>,
 }
 
@@ -296,7 +296,7 @@ impl Report {
     }
 }
 
-/// The solid's `failure_threshold` when the case does not set it [m] (solid-node's default).
+/// The solid's `failure_threshold` when the case does not set it \[m\] (solid-node's default).
 pub const DEFAULT_FAILURE_THRESHOLD: f64 = 0.03;
 
 /// A number of the case's `[solid]` section.
@@ -307,7 +307,7 @@ fn solid_number(case: &Case, key: &str) -> Option<f64> {
         .and_then(crate::table::toml_number)
 }
 
-/// The solid's `x_toe` [m], the initial downstream toe.
+/// The solid's `x_toe` \[m\], the initial downstream toe.
 pub fn x_toe(case: &Case) -> Option<f64> {
     solid_number(case, "x_toe")
 }
@@ -370,7 +370,7 @@ pub fn discharge_at(hydrograph: &[(f64, f64)], t: f64) -> Option<f64> {
 /// The bottom head profile at the end of a discharge step (or of the run).
 #[derive(Debug, Clone, PartialEq)]
 pub struct StepProfile {
-    /// End of the step [s].
+    /// End of the step \[s\].
     pub time: f64,
     /// Discharge at `time`, whole flume [m3/s]; None when the case gives no hydrograph.
     pub discharge: Option<f64>,
@@ -423,13 +423,13 @@ impl Report {
 /// A sensor head over a window: its mean, fluctuation, and least-squares linear trend.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct HeadTrend {
-    /// Mean over the window [m]: the steady head a piezometer would read.
+    /// Mean over the window \[m\]: the steady head a piezometer would read.
     pub mean_m: f64,
-    /// Standard deviation of the samples about the trend line [m].
+    /// Standard deviation of the samples about the trend line \[m\].
     pub fluctuation_m: f64,
-    /// Change of the trend line over the window (slope times window) [m].
+    /// Change of the trend line over the window (slope times window) \[m\].
     pub drift_m: f64,
-    /// Standard error of `drift_m` [m]. The samples are correlated (one per coupling step,
+    /// Standard error of `drift_m` \[m\]. The samples are correlated (one per coupling step,
     /// far closer than the fluctuations' time scale), so the count of independent samples
     /// is taken from the lag-one autocorrelation r of the residuals: n (1 - r) / (1 + r).
     pub drift_error_m: f64,
@@ -503,13 +503,13 @@ pub struct WaterBalance {
 pub struct SensorHead {
     pub name: String,
     pub x_m: f64,
-    /// The head of the last row [m].
+    /// The head of the last row \[m\].
     pub head_m: Option<f64>,
-    /// Mean head over the last `head_window_s` of the run [m]: the steady head reported in
+    /// Mean head over the last `head_window_s` of the run \[m\]: the steady head reported in
     /// tables (a single sample of a head that fluctuates is not). None for a run shorter
     /// than the window.
     pub head_mean_m: Option<f64>,
-    /// Standard deviation of the head about its trend over that window [m].
+    /// Standard deviation of the head about its trend over that window \[m\].
     pub head_fluctuation_m: Option<f64>,
 }
 
@@ -526,20 +526,20 @@ pub struct Summary {
     pub coupling: CouplingSummary,
     pub water_balance: WaterBalance,
     pub advance_of_failure_m: Option<f64>,
-    /// The first time B > 0 [s]: when the failure began. None for a run without a failure
+    /// The first time B > 0 \[s\]: when the failure began. None for a run without a failure
     /// (or without a solid that reports one).
     pub failure_onset_s: Option<f64>,
     /// The failure's measurements at the end (the last row): depth normal to the initial
-    /// face [m], area that moved [m2/m], the toe's runout [m].
+    /// face \[m\], area that moved [m2/m], the toe's runout \[m\].
     pub failure_depth_m: Option<f64>,
     pub failed_area_m2: Option<f64>,
     pub toe_advance_m: Option<f64>,
-    /// When the failure stopped [s]: the time of the last row at which B or the number of
+    /// When the failure stopped \[s\]: the time of the last row at which B or the number of
     /// failed nodes changed, if they did not change again until the end; None without a
     /// failure or when they still changed at the last row (the failure had not stopped).
     pub failure_stopped_s: Option<f64>,
     pub sensors: Vec<SensorHead>,
-    /// The window of `head_mean_m` and `head_fluctuation_m` [s].
+    /// The window of `head_mean_m` and `head_fluctuation_m` \[s\].
     pub head_window_s: f64,
     /// Largest kinetic energy of the solid over that window, ending at the last row [J/m]:
     /// how firmly the body rests where the run stopped (`[steady] kinetic_energy_j`).

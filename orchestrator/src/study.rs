@@ -56,13 +56,13 @@ pub enum Named {
     /// n of the rockfill: `mapper.solid_porosity`, `solid.material.porosity`, and the fluid's
     /// `rigid_dam.porosity` when the fluid section has a rigid dam.
     Porosity,
-    /// D50 of the Ergun law [m]: `fluid.resistance.d50`.
+    /// D50 of the Ergun law \[m\]: `fluid.resistance.d50`.
     D50,
-    /// phi' [degree]: `solid.material.friction_angle_deg`.
+    /// phi' \[degree\]: `solid.material.friction_angle_deg`.
     Phi,
-    /// The regularisation m [s]: `solid.material.m`.
+    /// The regularisation m \[s\]: `solid.material.m`.
     M,
-    /// The fluid cell size dx [m]: `grid.nx`, `grid.nz` from the grid's extent, and
+    /// The fluid cell size dx \[m\]: `grid.nx`, `grid.nz` from the grid's extent, and
     /// `solid.target_triangles` scaled by (0.02 / dx)^2 (the cases' 2 cm reference).
     Resolution,
 }
@@ -75,7 +75,7 @@ pub const NAMED: [(&str, Named); 5] = [
     ("resolution", Named::Resolution),
 ];
 
-/// The cell size the case files' `target_triangles` go with [m] (2 cm cells, docs/CASES.md).
+/// The cell size the case files' `target_triangles` go with \[m\] (2 cm cells, docs/CASES.md).
 pub const REFERENCE_CELL_M: f64 = 0.02;
 
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -149,9 +149,9 @@ pub struct RunRow {
     pub status: String,
     pub stop: Option<Stop>,
     pub sim_time_s: Option<f64>,
-    /// B [m]; None for a run without a solid that reports it.
+    /// B \[m\]; None for a run without a solid that reports it.
     pub advance_of_failure_m: Option<f64>,
-    /// The case's table sensors and their steady head (mean over the last window) [m].
+    /// The case's table sensors and their steady head (mean over the last window) \[m\].
     pub heads: Vec<(String, Option<f64>)>,
     pub water_balance_error: Option<f64>,
     pub fluid_steps: Option<u64>,

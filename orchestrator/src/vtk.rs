@@ -51,7 +51,7 @@ pub fn write_text(path: &Path, text: &str) -> Result<(), VtkError> {
     })
 }
 
-/// A ParaView collection (`.pvd`) of `files` (time [s], file name beside the collection).
+/// A ParaView collection (`.pvd`) of `files` (time \[s\], file name beside the collection).
 pub fn write_collection(path: &Path, files: &[(f64, String)]) -> Result<(), VtkError> {
     collection(path, files).map_err(|source| VtkError::Io {
         path: path.display().to_string(),

@@ -24,11 +24,11 @@ pub const MAX_CELLS: usize = 50_000_000;
 /// parameter, [`GridParams::to_grid`]): `spacing = (upper - origin) / cells` per axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Grid<const D: usize> {
-    /// Lower corner [m].
+    /// Lower corner \[m\].
     pub origin: [f64; D],
-    /// Upper corner as given [m] (`origin + cells * spacing` up to round-off).
+    /// Upper corner as given \[m\] (`origin + cells * spacing` up to round-off).
     pub upper: [f64; D],
-    /// Cell size along each axis [m].
+    /// Cell size along each axis \[m\].
     pub spacing: [f64; D],
     /// Number of cells along each axis.
     pub cells: [usize; D],
@@ -69,7 +69,7 @@ impl<const D: usize> Grid<D> {
             });
         }
         let count = cells.iter().try_fold(1usize, |n, &c| n.checked_mul(c));
-        if !count.is_some_and(|n| n <= MAX_CELLS) {
+        if count.is_none_or(|n| n > MAX_CELLS) {
             return Err(GridError::TooLarge(
                 cells.iter().fold(1usize, |n, &c| n.saturating_mul(c)),
             ));
@@ -151,7 +151,7 @@ impl<const D: usize> Grid<D> {
         k
     }
 
-    /// Centre of a cell [m].
+    /// Centre of a cell \[m\].
     pub fn cell_centre(&self, idx: [usize; D]) -> [f64; D] {
         let mut c = [0.0; D];
         for a in 0..D {
@@ -160,7 +160,7 @@ impl<const D: usize> Grid<D> {
         c
     }
 
-    /// Lower corner of a cell [m].
+    /// Lower corner of a cell \[m\].
     pub fn cell_corner(&self, idx: [usize; D]) -> [f64; D] {
         let mut c = [0.0; D];
         for a in 0..D {
@@ -194,7 +194,7 @@ impl<const D: usize> Grid<D> {
     }
 }
 
-/// The shared `grid` parameter piece of a 2D case (docs/VARIABLES.md) [m].
+/// The shared `grid` parameter piece of a 2D case (docs/VARIABLES.md) \[m\].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GridParams {
@@ -204,6 +204,20 @@ pub struct GridParams {
     pub z_max: f64,
     pub nx: usize,
     pub nz: usize,
+}
+
+impl From<&Grid2> for GridParams {
+    /// The parameters that describe `grid` (a component's `grid` parameter).
+    fn from(grid: &Grid2) -> Self {
+        GridParams {
+            x_min: grid.origin[0],
+            x_max: grid.upper[0],
+            z_min: grid.origin[1],
+            z_max: grid.upper[1],
+            nx: grid.cells[0],
+            nz: grid.cells[1],
+        }
+    }
 }
 
 impl GridParams {

@@ -38,7 +38,7 @@ pub enum ModelError {
 /// How a `do_step` ended.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StepOutcome {
-    /// The time reached [s]; equal to t + dt unless `early_return`.
+    /// The time reached \[s\]; equal to t + dt unless `early_return`.
     pub time_reached: f64,
     /// True when the model stopped before t + dt (FMI early return), e.g. on an event.
     pub early_return: bool,

@@ -84,7 +84,7 @@ pub struct Request {
     pub v: u32,
     /// Sequence number chosen by the caller; echoed in the reply.
     pub seq: u64,
-    /// Simulation time of the master when it sent the call [s].
+    /// Simulation time of the master when it sent the call \[s\].
     pub sim_time: f64,
     pub call: Call,
 }
@@ -158,7 +158,7 @@ struct VersionOnly {
 
 /// Decode an envelope (request or reply), refusing another protocol version.
 ///
-/// The message is first read by [`crate::cbor`], which borrows byte strings from `bytes`
+/// The message is first read by the crate's own CBOR reader (`cbor.rs`), which borrows byte strings from `bytes`
 /// (one copy per field instead of three); a message it does not take (or cannot read) is
 /// decoded again by ciborium, so errors and unusual encodings are ciborium's.
 pub fn decode<T: serde::de::DeserializeOwned + HasVersion>(bytes: &[u8]) -> Result<T, WireError> {

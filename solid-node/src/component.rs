@@ -29,16 +29,16 @@ pub struct MaterialParams {
     /// Dry bulk density rho_s [kg/m3].
     #[serde(default = "d_density")]
     pub density: f64,
-    /// Porosity n [1].
+    /// Porosity n \[1\].
     #[serde(default = "d_porosity")]
     pub porosity: f64,
-    /// Internal friction angle phi' [degrees].
+    /// Internal friction angle phi' \[degrees\].
     #[serde(default = "d_phi")]
     pub friction_angle_deg: f64,
     /// Fluidised viscosity mu_s [Pa s].
     #[serde(default = "d_mu_s")]
     pub mu_s: f64,
-    /// Papanastasiou regularisation m [s].
+    /// Papanastasiou regularisation m \[s\].
     #[serde(default = "d_m")]
     pub m: f64,
     /// The slope of the yield stress tau_0 = p'_s k: `tan_phi` (docs/MODEL.md, k = tan(phi'),
@@ -47,7 +47,7 @@ pub struct MaterialParams {
     /// `tan_phi` the body fails like a Mohr-Coulomb material of angle asin(tan(phi')).
     #[serde(default)]
     pub yield_slope: YieldSlope,
-    /// Cohesion c [Pa] added to the yield stress, tau_0 = p'_s k + c. docs/MODEL.md's rockfill is
+    /// Cohesion c \[Pa\] added to the yield stress, tau_0 = p'_s k + c. docs/MODEL.md's rockfill is
     /// cohesionless (0, the default); a small c stands for the interlocking of the stones at
     /// the face, which a continuum without a length scale does not have.
     #[serde(default)]
@@ -200,29 +200,29 @@ pub struct SolidParams {
     /// g [m/s2], along -z.
     #[serde(default = "d_gravity")]
     pub gravity: f64,
-    /// The dam section as a simple polygon of (x, z) vertices [m], either orientation.
+    /// The dam section as a simple polygon of (x, z) vertices \[m\], either orientation.
     pub polygon: Vec<[f64; 2]>,
     /// Wanted number of triangles of the initial mesh (default 3,400, Case A's resolution).
     #[serde(default)]
     pub target_triangles: Option<usize>,
-    /// Alternatively the element size h [m] (side of an equilateral triangle).
+    /// Alternatively the element size h \[m\] (side of an equilateral triangle).
     #[serde(default)]
     pub element_size: Option<f64>,
-    /// Height of the flume bottom [m].
+    /// Height of the flume bottom \[m\].
     #[serde(default)]
     pub bottom_z: f64,
     /// Nodes leaving it are removed (default: the polygon's box widened by its size on each side).
     #[serde(default)]
     pub bounding_box: Option<Rect>,
-    /// Displacement beyond which a node has failed [m] (docs/MODEL.md section 4).
+    /// Displacement beyond which a node has failed \[m\] (docs/MODEL.md section 4).
     #[serde(default = "d_threshold")]
     pub failure_threshold: f64,
     /// The failed region that B measures starts within this distance of the initial toe
-    /// [m]: failed nodes connected to a failed node this close to (x_toe, bottom_z).
+    /// \[m\]: failed nodes connected to a failed node this close to (x_toe, bottom_z).
     /// Default: a third of the body's height.
     #[serde(default)]
     pub failure_toe_radius: Option<f64>,
-    /// x of the initial downstream toe [m] (default: the largest x of the polygon on the bottom).
+    /// x of the initial downstream toe \[m\] (default: the largest x of the polygon on the bottom).
     #[serde(default)]
     pub x_toe: Option<f64>,
     /// Shared: fixed impermeable obstacles (slip on their faces).

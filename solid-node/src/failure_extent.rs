@@ -15,7 +15,7 @@
 //! state beyond its checkpoint.
 
 /// The initial downstream face of the dam: the straight segment from the toe up to the
-/// crest's downstream corner [m].
+/// crest's downstream corner \[m\].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Face {
     pub toe: [f64; 2],
@@ -44,7 +44,7 @@ impl Face {
         })
     }
 
-    /// Distance of `p` from the line of the face [m], positive on the side of the body
+    /// Distance of `p` from the line of the face \[m\], positive on the side of the body
     /// (upstream of the face), negative outside it.
     pub fn depth_of(&self, p: [f64; 2]) -> f64 {
         let d = [self.top[0] - self.toe[0], self.top[1] - self.toe[1]];
@@ -72,21 +72,21 @@ pub struct ToeZone {
 /// The failure's measurements at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct FailureExtent {
-    /// Nodes of the failed region [1].
+    /// Nodes of the failed region \[1\].
     pub failed_nodes: usize,
     /// Deepest initial position of a failed node below the initial face, measured normal to
-    /// it [m]; 0 without a failure.
+    /// it \[m\]; 0 without a failure.
     pub depth: f64,
     /// Area of the body that moved, on the current mesh: each triangle's area times the
     /// share of its nodes in the failed region (a third per node, as the lumped mass)
     /// [m2/m].
     pub failed_area: f64,
     /// How far the toe ran out: the largest x of a node of the current mesh minus the
-    /// initial toe's x [m] (0 at rest: the toe node is held on the bottom).
+    /// initial toe's x \[m\] (0 at rest: the toe node is held on the bottom).
     pub toe_advance: f64,
 }
 
-/// Nodes whose displacement from their initial position exceeds `threshold` [m].
+/// Nodes whose displacement from their initial position exceeds `threshold` \[m\].
 pub fn failed(initial: &[[f64; 2]], current: &[[f64; 2]], threshold: f64) -> Vec<bool> {
     initial
         .iter()

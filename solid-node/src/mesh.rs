@@ -21,14 +21,14 @@ pub enum MeshError {
     NotSimple(String),
 }
 
-/// A triangle mesh: node positions [m] and counter-clockwise node-index triples.
+/// A triangle mesh: node positions \[m\] and counter-clockwise node-index triples.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Mesh {
     pub nodes: Vec<[f64; 2]>,
     pub triangles: Vec<[usize; 3]>,
 }
 
-/// Signed area [m2] of the triangle (a, b, c): positive when counter-clockwise.
+/// Signed area \[m2\] of the triangle (a, b, c): positive when counter-clockwise.
 pub fn signed_area(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
     0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]))
 }
@@ -44,7 +44,7 @@ pub fn quality(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
     4.0 * 3f64.sqrt() * signed_area(a, b, c) / s
 }
 
-/// Circumradius [m] of a triangle (infinite for a degenerate one).
+/// Circumradius \[m\] of a triangle (infinite for a degenerate one).
 pub fn circumradius(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
     let l = |p: [f64; 2], q: [f64; 2]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
     let area = signed_area(a, b, c).abs();
@@ -54,7 +54,7 @@ pub fn circumradius(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
     l(a, b) * l(b, c) * l(c, a) / (4.0 * area)
 }
 
-/// Signed area of a polygon [m2] (shoelace), positive when counter-clockwise.
+/// Signed area of a polygon \[m2\] (shoelace), positive when counter-clockwise.
 pub fn polygon_area(polygon: &[[f64; 2]]) -> f64 {
     let n = polygon.len();
     (0..n)
@@ -72,7 +72,7 @@ impl Mesh {
         [self.nodes[a], self.nodes[b], self.nodes[c]]
     }
 
-    /// Total area of the triangles [m2].
+    /// Total area of the triangles \[m2\].
     pub fn area(&self) -> f64 {
         (0..self.triangles.len())
             .map(|t| {
@@ -92,7 +92,7 @@ impl Mesh {
             .collect()
     }
 
-    /// Mean edge length [m]: the mesh size h used by the alpha shape.
+    /// Mean edge length \[m\]: the mesh size h used by the alpha shape.
     pub fn mean_edge_length(&self) -> f64 {
         let mut sum = 0.0;
         for t in 0..self.triangles.len() {

@@ -7,11 +7,11 @@
 pub struct Rheology {
     /// Fluidised (post-yield) viscosity mu_s [Pa s].
     pub fluidised_viscosity: f64,
-    /// Papanastasiou regularisation m [s]: the larger, the more rigid the unyielded material.
+    /// Papanastasiou regularisation m \[s\]: the larger, the more rigid the unyielded material.
     pub regularisation: f64,
-    /// tan(phi'), phi' the internal friction angle [1].
+    /// tan(phi'), phi' the internal friction angle \[1\].
     pub tan_friction: f64,
-    /// Cohesion c added to the yield stress [Pa]. docs/MODEL.md's rockfill is cohesionless (0);
+    /// Cohesion c added to the yield stress \[Pa\]. docs/MODEL.md's rockfill is cohesionless (0);
     /// a constant yield stress (tan_friction = 0) gives the classical Bingham fluid, which
     /// the plane-Poiseuille verification uses.
     pub cohesion: f64,
@@ -25,7 +25,7 @@ pub fn shear_rate(eps_xx: f64, eps_zz: f64, eps_xz: f64) -> f64 {
 }
 
 impl Rheology {
-    /// Yield stress tau_0 = max(p'_s, 0) tan(phi') + c [Pa]; tension carries no friction.
+    /// Yield stress tau_0 = max(p'_s, 0) tan(phi') + c \[Pa\]; tension carries no friction.
     pub fn yield_stress(&self, effective_pressure: f64) -> f64 {
         effective_pressure.max(0.0) * self.tan_friction + self.cohesion
     }
@@ -46,7 +46,7 @@ impl Rheology {
         self.fluidised_viscosity + tau0 * factor
     }
 
-    /// Equivalent shear stress tau = mu_app gamma_dot [Pa] (in simple shear, tau_xz).
+    /// Equivalent shear stress tau = mu_app gamma_dot \[Pa\] (in simple shear, tau_xz).
     pub fn shear_stress(&self, effective_pressure: f64, shear_rate: f64) -> f64 {
         self.apparent_viscosity(effective_pressure, shear_rate) * shear_rate
     }

@@ -685,7 +685,10 @@ fn crafted_wire_messages_get_error_replies_naming_the_problem() {
         [0x5b, 0x7f, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff],
     );
     let whole = request(9, set(vec![1.0, 2.0, 3.0]));
-    let cases: Vec<(&str, Vec<u8>, Option<u64>, &str, &[&str])> = vec![
+    // (what it is, the message, the sequence number the error reply must carry (None: not
+    // checked, the message's own cannot be read), the error's kind, words it must name)
+    type Crafted<'a> = (&'a str, Vec<u8>, Option<u64>, &'a str, &'a [&'a str]);
+    let cases: Vec<Crafted> = vec![
         (
             "another protocol version",
             version_2,

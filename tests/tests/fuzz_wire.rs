@@ -101,7 +101,7 @@ fn seeds() -> Vec<Vec<u8>> {
             .expect("a valid request encodes")
         })
         .collect();
-    let replies = vec![
+    let replies = [
         Reply::ok(1, ReplyData::Done),
         Reply::ok(2, ReplyData::Values { values: every }),
         Reply::ok(3, ReplyData::Step(StepOutcome::completed(0.1, 4))),

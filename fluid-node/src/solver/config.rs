@@ -21,7 +21,7 @@ pub enum SideCondition {
     Outflow,
 }
 
-/// An impermeable fixed rectangle (the shared `obstacles` parameter) [m].
+/// An impermeable fixed rectangle (the shared `obstacles` parameter) \[m\].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Rect {
@@ -44,9 +44,9 @@ pub struct Boundaries {
     pub right: SideCondition,
     pub bottom: SideCondition,
     pub top: SideCondition,
-    /// Inlet segment on the left side, z from .0 to .1 [m], carrying the hydrograph.
+    /// Inlet segment on the left side, z from .0 to .1 \[m\], carrying the hydrograph.
     pub inlet: Option<(f64, f64)>,
-    /// The left side is a zero-pressure outflow above this height [m] (Case B).
+    /// The left side is a zero-pressure outflow above this height \[m\] (Case B).
     pub left_outflow_above: Option<f64>,
 }
 
@@ -75,7 +75,7 @@ pub struct Physics {
     /// Gravity vector (x, z) [m/s^2].
     pub gravity: [f64; 2],
     pub resistance: ResistanceLaw,
-    /// Flume width W [m]: q = Q / W.
+    /// Flume width W \[m\]: q = Q / W.
     pub flume_width: f64,
 }
 
@@ -97,7 +97,7 @@ pub struct Numerics {
     /// Courant number on the pore velocity plus the gravity-wave speed sqrt(g dx) (< 0.5 for
     /// the split VOF to stay bounded).
     pub cfl: f64,
-    /// Largest internal sub-step [s].
+    /// Largest internal sub-step \[s\].
     pub max_substep: f64,
     /// A pore velocity above this is a diverging step [m/s].
     pub max_velocity: f64,

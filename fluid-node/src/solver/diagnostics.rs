@@ -113,7 +113,7 @@ impl FluidSolver {
         }
     }
 
-    /// Bottom pressure head p / (rho g) at x [m], interpolated between column centres.
+    /// Bottom pressure head p / (rho g) at x \[m\], interpolated between column centres.
     pub fn bottom_head(&self, x: f64) -> f64 {
         let g = self.cfg.grid;
         let nx = g.cells[0];

@@ -66,19 +66,19 @@ pub struct FluidSolver {
     solid: Vec<bool>,
     xface: Vec<Face>,
     zface: Vec<Face>,
-    /// Porosity per cell [1].
+    /// Porosity per cell \[1\].
     pub porosity: Vec<f64>,
-    /// Volume fraction of the pore space filled with water, per cell [1].
+    /// Volume fraction of the pore space filled with water, per cell \[1\].
     pub fraction: Vec<f64>,
     /// Darcy velocity normal to the x-faces [m/s], (nx + 1) * nz.
     pub ux: Vec<f64>,
     /// Darcy velocity normal to the z-faces [m/s], nx * (nz + 1).
     pub uz: Vec<f64>,
-    /// Pressure [Pa], 0 outside the wet cells.
+    /// Pressure \[Pa\], 0 outside the wet cells.
     pub pressure: Vec<f64>,
     pub balance: WaterBalance,
     /// Wall time spent in the predictor, the pressure solve and correction, the
-    /// extrapolation and the VOF advection [s] (statistics, not state).
+    /// extrapolation and the VOF advection \[s\] (statistics, not state).
     pub timing: [f64; 4],
     /// Cells of the active rows summed over the sub-steps: the cell-updates actually done
     /// (statistic, not state; the rest of the grid is air at rest and skipped).
@@ -271,7 +271,7 @@ impl FluidSolver {
         }
     }
 
-    /// The largest stable sub-step for the current velocity field [s].
+    /// The largest stable sub-step for the current velocity field \[s\].
     pub fn stable_substep(&self) -> f64 {
         let g = self.cfg.grid;
         let nx = g.cells[0];

@@ -13,7 +13,7 @@ impl Body {
             .collect()
     }
 
-    /// Largest nodal displacement [m].
+    /// Largest nodal displacement \[m\].
     pub fn max_displacement(&self) -> f64 {
         self.displacement()
             .iter()
@@ -21,7 +21,7 @@ impl Body {
             .fold(0.0, f64::max)
     }
 
-    /// Advance of failure B [m] (docs/MODEL.md section 4): x_toe minus the initial x of the
+    /// Advance of failure B \[m\] (docs/MODEL.md section 4): x_toe minus the initial x of the
     /// highest (by initial z) node of the failed region; 0 when no node has failed.
     ///
     /// The failed region is the set of failed nodes (displacement above the threshold)
@@ -39,7 +39,7 @@ impl Body {
     }
 
     /// x_toe minus the initial x of the highest failed node, connected to the toe or not
-    /// [m]; 0 when no node has failed.
+    /// \[m\]; 0 when no node has failed.
     pub fn failed_anywhere(&self) -> f64 {
         let failed = self.failed_nodes();
         self.initial
@@ -132,7 +132,7 @@ impl Body {
             .sum()
     }
 
-    /// Area of the body [m2].
+    /// Area of the body \[m2\].
     pub fn area(&self) -> f64 {
         self.triangles
             .iter()

@@ -19,7 +19,7 @@ use crate::mesh::{self, Mesh};
 use crate::rheology::Rheology;
 use serde::{Deserialize, Serialize};
 
-/// An axis-aligned rectangle [m] (an obstacle, or the bounding box).
+/// An axis-aligned rectangle \[m\] (an obstacle, or the bounding box).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Rect {
@@ -57,7 +57,7 @@ pub enum DragExchange {
 pub struct BodyConfig {
     /// Dry bulk density rho_s [kg/m3].
     pub density: f64,
-    /// Porosity n of the rockfill [1].
+    /// Porosity n of the rockfill \[1\].
     pub porosity: f64,
     pub rheology: Rheology,
     /// Water density rho_f [kg/m3] (only the buoyancy of the rest state uses it directly).
@@ -65,27 +65,27 @@ pub struct BodyConfig {
     /// Gravitational acceleration g [m/s2], acting along -z.
     pub gravity: f64,
     pub drag_exchange: DragExchange,
-    /// Height of the flume bottom [m]: nodes on it are fixed.
+    /// Height of the flume bottom \[m\]: nodes on it are fixed.
     pub bottom_z: f64,
     /// Fixed impermeable obstacles: slip on their faces (normal velocity zero).
     pub obstacles: Vec<Rect>,
     /// Nodes leaving it are removed.
     pub bounding_box: Rect,
     /// Alpha-shape factor: a triangle belongs to the body when its circumradius is below
-    /// alpha h, h the initial mean edge length [1].
+    /// alpha h, h the initial mean edge length \[1\].
     pub alpha: f64,
     /// Remesh when an element's quality (1 equilateral, 0 flat) falls below this and below
-    /// its quality when it was meshed [1].
+    /// its quality when it was meshed \[1\].
     pub remesh_quality: f64,
     pub numerics: Numerics,
     /// How many times a failing step may be halved before it is an error.
     pub max_step_halvings: u32,
-    /// Displacement beyond which a node counts as failed [m] (docs/MODEL.md section 4).
+    /// Displacement beyond which a node counts as failed \[m\] (docs/MODEL.md section 4).
     pub failure_threshold: f64,
-    /// B's failed region starts within this distance of the initial toe [m]; None: a
+    /// B's failed region starts within this distance of the initial toe \[m\]; None: a
     /// third of the body's initial height.
     pub failure_toe_radius: Option<f64>,
-    /// x of the initial, undeformed downstream toe [m].
+    /// x of the initial, undeformed downstream toe \[m\].
     pub x_toe: f64,
     /// Restore the body's area after each step that moved it (see `Body::correct_area`).
     pub area_correction: bool,
@@ -121,13 +121,13 @@ pub struct StepStats {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Body {
     pub config: BodyConfig,
-    /// Current positions [m].
+    /// Current positions \[m\].
     pub nodes: Vec<[f64; 2]>,
-    /// Positions at the start of the run [m] (B uses them).
+    /// Positions at the start of the run \[m\] (B uses them).
     pub initial: Vec<[f64; 2]>,
     pub velocity: Vec<[f64; 2]>,
     pub acceleration: Vec<[f64; 2]>,
-    /// Effective pressure p'_s [Pa].
+    /// Effective pressure p'_s \[Pa\].
     pub pressure: Vec<f64>,
     pub triangles: Vec<[usize; 3]>,
     /// Quality of each triangle when it was created: remeshing compares against it.
@@ -138,13 +138,13 @@ pub struct Body {
     pub shear_rate: Vec<f64>,
     pub fixed: Vec<[bool; 2]>,
     pub pressure_fixed: Vec<bool>,
-    /// Water pressure at the nodes [Pa] (input).
+    /// Water pressure at the nodes \[Pa\] (input).
     pub water_pressure: Vec<f64>,
     /// Darcy force D at the nodes [N/m3] (input).
     pub darcy_force: Vec<[f64; 2]>,
     /// Bumps whenever the node set or the triangles change.
     pub mesh_version: u64,
-    /// Mesh size h: mean edge length of the initial mesh [m].
+    /// Mesh size h: mean edge length of the initial mesh \[m\].
     pub mesh_size: f64,
     pub remesh_count: u64,
     pub step_count: u64,
@@ -156,13 +156,13 @@ pub struct Body {
     /// fails again; 0 once an implicit step converges.
     pub lagged_period: u32,
     /// The next step leaves out the cheap LDLT attempt: the last one did not converge there
-    /// and needed more than [`NEAR_REST_ITERATIONS`] in the one that did (see
+    /// and needed more than [`NEAR_REST_ITERATIONS`](crate::fem::NEAR_REST_ITERATIONS) in the one that did (see
     /// `fem::StepStart::skip_ldlt`).
     pub skip_ldlt_attempt: bool,
     pub last: StepStats,
-    /// The area the body must keep [m2] (its initial area, less what left the bounding box).
+    /// The area the body must keep \[m2\] (its initial area, less what left the bounding box).
     pub target_area: f64,
-    /// Net area restored by the area correction so far [m2] (the raw numerical loss).
+    /// Net area restored by the area correction so far \[m2\] (the raw numerical loss).
     pub area_corrected: f64,
     /// Sparsity pattern and symbolic factorisation of the current mesh (not state).
     pub solver_cache: fem::PatternCache,

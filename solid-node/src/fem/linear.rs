@@ -73,7 +73,7 @@ pub(super) fn solve_iteration(
     Ok(x)
 }
 
-/// GMRES iterations beyond which the factorisation reused by [`solve_reusing`] is made
+/// GMRES iterations beyond which the factorisation reused by `solve_reusing` is made
 /// anew at the next Newton iteration (the matrix has moved away from it).
 pub const KRYLOV_REFACTOR: u32 = 12;
 /// GMRES iterations after which a solve with the reused factorisation gives up and

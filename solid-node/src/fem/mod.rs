@@ -77,7 +77,7 @@ pub struct Problem<'a> {
 pub struct Previous<'a> {
     pub velocity: &'a [[f64; 2]],
     pub acceleration: &'a [[f64; 2]],
-    /// Effective pressure: the Picard iteration starts from it [Pa].
+    /// Effective pressure: the Picard iteration starts from it \[Pa\].
     pub pressure: &'a [f64],
 }
 
@@ -97,7 +97,7 @@ pub struct Solution {
     pub fallback: u32,
     /// Last relative change of the Picard iteration.
     pub change: f64,
-    /// Time in assembly and in the linear solves, over all the attempts of the step [s].
+    /// Time in assembly and in the linear solves, over all the attempts of the step \[s\].
     pub assembly_seconds: f64,
     pub solve_seconds: f64,
     /// The attempts of the step in order: what each was, its iterations, whether it

@@ -35,7 +35,7 @@ pub struct Numerics {
     /// Bossak alpha (<= 0; -0.3 damps the high frequencies, 0 is the trapezoidal Newmark).
     pub bossak_alpha: f64,
     /// Relative change of velocity and effective pressure between Picard iterations below
-    /// which the iteration has converged [1].
+    /// which the iteration has converged \[1\].
     pub picard_tolerance: f64,
     /// Iteration cap; reaching it without convergence is a failure.
     pub picard_max_iterations: u32,
@@ -49,7 +49,7 @@ pub struct Numerics {
     /// 0.01-0.05 s) and less exact (a surface node sliding at 9 mm/s on the recorded
     /// t = 135.5 s step, where the implicit solution is at rest).
     pub velocity_floor: f64,
-    /// Pressure below which changes are measured absolutely [Pa].
+    /// Pressure below which changes are measured absolutely \[Pa\].
     pub pressure_floor: f64,
     /// Take the yield stress p'_s tan(phi') from the effective pressure at the start of the
     /// step instead of the current iterate, from the first attempt on (false: only when the
@@ -98,7 +98,7 @@ pub struct Numerics {
     pub stagnation_window: u32,
     /// Reuse the LU factorisation over the iterations of an attempt: each iteration solves
     /// its own matrix by GMRES preconditioned with the last LU, and factorises anew only
-    /// when GMRES needs more than [`KRYLOV_REFACTOR`] iterations or fails (see
+    /// when GMRES needs more than [`KRYLOV_REFACTOR`](crate::fem::KRYLOV_REFACTOR) iterations or fails (see
     /// `solve_reusing`). The LU's numeric factorisation costs 14-16 times one solve with
     /// its factors (18 ms against 1.3 ms at 3,400 triangles, 63 ms against 4 ms at 8,000),
     /// and GMRES needs about 5 of them on a typical step. The LDLT is always factorised
