@@ -30,6 +30,12 @@ impl Rng {
     pub fn range(&mut self, a: f64, b: f64) -> f64 {
         a + (b - a) * self.uniform()
     }
+
+    /// Uniform in a..b (b > a); the modulo bias is below 1e-15 for the small ranges of the
+    /// tests.
+    pub fn int(&mut self, a: usize, b: usize) -> usize {
+        a + (self.next_u64() % (b - a) as u64) as usize
+    }
 }
 
 /// Triangulation of the quadrilateral grid of `(mx + 1) x (mz + 1)` nodes at `position(s, r)`,

@@ -3,7 +3,6 @@
 
 use mapper_node::fixtures::{case_a_dam, jittered_rectangle, Rng};
 use mapper_node::{flume_grid, Overlaps, SolidMesh};
-use proptest::prelude::*;
 
 fn sums(f: &[f64]) -> [f64; 2] {
     let mut s = [0.0; 2];
@@ -14,55 +13,83 @@ fn sums(f: &[f64]) -> [f64; 2] {
     s
 }
 
-proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+#[test]
+fn nodal_totals_sum_to_the_covered_integral() {
+    // 64 cases drawn from a fixed seed: the same cases in every run.
+    let mut rng = Rng::new(301);
+    for _ in 0..64 {
+        let nx = rng.int(1, 60);
+        let nz = rng.int(1, 60);
+        let mx = rng.int(1, 30);
+        let mz = rng.int(1, 30);
+        let x0 = rng.range(-0.5, 0.8);
+        let x1 = rng.range(0.2, 1.5);
+        let z0 = rng.range(-0.5, 0.8);
+        let z1 = rng.range(0.2, 1.5);
+        let jitter = rng.range(0.0, 0.24);
+        let seed = rng.next_u64();
 
-    #[test]
-    fn nodal_totals_sum_to_the_covered_integral(
-        nx in 1usize..60, nz in 1usize..60, mx in 1usize..30, mz in 1usize..30,
-        x0 in -0.5f64..0.8, x1 in 0.2f64..1.5, z0 in -0.5f64..0.8, z1 in 0.2f64..1.5,
-        jitter in 0.0f64..0.24, seed in any::<u64>(),
-    ) {
-        prop_assume!(x1 > x0 + 0.05 && z1 > z0 + 0.05);
+        if !(x1 > x0 + 0.05 && z1 > z0 + 0.05) {
+            continue;
+        }
         let grid = flume_grid(0.0, 1.0, 0.0, 1.0, nx, nz).unwrap();
         let mesh = jittered_rectangle(1, x0, x1, z0, z1, mx, mz, jitter, seed).unwrap();
         let o = Overlaps::build(&grid, &mesh).unwrap();
         let mut rng = Rng::new(seed ^ 1);
         // A density of both signs, so that the totals are not sums of positive terms only.
-        let density: Vec<f64> = (0..2 * grid.cell_count()).map(|_| rng.range(-1e4, 1e4)).collect();
+        let density: Vec<f64> = (0..2 * grid.cell_count())
+            .map(|_| rng.range(-1e4, 1e4))
+            .collect();
         let nodal = o.nodal_totals(&density, 2).unwrap();
         let covered = o.covered_area_per_cell(grid.cell_count());
         let integral = o.covered_integral(&covered, &density, 2).unwrap();
         // Scale: the integral of |density|, so a cancelling total is not compared to ~0.
-        let scale: f64 = covered.iter().enumerate().map(|(c, a)| a * density[2 * c].abs().max(density[2 * c + 1].abs())).sum();
+        let scale: f64 = covered
+            .iter()
+            .enumerate()
+            .map(|(c, a)| a * density[2 * c].abs().max(density[2 * c + 1].abs()))
+            .sum();
         let s = sums(&nodal);
         for d in 0..2 {
             // Round-off of sums of ~1e4 products: 1e-12 relative to the absolute integral.
-            prop_assert!((s[d] - integral[d]).abs() <= 1e-12 * scale.max(f64::MIN_POSITIVE),
-                "component {d}: nodal sum {} vs integral {}", s[d], integral[d]);
+            assert!(
+                (s[d] - integral[d]).abs() <= 1e-12 * scale.max(f64::MIN_POSITIVE),
+                "component {d}: nodal sum {} vs integral {}",
+                s[d],
+                integral[d]
+            );
         }
     }
 }
 
-proptest! {
-    #![proptest_config(ProptestConfig::with_cases(48))]
+/// The nodal split is the Galerkin one, F_k = integral of D_h N_k: then the first moment
+/// sum_k F_k x_k equals the integral of D_h x (the N_k reproduce x), which for a mesh of
+/// a rectangle R is sum over cells of D_c times the first moment of R within the cell,
+/// known exactly. Splitting each piece's force equally among the three nodes would keep
+/// the total but fail this.
+#[test]
+fn nodal_split_keeps_the_first_moment() {
+    // 48 cases drawn from a fixed seed: the same cases in every run.
+    let mut rng = Rng::new(302);
+    for _ in 0..48 {
+        let nx = rng.int(1, 40);
+        let nz = rng.int(1, 40);
+        let mx = rng.int(1, 25);
+        let mz = rng.int(1, 25);
+        let x0 = rng.range(0.0, 0.5);
+        let x1 = rng.range(0.5, 1.0);
+        let z0 = rng.range(0.0, 0.5);
+        let z1 = rng.range(0.5, 1.0);
+        let jitter = rng.range(0.0, 0.24);
+        let seed = rng.next_u64();
 
-    /// The nodal split is the Galerkin one, F_k = integral of D_h N_k: then the first moment
-    /// sum_k F_k x_k equals the integral of D_h x (the N_k reproduce x), which for a mesh of
-    /// a rectangle R is sum over cells of D_c times the first moment of R within the cell,
-    /// known exactly. Splitting each piece's force equally among the three nodes would keep
-    /// the total but fail this.
-    #[test]
-    fn nodal_split_keeps_the_first_moment(
-        nx in 1usize..40, nz in 1usize..40, mx in 1usize..25, mz in 1usize..25,
-        x0 in 0.0f64..0.5, x1 in 0.5f64..1.0, z0 in 0.0f64..0.5, z1 in 0.5f64..1.0,
-        jitter in 0.0f64..0.24, seed in any::<u64>(),
-    ) {
         let grid = flume_grid(0.0, 1.0, 0.0, 1.0, nx, nz).unwrap();
         let mesh = jittered_rectangle(1, x0, x1, z0, z1, mx, mz, jitter, seed).unwrap();
         let o = Overlaps::build(&grid, &mesh).unwrap();
         let mut rng = Rng::new(seed ^ 2);
-        let density: Vec<f64> = (0..grid.cell_count()).map(|_| rng.range(-1.0, 1.0)).collect();
+        let density: Vec<f64> = (0..grid.cell_count())
+            .map(|_| rng.range(-1.0, 1.0))
+            .collect();
         let nodal = o.nodal_totals(&density, 1).unwrap();
         let mut exact = [0.0; 2];
         let mut scale = 0.0;
@@ -81,9 +108,14 @@ proptest! {
             }
         }
         for (dim, want) in exact.iter().enumerate() {
-            let moment: f64 = (0..mesh.node_count()).map(|k| nodal[k] * mesh.node(k)[dim]).sum();
+            let moment: f64 = (0..mesh.node_count())
+                .map(|k| nodal[k] * mesh.node(k)[dim])
+                .sum();
             // Round-off: 1e-12 of the integral of |D| (coordinates are at most 1 m).
-            prop_assert!((moment - want).abs() <= 1e-12 * scale, "dim {dim}: {moment} vs {want}");
+            assert!(
+                (moment - want).abs() <= 1e-12 * scale,
+                "dim {dim}: {moment} vs {want}"
+            );
         }
     }
 }

@@ -4,7 +4,6 @@ use mapper_node::fixtures::{jittered_rectangle, Rng};
 use mapper_node::interp::{node_weights, Placement};
 use mapper_node::obstacle::blocked_cells;
 use mapper_node::{flume_grid, Grid, NodeWeights, Obstacle, SolidMesh};
-use proptest::prelude::*;
 
 /// A cell field sampled from `f` at the cell centres, `components` values per cell.
 fn sample(grid: &Grid, components: usize, f: impl Fn([f64; 2]) -> Vec<f64>) -> Vec<f64> {
@@ -21,17 +20,24 @@ fn points_mesh(points: &[[f64; 2]]) -> SolidMesh {
     SolidMesh::new(1, points.iter().flatten().copied().collect(), vec![]).unwrap()
 }
 
-proptest! {
-    #![proptest_config(ProptestConfig::with_cases(128))]
+/// A linear field a + b x + c z is reproduced exactly at any point of the grid, including
+/// within half a cell of its boundary (linear extrapolation there) and on it.
+#[test]
+fn linear_fields_are_exact() {
+    // 128 cases drawn from a fixed seed: the same cases in every run.
+    let mut rng = Rng::new(201);
+    for _ in 0..128 {
+        let x_min = rng.range(-5.0, 5.0);
+        let width = rng.range(0.1, 10.0);
+        let z_min = rng.range(-5.0, 5.0);
+        let height = rng.range(0.1, 10.0);
+        let nx = rng.int(1, 60);
+        let nz = rng.int(1, 60);
+        let a = rng.range(-1e5, 1e5);
+        let b = rng.range(-1e4, 1e4);
+        let c = rng.range(-1e4, 1e4);
+        let seed = rng.next_u64();
 
-    /// A linear field a + b x + c z is reproduced exactly at any point of the grid, including
-    /// within half a cell of its boundary (linear extrapolation there) and on it.
-    #[test]
-    fn linear_fields_are_exact(
-        x_min in -5.0f64..5.0, width in 0.1f64..10.0, z_min in -5.0f64..5.0, height in 0.1f64..10.0,
-        nx in 1usize..60, nz in 1usize..60,
-        a in -1e5f64..1e5, b in -1e4f64..1e4, c in -1e4f64..1e4, seed in any::<u64>(),
-    ) {
         let grid = flume_grid(x_min, x_min + width, z_min, z_min + height, nx, nz).unwrap();
         // A one-cell direction has no gradient to interpolate: keep the field constant there.
         let b = if nx == 1 { 0.0 } else { b };
@@ -40,18 +46,36 @@ proptest! {
         let field = sample(&grid, 1, |p| vec![f(p)]);
         let mut rng = Rng::new(seed);
         let mut points: Vec<[f64; 2]> = (0..200)
-            .map(|_| [rng.range(x_min, x_min + width), rng.range(z_min, z_min + height)])
+            .map(|_| {
+                [
+                    rng.range(x_min, x_min + width),
+                    rng.range(z_min, z_min + height),
+                ]
+            })
             .collect();
         // The corners and edges of the grid.
-        points.extend([[x_min, z_min], [x_min + width, z_min + height], [x_min, z_min + 0.3 * height], [x_min + 0.6 * width, z_min]]);
-        let w = NodeWeights::build(&grid, &points_mesh(&points), &vec![false; grid.cell_count()]);
+        points.extend([
+            [x_min, z_min],
+            [x_min + width, z_min + height],
+            [x_min, z_min + 0.3 * height],
+            [x_min + 0.6 * width, z_min],
+        ]);
+        let w = NodeWeights::build(
+            &grid,
+            &points_mesh(&points),
+            &vec![false; grid.cell_count()],
+        );
         let got = w.interpolate(&field, 1).unwrap();
         // Round-off: the weights carry ulps of 1, times the field's magnitude at most
         // |a| + |b| |x| + |c| |z|; 1e-12 of that is far below any first-order error (which
         // would be of the size of b dx).
         let scale = a.abs() + b.abs() * (x_min.abs() + width) + c.abs() * (z_min.abs() + height);
         for (p, g) in points.iter().zip(&got) {
-            prop_assert!((g - f(*p)).abs() <= 1e-12 * scale, "at {p:?}: {g} vs {}", f(*p));
+            assert!(
+                (g - f(*p)).abs() <= 1e-12 * scale,
+                "at {p:?}: {g} vs {}",
+                f(*p)
+            );
         }
     }
 }

@@ -3,7 +3,6 @@
 use mapper_node::fixtures::{case_a_dam, jittered_rectangle, Rng};
 use mapper_node::sum::sum;
 use mapper_node::{flume_grid, Grid, Overlaps, SolidMesh};
-use proptest::prelude::*;
 
 /// Sum over the cells of the raw covered areas [m2]. Compensated sums here and below, so that
 /// the test measures the mapping, not the round-off of adding 1e4 cell areas.
@@ -28,58 +27,100 @@ fn solid_integral(grid: &Grid, mesh: &SolidMesh, n_r: f64) -> f64 {
 // one cell of a 100 x 100 grid lost or counted twice, so a wrong clip cannot pass.
 const AREA_TOLERANCE: f64 = 1e-12;
 
-proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+/// Random jittered triangulations of a random rectangle inside a random grid: triangles
+/// from 1/20 of a cell (many triangles per cell, cells cut by several triangles) to 20
+/// cells in size.
+#[test]
+fn area_is_conserved_for_random_triangulations() {
+    // 64 cases drawn from a fixed seed: the same cases in every run.
+    let mut rng = Rng::new(101);
+    for _ in 0..64 {
+        let x_min = rng.range(-10.0, 10.0);
+        let width = rng.range(0.1, 20.0);
+        let z_min = rng.range(-10.0, 10.0);
+        let height = rng.range(0.1, 20.0);
+        let nx = rng.int(1, 80);
+        let nz = rng.int(1, 80);
+        let mx = rng.int(1, 40);
+        let mz = rng.int(1, 40);
+        let jitter = rng.range(0.0, 0.24);
+        let seed = rng.next_u64();
+        let fx0 = rng.range(0.0, 0.5);
+        let fx1 = rng.range(0.5, 1.0);
+        let fz0 = rng.range(0.0, 0.5);
+        let fz1 = rng.range(0.5, 1.0);
+        let n_r = rng.range(0.0, 0.9);
 
-    /// Random jittered triangulations of a random rectangle inside a random grid: triangles
-    /// from 1/20 of a cell (many triangles per cell, cells cut by several triangles) to 20
-    /// cells in size.
-    #[test]
-    fn area_is_conserved_for_random_triangulations(
-        x_min in -10.0f64..10.0, width in 0.1f64..20.0, z_min in -10.0f64..10.0, height in 0.1f64..20.0,
-        nx in 1usize..80, nz in 1usize..80,
-        mx in 1usize..40, mz in 1usize..40,
-        jitter in 0.0f64..0.24, seed in any::<u64>(),
-        fx0 in 0.0f64..0.5, fx1 in 0.5f64..1.0, fz0 in 0.0f64..0.5, fz1 in 0.5f64..1.0,
-        n_r in 0.0f64..0.9,
-    ) {
         let grid = flume_grid(x_min, x_min + width, z_min, z_min + height, nx, nz).unwrap();
         let (x0, x1) = (x_min + fx0 * width, x_min + fx1 * width);
         let (z0, z1) = (z_min + fz0 * height, z_min + fz1 * height);
         let mesh = jittered_rectangle(1, x0, x1, z0, z1, mx, mz, jitter, seed).unwrap();
         let exact = (x1 - x0) * (z1 - z0);
         let (total, o) = covered_total(&grid, &mesh);
-        prop_assert!((o.solid_area - exact).abs() <= AREA_TOLERANCE * exact,
-            "triangle areas {} vs rectangle {exact}", o.solid_area);
-        prop_assert!((total - o.solid_area).abs() <= AREA_TOLERANCE * o.solid_area,
-            "covered {total} vs solid {}: rel {:e}", o.solid_area, (total - o.solid_area).abs() / o.solid_area);
+        assert!(
+            (o.solid_area - exact).abs() <= AREA_TOLERANCE * exact,
+            "triangle areas {} vs rectangle {exact}",
+            o.solid_area
+        );
+        assert!(
+            (total - o.solid_area).abs() <= AREA_TOLERANCE * o.solid_area,
+            "covered {total} vs solid {}: rel {:e}",
+            o.solid_area,
+            (total - o.solid_area).abs() / o.solid_area
+        );
         let integral = solid_integral(&grid, &mesh, n_r);
         let expect = (1.0 - n_r) * o.solid_area;
-        prop_assert!((integral - expect).abs() <= AREA_TOLERANCE * expect,
-            "integral of (1 - n) {integral} vs (1 - n_r) A {expect}");
+        assert!(
+            (integral - expect).abs() <= AREA_TOLERANCE * expect,
+            "integral of (1 - n) {integral} vs (1 - n_r) A {expect}"
+        );
     }
+}
 
-    /// A rectangle overlapping the grid's boundary: only its part inside the grid is covered.
-    #[test]
-    fn only_the_part_inside_the_grid_is_covered(
-        nx in 1usize..60, nz in 1usize..60, mx in 1usize..30, mz in 1usize..30,
-        x0 in -1.0f64..0.9, x1 in 0.1f64..2.0, z0 in -1.0f64..0.9, z1 in 0.1f64..2.0,
-        jitter in 0.0f64..0.24, seed in any::<u64>(),
-    ) {
-        prop_assume!(x1 > x0 + 0.05 && z1 > z0 + 0.05);
+/// A rectangle overlapping the grid's boundary: only its part inside the grid is covered.
+#[test]
+fn only_the_part_inside_the_grid_is_covered() {
+    // 64 cases drawn from a fixed seed: the same cases in every run.
+    let mut rng = Rng::new(102);
+    for _ in 0..64 {
+        let nx = rng.int(1, 60);
+        let nz = rng.int(1, 60);
+        let mx = rng.int(1, 30);
+        let mz = rng.int(1, 30);
+        let x0 = rng.range(-1.0, 0.9);
+        let x1 = rng.range(0.1, 2.0);
+        let z0 = rng.range(-1.0, 0.9);
+        let z1 = rng.range(0.1, 2.0);
+        let jitter = rng.range(0.0, 0.24);
+        let seed = rng.next_u64();
+
+        if !(x1 > x0 + 0.05 && z1 > z0 + 0.05) {
+            continue;
+        }
         let grid = flume_grid(0.0, 1.0, 0.0, 1.0, nx, nz).unwrap();
         let mesh = jittered_rectangle(3, x0, x1, z0, z1, mx, mz, jitter, seed).unwrap();
         let (total, _) = covered_total(&grid, &mesh);
         let inside = (x1.min(1.0) - x0.max(0.0)).max(0.0) * (z1.min(1.0) - z0.max(0.0)).max(0.0);
         // The rectangle's sides are straight lines of nodes, so the part inside is exact.
-        prop_assert!((total - inside).abs() <= AREA_TOLERANCE * (x1 - x0) * (z1 - z0),
-            "covered {total} vs inside {inside}");
+        assert!(
+            (total - inside).abs() <= AREA_TOLERANCE * (x1 - x0) * (z1 - z0),
+            "covered {total} vs inside {inside}"
+        );
     }
+}
 
-    /// A random soup of triangles (overlapping each other, of any size and shape): the raw
-    /// covered areas add up to the sum of the triangle areas.
-    #[test]
-    fn random_triangle_soup_is_conserved(seed in any::<u64>(), count in 1usize..200, nx in 1usize..50, nz in 1usize..50) {
+/// A random soup of triangles (overlapping each other, of any size and shape): the raw
+/// covered areas add up to the sum of the triangle areas.
+#[test]
+fn random_triangle_soup_is_conserved() {
+    // 64 cases drawn from a fixed seed: the same cases in every run.
+    let mut rng = Rng::new(103);
+    for _ in 0..64 {
+        let seed = rng.next_u64();
+        let count = rng.int(1, 200);
+        let nx = rng.int(1, 50);
+        let nz = rng.int(1, 50);
+
         let grid = flume_grid(0.0, 1.0, 0.0, 1.0, nx, nz).unwrap();
         let mut rng = Rng::new(seed);
         let mut nodes = Vec::new();
@@ -88,18 +129,31 @@ proptest! {
             // At most 0.178 m about a centre in [0.2, 0.8]: inside the unit grid.
             let size = 10f64.powf(rng.range(-3.0, -0.75));
             let c = [rng.range(0.2, 0.8), rng.range(0.2, 0.8)];
-            let mut p: Vec<[f64; 2]> = (0..3).map(|_| [c[0] + size * rng.range(-1.0, 1.0), c[1] + size * rng.range(-1.0, 1.0)]).collect();
-            let twice = (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[1][1] - p[0][1]) * (p[2][0] - p[0][0]);
-            if twice < 0.0 { p.swap(1, 2); }
+            let mut p: Vec<[f64; 2]> = (0..3)
+                .map(|_| {
+                    [
+                        c[0] + size * rng.range(-1.0, 1.0),
+                        c[1] + size * rng.range(-1.0, 1.0),
+                    ]
+                })
+                .collect();
+            let twice = (p[1][0] - p[0][0]) * (p[2][1] - p[0][1])
+                - (p[1][1] - p[0][1]) * (p[2][0] - p[0][0]);
+            if twice < 0.0 {
+                p.swap(1, 2);
+            }
             nodes.extend(p.iter().flatten());
             triangles.extend([3 * t as u32, 3 * t as u32 + 1, 3 * t as u32 + 2]);
         }
         let mesh = SolidMesh::new(1, nodes, triangles).unwrap();
         let (total, o) = covered_total(&grid, &mesh);
-        prop_assert!((total - o.solid_area).abs() <= AREA_TOLERANCE * o.solid_area,
-            "covered {total} vs solid {}", o.solid_area);
+        assert!(
+            (total - o.solid_area).abs() <= AREA_TOLERANCE * o.solid_area,
+            "covered {total} vs solid {}",
+            o.solid_area
+        );
         // The per-triangle check of the accuracy report agrees.
-        prop_assert!((o.inside_piece_area - o.inside_area).abs() <= AREA_TOLERANCE * o.inside_area);
+        assert!((o.inside_piece_area - o.inside_area).abs() <= AREA_TOLERANCE * o.inside_area);
     }
 }
 

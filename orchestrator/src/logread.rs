@@ -43,6 +43,8 @@ pub struct LogReader {
     read: u64,
     last_log_time: Option<u64>,
     end: Option<LogEnd>,
+    /// Compact messages back to their CBOR bytes (`log_codec`).
+    decoder: crate::log_codec::LogDecoder,
 }
 
 impl LogReader {
@@ -83,6 +85,7 @@ impl LogReader {
             read: 0,
             last_log_time: None,
             end: None,
+            decoder: crate::log_codec::LogDecoder::new(),
         })
     }
 
@@ -97,19 +100,36 @@ impl LogReader {
         }
         match self.messages.next() {
             Some(Ok(m)) => {
+                let decoded =
+                    self.decoder
+                        .decode(&m.channel.topic, &m.channel.message_encoding, m.data);
+                let (data, message_encoding) = match decoded {
+                    Ok(d) => d,
+                    Err(e) => {
+                        // A message that does not decode is damage: what came before stands.
+                        self.end = Some(LogEnd::Truncated {
+                            messages: self.read,
+                            cause: format!(
+                                "message {} of {} does not decode: {e}",
+                                m.sequence, m.channel.topic
+                            ),
+                        });
+                        return None;
+                    }
+                };
                 self.read += 1;
                 self.last_log_time = Some(m.log_time);
                 Some(LoggedMessage {
                     topic: m.channel.topic.clone(),
                     log_time: m.log_time,
                     sequence: m.sequence,
-                    message_encoding: m.channel.message_encoding.clone(),
+                    message_encoding,
                     schema: m
                         .channel
                         .schema
                         .as_ref()
                         .map(|s| (s.name.clone(), s.encoding.clone())),
-                    data: m.data.into_owned(),
+                    data,
                 })
             }
             Some(Err(e)) => {
@@ -164,10 +184,16 @@ mod tests {
     use crate::recorder::Recorder;
     use schemas::bus::Traffic;
 
+    /// The bytes of message `k` of [`write_log`].
+    fn sent(k: usize) -> Vec<u8> {
+        (0..10_000).map(|i| (i * 7 + k) as u8).collect()
+    }
+
+    /// A log of `n` messages, compact-encoded (the default with zstd).
     fn write_log(path: &Path, n: usize) {
         let mut r = Recorder::create(path, Some(mcap::Compression::Zstd)).unwrap();
         for k in 0..n {
-            let bytes: Vec<u8> = (0..10_000).map(|i| (i * 7 + k) as u8).collect();
+            let bytes = sent(k);
             r.record(&Traffic {
                 role: "fluid",
                 direction: if k % 2 == 0 { "call" } else { "reply" },
@@ -201,6 +227,10 @@ mod tests {
         let (all, end) = read_all(&path);
         assert_eq!(all.len(), 40);
         assert_eq!(end, LogEnd::Complete);
+        // Decoded: the bytes that were sent, whatever the log's encoding.
+        for (k, m) in all.iter().enumerate() {
+            assert_eq!(m.data, sent(k), "message {k} ({})", m.message_encoding);
+        }
         let bytes = std::fs::read(&path).unwrap();
         let cut = dir.path().join("cut.mcap");
         for len in [9, bytes.len() / 3, bytes.len() / 2, bytes.len() - 1] {

@@ -209,7 +209,8 @@ fn a_run_killed_and_resumed_gives_the_same_series_and_replies() {
     let text = String::from_utf8_lossy(&replay.stdout);
     assert!(
         replay.status.success() && text.contains("replies match"),
-        "{text}"
+        "{text}\n{}",
+        String::from_utf8_lossy(&replay.stderr)
     );
 
     check_python_reads_the_compact_log(&cut.join("run.mcap"), root);

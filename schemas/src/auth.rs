@@ -203,10 +203,15 @@ pub(crate) fn apply(
 /// own. (With credentials set and no dictionary entry, zenoh refuses every peer that
 /// connects: an empty `accepts` is a session that accepts nobody.)
 fn write_dictionary(accepts: &[Credentials]) -> Result<tempfile::TempDir, AuthError> {
-    let dir = tempfile::Builder::new()
-        .prefix("dam-bus-")
-        .tempdir()
-        .map_err(AuthError::Dictionary)?;
+    let mut builder = tempfile::Builder::new();
+    builder.prefix("dam-bus-");
+    // The folder private too (the umask would leave it 0755): nobody else lists it.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(std::fs::Permissions::from_mode(0o700));
+    }
+    let dir = builder.tempdir().map_err(AuthError::Dictionary)?;
     let path = dir.path().join("users");
     let mut options = std::fs::OpenOptions::new();
     options.write(true).create_new(true);

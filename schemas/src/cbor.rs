@@ -476,7 +476,6 @@ mod tests {
         decode, decode_with_ciborium, encode, Call, HasVersion, Reply, ReplyData, Request,
         PROTOCOL_VERSION,
     };
-    use proptest::prelude::*;
     use serde::de::DeserializeOwned;
     use serde::Serialize;
     use std::collections::BTreeMap;
@@ -974,44 +973,115 @@ mod tests {
         }
     }
 
-    proptest! {
-        #[test]
-        fn random_bytes_agree(bytes in proptest::collection::vec(any::<u8>(), 0..64)) {
+    /// SplitMix64: the random inputs of the tests below, the same in every run.
+    struct Rng(u64);
+
+    impl Rng {
+        fn next_u64(&mut self) -> u64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^ (z >> 31)
+        }
+
+        /// Uniform in 0..n.
+        fn below(&mut self, n: usize) -> usize {
+            (self.next_u64() % n as u64) as usize
+        }
+
+        /// Any f64, the special values (NaN, infinities, zeros, subnormals) often.
+        fn any_f64(&mut self) -> f64 {
+            const SPECIAL: [f64; 7] = [
+                f64::NAN,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                0.0,
+                -0.0,
+                f64::MIN_POSITIVE / 3.0,
+                f64::MAX,
+            ];
+            match self.below(8) {
+                0 => SPECIAL[self.below(SPECIAL.len())],
+                _ => f64::from_bits(self.next_u64()),
+            }
+        }
+
+        /// A string of up to `max` characters, any Unicode scalar values.
+        fn text(&mut self, max: usize) -> String {
+            (0..self.below(max + 1))
+                .filter_map(|_| char::from_u32((self.next_u64() % 0x11_0000) as u32))
+                .collect()
+        }
+    }
+
+    #[test]
+    fn random_bytes_agree() {
+        let mut rng = Rng(1);
+        for _ in 0..256 {
+            let bytes: Vec<u8> = (0..rng.below(64)).map(|_| rng.next_u64() as u8).collect();
             agrees::<Request>(&bytes);
             agrees::<Reply>(&bytes);
         }
+    }
 
-        #[test]
-        fn random_fields_round_trip(
-            data in proptest::collection::vec(any::<f64>(), 0..300),
-            idx in proptest::collection::vec(any::<u32>(), 0..300),
-            seq in any::<u64>(),
-            t in any::<f64>(),
-            mesh in any::<u64>(),
-            comps in any::<u32>(),
-            i in any::<i64>(),
-            s in ".{0,40}",
-        ) {
+    #[test]
+    fn random_fields_round_trip() {
+        let mut rng = Rng(2);
+        for _ in 0..256 {
+            let data: Vec<f64> = (0..rng.below(300)).map(|_| rng.any_f64()).collect();
+            let idx: Vec<u32> = (0..rng.below(300)).map(|_| rng.next_u64() as u32).collect();
+            let seq = rng.next_u64();
+            let t = rng.any_f64();
+            let mesh = rng.next_u64();
+            let comps = rng.next_u64() as u32;
+            let i = rng.next_u64() as i64;
+            let s = rng.text(40);
             let mut values = BTreeMap::new();
-            values.insert("f".to_string(), Value::Field(Field::vector(Location::Free, mesh, comps, data)));
-            values.insert("i".to_string(), Value::Indices(IndexField { location: Location::SolidTriangles, mesh_version: mesh, components: comps, data: idx }));
+            values.insert(
+                "f".to_string(),
+                Value::Field(Field::vector(Location::Free, mesh, comps, data)),
+            );
+            values.insert(
+                "i".to_string(),
+                Value::Indices(IndexField {
+                    location: Location::SolidTriangles,
+                    mesh_version: mesh,
+                    components: comps,
+                    data: idx,
+                }),
+            );
             values.insert("n".to_string(), Value::i64(i));
             values.insert("x".to_string(), Value::f64(t));
             values.insert(s.clone(), Value::text(s));
-            let req = Request { v: 1, seq, sim_time: t, call: Call::Set { values: values.clone() } };
+            let req = Request {
+                v: 1,
+                seq,
+                sim_time: t,
+                call: Call::Set {
+                    values: values.clone(),
+                },
+            };
             let bytes = encode(&req).unwrap();
-            prop_assert!(agrees::<Request>(&bytes));
+            assert!(agrees::<Request>(&bytes), "the fast path refused {req:?}");
             let reply = Reply::ok(seq, ReplyData::Values { values });
             let bytes = encode(&reply).unwrap();
-            prop_assert!(agrees::<Reply>(&bytes));
+            assert!(agrees::<Reply>(&bytes), "the fast path refused {reply:?}");
         }
+    }
 
-        #[test]
-        fn random_mutations_agree(pos in any::<prop::sample::Index>(), byte in any::<u8>(), which in 0usize..100) {
-            let msgs: Vec<Vec<u8>> = requests().iter().map(|r| encode(r).unwrap()).chain(replies().iter().map(|r| encode(r).unwrap())).collect();
-            let mut m = msgs[which % msgs.len()].clone();
-            let i = pos.index(m.len());
-            m[i] = byte;
+    #[test]
+    fn random_mutations_agree() {
+        let msgs: Vec<Vec<u8>> = requests()
+            .iter()
+            .map(|r| encode(r).unwrap())
+            .chain(replies().iter().map(|r| encode(r).unwrap()))
+            .collect();
+        let mut rng = Rng(3);
+        for _ in 0..256 {
+            let mut m = msgs[rng.below(msgs.len())].clone();
+            let i = rng.below(m.len());
+            m[i] = rng.next_u64() as u8;
             agrees::<Request>(&m);
             agrees::<Reply>(&m);
         }

@@ -169,7 +169,17 @@ pub fn simple_polygon_defect(polygon: &[[f64; 2]]) -> Option<String> {
     let n = polygon.len();
     let edge = |i: usize| (polygon[i], polygon[(i + 1) % n]);
     // The sign of the turn a -> b -> c (positive: counter-clockwise).
-    let orient = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| signed_area(a, b, c).signum();
+    // Not f64::signum, which gives 1 for +0: collinear points must give 0.
+    let orient = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| {
+        let s = signed_area(a, b, c);
+        if s > 0.0 {
+            1.0
+        } else if s < 0.0 {
+            -1.0
+        } else {
+            0.0
+        }
+    };
     let on_segment = |p: [f64; 2], (a, b): ([f64; 2], [f64; 2])| {
         orient(a, b, p) == 0.0
             && p[0] >= a[0].min(b[0])
