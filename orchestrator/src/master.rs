@@ -112,9 +112,6 @@ pub struct Master<'c> {
     maps: Option<crate::failure_map::MapWriter>,
 }
 
-/// The solid's `failure_threshold` when the case does not set it [m] (solid-node's default).
-const DEFAULT_FAILURE_THRESHOLD: f64 = 0.03;
-
 /// Whether `role.var` is one of the variables a Foxglove frame is built from.
 fn frame_variable(role: &str, var: &str) -> bool {
     match role {
@@ -234,7 +231,7 @@ impl<'c> Master<'c> {
             .as_ref()
             .and_then(|s| s.get("failure_threshold"))
             .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
-            .unwrap_or(DEFAULT_FAILURE_THRESHOLD);
+            .unwrap_or(schemas::DEFAULT_FAILURE_THRESHOLD_M);
         let timeseries_schema = foxglove::timeseries_schema(&report.sensor_names);
         Ok(Master {
             case,

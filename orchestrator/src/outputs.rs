@@ -4,7 +4,9 @@ use crate::case::{Case, Steady};
 use schemas::Value;
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::path::Path;
+
+pub use crate::hydrograph::{discharge_at, discharge_step_ends, hydrograph, solid_number, x_toe};
+pub use crate::summary::{CouplingSummary, SensorHead, Summary, WaterBalance};
 
 /// One row of the time series, read after each coupling step (kept in checkpoints).
 #[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
@@ -103,7 +105,7 @@ impl Report {
             head_window_s: case.steady.window_s,
             hydrograph: hydrograph(case),
             failure_threshold: solid_number(case, "failure_threshold")
-                .unwrap_or(DEFAULT_FAILURE_THRESHOLD),
+                .unwrap_or(schemas::DEFAULT_FAILURE_THRESHOLD_M),
             x_toe: x_toe(case),
             ..Default::default()
         }
@@ -296,77 +298,6 @@ impl Report {
     }
 }
 
-/// The solid's `failure_threshold` when the case does not set it \[m\] (solid-node's default).
-pub const DEFAULT_FAILURE_THRESHOLD: f64 = 0.03;
-
-/// A number of the case's `[solid]` section.
-fn solid_number(case: &Case, key: &str) -> Option<f64> {
-    case.solid
-        .as_ref()
-        .and_then(|s| s.get(key))
-        .and_then(crate::table::toml_number)
-}
-
-/// The solid's `x_toe` \[m\], the initial downstream toe.
-pub fn x_toe(case: &Case) -> Option<f64> {
-    solid_number(case, "x_toe")
-}
-
-/// The rows `[t s, Q m3/s]` of `fluid.hydrograph`; none when the case has no hydrograph.
-pub fn hydrograph(case: &Case) -> Vec<(f64, f64)> {
-    let Some(rows) = case
-        .fluid
-        .as_ref()
-        .and_then(|f| f.get("hydrograph"))
-        .and_then(|h| h.as_array())
-    else {
-        return Vec::new();
-    };
-    rows.iter()
-        .filter_map(|r| {
-            let r = r.as_array()?;
-            Some((
-                crate::table::toml_number(r.first()?)?,
-                crate::table::toml_number(r.get(1)?)?,
-            ))
-        })
-        .collect()
-}
-
-/// The ends of a hydrograph's plateaus: a row whose Q equals the previous row's and differs
-/// from the next row's (or is the last row) ends a discharge step.
-pub fn discharge_step_ends(hydrograph: &[(f64, f64)]) -> Vec<(f64, f64)> {
-    (0..hydrograph.len())
-        .filter(|&i| {
-            let held = i > 0 && hydrograph[i - 1].1 == hydrograph[i].1;
-            let changes = hydrograph
-                .get(i + 1)
-                .is_none_or(|next| next.1 != hydrograph[i].1);
-            held && changes
-        })
-        .map(|i| hydrograph[i])
-        .collect()
-}
-
-/// Q at time t of a piecewise-linear hydrograph, held constant outside its rows.
-pub fn discharge_at(hydrograph: &[(f64, f64)], t: f64) -> Option<f64> {
-    let first = hydrograph.first()?;
-    if t <= first.0 {
-        return Some(first.1);
-    }
-    for w in hydrograph.windows(2) {
-        let ((t0, q0), (t1, q1)) = (w[0], w[1]);
-        if t <= t1 {
-            return Some(if t1 > t0 {
-                q0 + (q1 - q0) * (t - t0) / (t1 - t0)
-            } else {
-                q1
-            });
-        }
-    }
-    hydrograph.last().map(|r| r.1)
-}
-
 /// The bottom head profile at the end of a discharge step (or of the run).
 #[derive(Debug, Clone, PartialEq)]
 pub struct StepProfile {
@@ -479,228 +410,6 @@ impl HeadTrend {
     }
 }
 
-#[derive(Debug, Clone, Serialize, Default)]
-pub struct CouplingSummary {
-    pub ratio: u32,
-    pub fluid_steps: u64,
-    pub solid_steps: u64,
-    pub fluid_substeps: u64,
-    /// Solid steps (or pieces of them) that took the lagged-yield-stress fallback.
-    pub solid_fallbacks: u64,
-    /// Solid steps that were halved.
-    pub solid_halved_steps: u64,
-}
-
-#[derive(Debug, Clone, Serialize, Default)]
-pub struct WaterBalance {
-    pub inflow_m3: Option<f64>,
-    pub outflow_m3: Option<f64>,
-    pub stored_m3: Option<f64>,
-    pub relative_error: Option<f64>,
-}
-
-#[derive(Debug, Clone, Serialize)]
-pub struct SensorHead {
-    pub name: String,
-    pub x_m: f64,
-    /// The head of the last row \[m\].
-    pub head_m: Option<f64>,
-    /// Mean head over the last `head_window_s` of the run \[m\]: the steady head reported in
-    /// tables (a single sample of a head that fluctuates is not). None for a run shorter
-    /// than the window.
-    pub head_mean_m: Option<f64>,
-    /// Standard deviation of the head about its trend over that window \[m\].
-    pub head_fluctuation_m: Option<f64>,
-}
-
-/// `summary.json` (keys of docs/ARCHITECTURE.md; volumes per metre of width in 2D).
-#[derive(Debug, Clone, Serialize)]
-pub struct Summary {
-    pub case: String,
-    pub status: String,
-    pub error: Option<String>,
-    /// Role at fault when the run failed because of one component.
-    pub failed_role: Option<String>,
-    pub sim_time_s: f64,
-    pub wall_time_s: f64,
-    pub coupling: CouplingSummary,
-    pub water_balance: WaterBalance,
-    pub advance_of_failure_m: Option<f64>,
-    /// The first time B > 0 \[s\]: when the failure began. None for a run without a failure
-    /// (or without a solid that reports one).
-    pub failure_onset_s: Option<f64>,
-    /// The failure's measurements at the end (the last row): depth normal to the initial
-    /// face \[m\], area that moved [m2/m], the toe's runout \[m\].
-    pub failure_depth_m: Option<f64>,
-    pub failed_area_m2: Option<f64>,
-    pub toe_advance_m: Option<f64>,
-    /// When the failure stopped \[s\]: the time of the last row at which B or the number of
-    /// failed nodes changed, if they did not change again until the end; None without a
-    /// failure or when they still changed at the last row (the failure had not stopped).
-    pub failure_stopped_s: Option<f64>,
-    pub sensors: Vec<SensorHead>,
-    /// The window of `head_mean_m` and `head_fluctuation_m` \[s\].
-    pub head_window_s: f64,
-    /// Largest kinetic energy of the solid over that window, ending at the last row [J/m]:
-    /// how firmly the body rests where the run stopped (`[steady] kinetic_energy_j`).
-    pub solid_kinetic_energy_max_j: Option<f64>,
-    /// The solid's kinetic energy at the last row over its smallest in that window: above
-    /// 1 the body was speeding up where the run stopped (`[steady] kinetic_energy_growth`).
-    pub solid_kinetic_energy_growth: Option<f64>,
-    pub steady: bool,
-    pub run_id: String,
-    pub components: BTreeMap<String, String>,
-    #[serde(skip)]
-    pub report: Option<Report>,
-}
-
-impl Summary {
-    pub fn new(case: &Case) -> Self {
-        Summary {
-            case: case.case.name.clone(),
-            status: "failed".into(),
-            error: None,
-            failed_role: None,
-            sim_time_s: case.case.start_time,
-            wall_time_s: 0.0,
-            coupling: CouplingSummary {
-                ratio: case.coupling.ratio,
-                ..Default::default()
-            },
-            water_balance: WaterBalance::default(),
-            advance_of_failure_m: None,
-            failure_onset_s: None,
-            failure_depth_m: None,
-            failed_area_m2: None,
-            toe_advance_m: None,
-            failure_stopped_s: None,
-            head_window_s: case.steady.window_s,
-            solid_kinetic_energy_max_j: None,
-            solid_kinetic_energy_growth: None,
-            sensors: case
-                .sensors
-                .iter()
-                .map(|s| SensorHead {
-                    name: s.name.clone(),
-                    x_m: s.x,
-                    head_m: None,
-                    head_mean_m: None,
-                    head_fluctuation_m: None,
-                })
-                .collect(),
-            steady: false,
-            run_id: String::new(),
-            components: BTreeMap::new(),
-            report: None,
-        }
-    }
-
-    fn absorb(&mut self, report: Report) {
-        self.coupling.fluid_steps = report.fluid_steps;
-        self.coupling.solid_steps = report.solid_steps;
-        self.coupling.fluid_substeps = report.fluid_substeps;
-        self.coupling.solid_fallbacks = report.solid_fallbacks;
-        self.coupling.solid_halved_steps = report.solid_halved_steps;
-        self.steady = report.steady;
-        if let Some(last) = report.rows.last() {
-            self.sim_time_s = last.time;
-            self.water_balance = WaterBalance {
-                inflow_m3: last.inflow,
-                outflow_m3: last.outflow,
-                stored_m3: last.stored,
-                relative_error: last.balance_error,
-            };
-            self.advance_of_failure_m = last.advance_of_failure;
-            self.failure_onset_s = report
-                .rows
-                .iter()
-                .find(|r| r.advance_of_failure.is_some_and(|b| b > 0.0))
-                .map(|r| r.time);
-            self.failure_depth_m = last.failure_depth;
-            self.failed_area_m2 = last.failed_area;
-            self.toe_advance_m = last.toe_advance;
-            self.failure_stopped_s = failure_stopped(&report.rows);
-            let since = last.time - report.head_window_s - 1e-9;
-            let ke = report.kinetic_energy_window(since);
-            self.solid_kinetic_energy_max_j = ke.map(|k| k.max_j);
-            // JSON has no infinity: growth from exact rest is reported as null.
-            self.solid_kinetic_energy_growth = ke.map(|k| k.growth).filter(|g| g.is_finite());
-            if let Some(h) = &last.heads {
-                for (s, v) in self.sensors.iter_mut().zip(h) {
-                    s.head_m = Some(*v);
-                }
-            }
-            if let Some(trends) = report.window_trends(last.time) {
-                for (s, h) in self.sensors.iter_mut().zip(trends) {
-                    s.head_mean_m = Some(h.mean_m);
-                    s.head_fluctuation_m = Some(h.fluctuation_m);
-                }
-            }
-        }
-        self.report = Some(report);
-    }
-
-    pub fn complete(&mut self, report: Report) {
-        self.status = "completed".into();
-        self.absorb(report);
-    }
-
-    pub fn fail(&mut self, error: &crate::master::RunError, report: Option<Report>) {
-        self.status = "failed".into();
-        self.error = Some(error.to_string());
-        self.failed_role = error.role();
-        if let Some(r) = report {
-            self.absorb(r);
-        }
-    }
-
-    /// Write every output file of the run into `dir`.
-    pub fn write_all(&self, dir: &Path) -> Result<(), String> {
-        let text = serde_json::to_string_pretty(self).map_err(|e| e.to_string())?;
-        std::fs::write(dir.join("summary.json"), text + "\n")
-            .map_err(|e| format!("summary.json: {e}"))?;
-        if let Some(report) = &self.report {
-            crate::plots::write_plots(&dir.join("plots"), report, self)
-                .map_err(|e| format!("plots: {e}"))?;
-            if let Some(f) = &report.end_fields {
-                crate::vtk::write_end_fields(&dir.join("vtk"), f, self.sim_time_s)
-                    .map_err(|e| format!("vtk: {e}"))?;
-                if !f.solid.is_empty() {
-                    let frame = crate::failure_map::MapFrame {
-                        case: &self.case,
-                        time: self.sim_time_s,
-                        grid: f.grid.as_ref(),
-                        fluid: &f.fluid,
-                        solid: &f.solid,
-                        failure_threshold: report.failure_threshold,
-                        x_toe: report.x_toe,
-                        advance_of_failure: self.advance_of_failure_m,
-                    };
-                    crate::failure_map::write_map(&dir.join("plots"), &frame)
-                        .map_err(|e| format!("failure map: {e}"))?;
-                }
-            }
-        }
-        Ok(())
-    }
-}
-
-/// When the failure stopped: the time of the last row at which B or the failed-node count
-/// changed, provided that was not the last row; None without a failure (no row with failed
-/// nodes or B > 0) or while it still changes at the end.
-fn failure_stopped(rows: &[Row]) -> Option<f64> {
-    let state = |r: &Row| (r.advance_of_failure, r.failed_nodes);
-    let failed = |r: &Row| {
-        r.failed_nodes.is_some_and(|n| n > 0.0) || r.advance_of_failure.is_some_and(|b| b > 0.0)
-    };
-    rows.iter().find(|r| failed(r))?;
-    let last_change = rows
-        .windows(2)
-        .rposition(|w| state(&w[0]) != state(&w[1]))
-        .map(|i| i + 1)?;
-    (last_change + 1 < rows.len()).then(|| rows[last_change].time)
-}
-
 /// The quantities of a time-series row after the sensor heads, in their order.
 pub const SERIES_QUANTITIES: [&str; 11] = [
     "advance_of_failure_m",
@@ -748,7 +457,7 @@ pub fn csv_line(report: &Report, r: &Row) -> String {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// Rows every 0.1 s over [0, 20] s, one sensor, no other quantity reported.
@@ -774,7 +483,7 @@ mod tests {
     }
 
     /// [`report`] with steady heads, each row then edited by `edit`.
-    fn with_rows(edit: impl Fn(&mut Row)) -> Report {
+    pub(crate) fn with_rows(edit: impl Fn(&mut Row)) -> Report {
         let mut r = report(|_| 0.3);
         r.rows.iter_mut().for_each(edit);
         r
@@ -926,32 +635,6 @@ mod tests {
         assert!(stopped.is_steady(&steady, 20.0));
     }
 
-    /// The onset is the first row with B > 0, not the last change of B, and a run whose
-    /// B stays 0 (or that has no solid to report one) has none.
-    #[test]
-    fn the_summary_gives_when_the_failure_began() {
-        let case: Case = toml::from_str(include_str!("../../cases/a2_1.toml")).unwrap();
-        let with_b = |b: &dyn Fn(f64) -> Option<f64>| {
-            let mut s = Summary::new(&case);
-            s.complete(with_rows(|row| row.advance_of_failure = b(row.time)));
-            s
-        };
-        // Rows every 0.1 s: the first with B > 0 is at 3.7 s, B grows again from 12 s.
-        let s = with_b(&|t| {
-            Some(if t < 3.65 {
-                0.0
-            } else if t < 12.0 {
-                0.2
-            } else {
-                0.5
-            })
-        });
-        assert!((s.failure_onset_s.unwrap() - 3.7).abs() < 1e-9, "{s:?}");
-        assert_eq!(s.advance_of_failure_m, Some(0.5));
-        assert_eq!(with_b(&|_| Some(0.0)).failure_onset_s, None);
-        assert_eq!(with_b(&|_| None).failure_onset_s, None);
-    }
-
     #[test]
     fn the_summary_reports_the_window_mean_and_fluctuation() {
         let case: Case = toml::from_str(include_str!("../../cases/a1.toml")).unwrap();
@@ -1054,42 +737,5 @@ mod tests {
         s.complete(one_sensor);
         assert_eq!(s.sensors[0].head_mean_m, None);
         assert!((s.sensors[0].head_m.unwrap() - 0.5).abs() < 1e-12);
-    }
-
-    /// When a failure stopped: the last row at which B or the failed-node count changed.
-    /// A failure from t = 5 s whose nodes keep failing until t = 12 s stopped at 12 s (B
-    /// itself stops earlier, at 8 s); one still growing at the last row has not stopped; a
-    /// run without failed nodes has no failure to stop; the summary carries the last row's
-    /// measurements.
-    #[test]
-    fn the_failure_stopped_when_b_and_its_nodes_last_changed() {
-        let case: Case = toml::from_str(include_str!("../../cases/a2_1.toml")).unwrap();
-        let failing = |until: f64| {
-            with_rows(move |row| {
-                let t = row.time.min(until);
-                row.advance_of_failure = Some(if t < 5.0 { 0.0 } else { 0.5 + 0.1 * t.min(8.0) });
-                row.failed_nodes = Some(if t < 5.0 { 0.0 } else { (10.0 * t).round() });
-                row.failure_depth = Some(0.07);
-                row.failed_area = Some(0.02);
-                row.toe_advance = Some(0.15);
-            })
-        };
-        let mut s = Summary::new(&case);
-        s.complete(failing(12.0));
-        let stopped = s.failure_stopped_s.unwrap();
-        assert!((stopped - 12.0).abs() < 1e-9, "{stopped}");
-        assert_eq!(
-            (s.failure_depth_m, s.failed_area_m2, s.toe_advance_m),
-            (Some(0.07), Some(0.02), Some(0.15))
-        );
-        let mut s = Summary::new(&case);
-        s.complete(failing(30.0));
-        assert_eq!(s.failure_stopped_s, None);
-        let mut s = Summary::new(&case);
-        s.complete(with_rows(|row| {
-            row.advance_of_failure = Some(0.0);
-            row.failed_nodes = Some(0.0);
-        }));
-        assert_eq!(s.failure_stopped_s, None);
     }
 }

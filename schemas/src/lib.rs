@@ -28,6 +28,11 @@ pub use value::{
 };
 pub use wire::{Call, Reply, ReplyData, Request, PROTOCOL_VERSION};
 
+/// The displacement beyond which a node of the rockfill counts as failed, when the case
+/// does not set `solid.failure_threshold` \[m\] (docs/MODEL.md section 4). Here because the
+/// solid and the orchestrator's report both need it.
+pub const DEFAULT_FAILURE_THRESHOLD_M: f64 = 0.03;
+
 /// The candidate closest to `word` by edit distance, if it is close enough to be a typo.
 pub fn nearest<'a>(word: &str, candidates: &[&'a str]) -> Option<&'a str> {
     let best = candidates

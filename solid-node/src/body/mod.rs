@@ -260,7 +260,7 @@ impl BodyConfig {
             remesh_quality: 0.2,
             numerics: Numerics::default(),
             max_step_halvings: 4,
-            failure_threshold: 0.03,
+            failure_threshold: schemas::DEFAULT_FAILURE_THRESHOLD_M,
             failure_toe_radius: None,
             x_toe: 0.0,
             area_correction: true,
