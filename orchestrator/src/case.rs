@@ -6,10 +6,12 @@ use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
 pub enum CaseError {
-    #[error("cannot read case file {path}: {source}")]
+    // `cause`, not `source`: a source would be printed a second time by the binary's
+    // error chain.
+    #[error("cannot read case file {path}: {cause}")]
     Read {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     #[error("{path}: {message}")]
     Parse { path: PathBuf, message: String },
@@ -544,9 +546,9 @@ fn non_finite_key(value: &toml::Value, key: &str) -> Option<(String, f64)> {
 
 /// Read a case file, apply `--set key=value` overrides, validate.
 pub fn load(path: &Path, overrides: &[String]) -> Result<Case, CaseError> {
-    let text = std::fs::read_to_string(path).map_err(|source| CaseError::Read {
+    let text = std::fs::read_to_string(path).map_err(|cause| CaseError::Read {
         path: path.to_path_buf(),
-        source,
+        cause,
     })?;
     parse(&text, path, overrides)
 }

@@ -150,6 +150,11 @@ fn check(b: &Bad, out_dir: &Path) -> Result<String, String> {
             problems.push(format!("the message does not name `{n}`"));
         }
     }
+    // An error's cause said once: a `source` of a typed error printed again by the chain
+    // reads as two errors.
+    if text.matches("(os error").count() > 1 {
+        problems.push("the message repeats its operating-system error".into());
+    }
     // A panic of the orchestrator, or of a component unless it is the test component's
     // deliberate crash.
     let panics = text
