@@ -100,37 +100,22 @@ impl LogReader {
         }
         match self.messages.next() {
             Some(Ok(m)) => {
-                let decoded =
-                    self.decoder
-                        .decode(&m.channel.topic, &m.channel.message_encoding, m.data);
-                let (data, message_encoding) = match decoded {
-                    Ok(d) => d,
-                    Err(e) => {
+                let log_time = m.log_time;
+                match crate::recorder::decode_message(&mut self.decoder, m) {
+                    Ok(message) => {
+                        self.read += 1;
+                        self.last_log_time = Some(log_time);
+                        Some(message)
+                    }
+                    Err(cause) => {
                         // A message that does not decode is damage: what came before stands.
                         self.end = Some(LogEnd::Truncated {
                             messages: self.read,
-                            cause: format!(
-                                "message {} of {} does not decode: {e}",
-                                m.sequence, m.channel.topic
-                            ),
+                            cause,
                         });
-                        return None;
+                        None
                     }
-                };
-                self.read += 1;
-                self.last_log_time = Some(m.log_time);
-                Some(LoggedMessage {
-                    topic: m.channel.topic.clone(),
-                    log_time: m.log_time,
-                    sequence: m.sequence,
-                    message_encoding,
-                    schema: m
-                        .channel
-                        .schema
-                        .as_ref()
-                        .map(|s| (s.name.clone(), s.encoding.clone())),
-                    data,
-                })
+                }
             }
             Some(Err(e)) => {
                 self.end = Some(LogEnd::Truncated {

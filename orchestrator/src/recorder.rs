@@ -566,33 +566,36 @@ pub fn for_each_message(
             // A truncated tail (a killed writer): everything before it is good.
             return Ok(false);
         };
-        let (data, message_encoding) = decoder
-            .decode(&m.channel.topic, &m.channel.message_encoding, m.data)
-            .map_err(|e| {
-                format!(
-                    "{}: message {} of {}: {e}",
-                    path.display(),
-                    m.sequence,
-                    m.channel.topic
-                )
-            })?;
-        let message = LoggedMessage {
-            topic: m.channel.topic.clone(),
-            log_time: m.log_time,
-            sequence: m.sequence,
-            message_encoding,
-            schema: m
-                .channel
-                .schema
-                .as_ref()
-                .map(|s| (s.name.clone(), s.encoding.clone())),
-            data,
-        };
+        let message =
+            decode_message(&mut decoder, m).map_err(|e| format!("{}: {e}", path.display()))?;
         if !f(message)? {
             break;
         }
     }
     Ok(true)
+}
+
+/// One message of a log as its sender wrote it, decoded by `decoder` (which must see the
+/// log's messages in file order); the error names the message.
+pub(crate) fn decode_message(
+    decoder: &mut crate::log_codec::LogDecoder,
+    m: mcap::Message<'_>,
+) -> Result<LoggedMessage, String> {
+    let (data, message_encoding) = decoder
+        .decode(&m.channel.topic, &m.channel.message_encoding, m.data)
+        .map_err(|e| format!("message {} of {}: {e}", m.sequence, m.channel.topic))?;
+    Ok(LoggedMessage {
+        topic: m.channel.topic.clone(),
+        log_time: m.log_time,
+        sequence: m.sequence,
+        message_encoding,
+        schema: m
+            .channel
+            .schema
+            .as_ref()
+            .map(|s| (s.name.clone(), s.encoding.clone())),
+        data,
+    })
 }
 
 #[cfg(test)]
