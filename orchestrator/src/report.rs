@@ -94,6 +94,8 @@ pub struct Report {
     pub failure_threshold: f64,
     /// The solid's initial downstream toe \[m\], where B is measured from.
     pub x_toe: Option<f64>,
+    /// What each role's calls cost, from its proxy, read when the loop ends.
+    pub call_stats: BTreeMap<String, schemas::bus::CallStats>,
 }
 
 impl Report {

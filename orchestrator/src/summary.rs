@@ -20,6 +20,79 @@ pub struct CouplingSummary {
     pub solid_halved_steps: u64,
 }
 
+/// What one role's calls cost, in seconds of the master's wall clock (this session of a
+/// resumed run). `transport_s` and the split need the component's timing beside its replies
+/// (every built-in component sends it; docs: schemas/WIRE.md "Timing").
+#[derive(Debug, Clone, Serialize, Deserialize, Default, PartialEq)]
+#[serde(default)]
+pub struct RoleCallTime {
+    pub calls: u64,
+    /// Calls whose reply came with the component's timing.
+    pub timed_calls: u64,
+    /// From sending each call to holding its reply, all calls.
+    pub round_trip_s: f64,
+    /// In the component's model (timed calls).
+    pub work_s: f64,
+    /// The component's decoding and encoding (timed calls).
+    pub component_codec_s: f64,
+    /// The master's encoding and decoding.
+    pub master_codec_s: f64,
+    /// The timed round trips less the component's time: what the transport adds.
+    pub transport_s: f64,
+}
+
+/// What the bus cost the run: by role, and as shares of the wall time.
+#[derive(Debug, Clone, Serialize, Deserialize, Default, PartialEq)]
+#[serde(default)]
+pub struct BusSummary {
+    pub roles: BTreeMap<String, RoleCallTime>,
+    /// The transport's time over the run's wall time.
+    pub transport_share: Option<f64>,
+    /// Transport plus encoding and decoding on both sides, over the wall time: what the
+    /// process-per-component design costs beside the models.
+    pub bus_share: Option<f64>,
+}
+
+impl BusSummary {
+    pub fn new(stats: &BTreeMap<String, schemas::bus::CallStats>) -> Self {
+        let roles = stats
+            .iter()
+            .map(|(role, s)| {
+                let t = RoleCallTime {
+                    calls: s.calls,
+                    timed_calls: s.timed_calls,
+                    round_trip_s: s.round_trip_s,
+                    work_s: s.work_s,
+                    component_codec_s: s.component_codec_s,
+                    master_codec_s: s.master_codec_s,
+                    transport_s: s.transport_s(),
+                };
+                (role.clone(), t)
+            })
+            .collect();
+        BusSummary {
+            roles,
+            transport_share: None,
+            bus_share: None,
+        }
+    }
+
+    /// The shares of `wall_time_s` (None before any timed call, or with no wall time).
+    pub fn set_shares(&mut self, wall_time_s: f64) {
+        if wall_time_s <= 0.0 || self.roles.values().all(|r| r.timed_calls == 0) {
+            return;
+        }
+        let transport: f64 = self.roles.values().map(|r| r.transport_s).sum();
+        let codec: f64 = self
+            .roles
+            .values()
+            .map(|r| r.component_codec_s + r.master_codec_s)
+            .sum();
+        self.transport_share = Some(transport / wall_time_s);
+        self.bus_share = Some((transport + codec) / wall_time_s);
+    }
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, Default)]
 #[serde(default)]
 pub struct WaterBalance {
@@ -95,6 +168,9 @@ pub struct Summary {
     pub run_id: String,
     #[serde(default)]
     pub components: BTreeMap<String, String>,
+    /// What the bus cost, by role (this session of a resumed run).
+    #[serde(default)]
+    pub bus: BusSummary,
     #[serde(skip)]
     pub report: Option<Report>,
 }
@@ -136,6 +212,7 @@ impl Summary {
             steady: false,
             run_id: String::new(),
             components: BTreeMap::new(),
+            bus: BusSummary::default(),
             report: None,
         }
     }
@@ -147,6 +224,7 @@ impl Summary {
         self.coupling.solid_fallbacks = report.solid_fallbacks;
         self.coupling.solid_halved_steps = report.solid_halved_steps;
         self.steady = report.steady;
+        self.bus = BusSummary::new(&report.call_stats);
         if let Some(last) = report.rows.last() {
             self.sim_time_s = last.time;
             self.water_balance = WaterBalance {

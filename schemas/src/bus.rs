@@ -5,7 +5,7 @@ use crate::auth::Access;
 use crate::component::{Component, State};
 use crate::keys;
 use crate::model::{Model, ModelError};
-use crate::wire::{self, Call, Reply, ReplyData, Request, PROTOCOL_VERSION};
+use crate::wire::{self, Call, CallTiming, Reply, ReplyData, Request, PROTOCOL_VERSION};
 use std::io::Read;
 use std::process::ExitCode;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -158,9 +158,10 @@ pub fn serve<M: Model>(
     tracing::info!(run, role, "serving");
     while let Ok(query) = queryable.recv() {
         let request = query.payload().map(payload_bytes).unwrap_or_default();
-        let reply = component.handle_bytes(&request);
+        let (reply, timing) = component.handle_bytes_timed(&request);
         query
             .reply(query.key_expr().clone(), reply)
+            .attachment(timing.encode())
             .wait()
             .map_err(z)?;
         if component.state() == State::Terminated {
@@ -346,6 +347,33 @@ pub fn now_ns() -> u64 {
         .unwrap_or(0)
 }
 
+/// What a proxy's calls cost: measured on the master's side, and split into the component's
+/// own time and the bus's where the component sends its [`CallTiming`] with the reply.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CallStats {
+    pub calls: u64,
+    /// Calls whose reply came with a timing.
+    pub timed_calls: u64,
+    /// From handing each call to zenoh to holding its reply's bytes \[s\].
+    pub round_trip_s: f64,
+    /// The round trips of the timed calls alone \[s\].
+    pub timed_round_trip_s: f64,
+    /// The component's time in its model, over the timed calls \[s\].
+    pub work_s: f64,
+    /// The component's decoding of calls and encoding of replies, over the timed calls \[s\].
+    pub component_codec_s: f64,
+    /// The master's encoding of calls and decoding of replies \[s\].
+    pub master_codec_s: f64,
+}
+
+impl CallStats {
+    /// What the transport (zenoh, loopback TCP, the scheduling of the two processes) adds:
+    /// the timed round trips less the component's own time \[s\].
+    pub fn transport_s(&self) -> f64 {
+        (self.timed_round_trip_s - self.work_s - self.component_codec_s).max(0.0)
+    }
+}
+
 /// A proxy for a component on the bus.
 pub struct RemoteComponent {
     session: Session,
@@ -358,6 +386,7 @@ pub struct RemoteComponent {
     /// Polled while waiting for a reply: Some(cause) when the component is known dead, so
     /// that a crash is reported at once instead of after the timeout.
     death_probe: Option<DeathProbe>,
+    stats: CallStats,
 }
 
 /// Tells why a component is dead, or None while it lives.
@@ -373,7 +402,13 @@ impl RemoteComponent {
             timeout: Duration::from_secs(30),
             step_timeout: Duration::from_secs(600),
             death_probe: None,
+            stats: CallStats::default(),
         }
+    }
+
+    /// What this proxy's calls have cost so far.
+    pub fn stats(&self) -> CallStats {
+        self.stats
     }
 
     pub fn set_death_probe(&mut self, probe: DeathProbe) {
@@ -441,13 +476,19 @@ impl RemoteComponent {
             sim_time,
             call,
         };
+        let encoding = Instant::now();
         let bytes = wire::encode(&request).map_err(|e| BusError::BadReply {
             role: self.role.clone(),
             op: op.into(),
             message: e.to_string(),
         })?;
+        let mut codec = encoding.elapsed();
         let reply_bytes = self.call_bytes(op, bytes, sim_time, record)?;
-        let reply: Reply = wire::decode(&reply_bytes).map_err(|e| BusError::BadReply {
+        let decoding = Instant::now();
+        let reply: Result<Reply, _> = wire::decode(&reply_bytes);
+        codec += decoding.elapsed();
+        self.stats.master_codec_s += codec.as_secs_f64();
+        let reply = reply.map_err(|e| BusError::BadReply {
             role: self.role.clone(),
             op: op.into(),
             message: e.to_string(),
@@ -495,6 +536,7 @@ impl RemoteComponent {
             sim_time,
             bytes: &bytes,
         });
+        let sent = Instant::now();
         let replies = self
             .session
             .get(&self.key)
@@ -549,8 +591,13 @@ impl RemoteComponent {
                 });
             }
         };
-        let out = match reply.result() {
-            Ok(sample) => payload_bytes(sample.payload()),
+        let (out, timing) = match reply.result() {
+            Ok(sample) => (
+                payload_bytes(sample.payload()),
+                sample
+                    .attachment()
+                    .and_then(|a| CallTiming::decode(&a.to_bytes())),
+            ),
             // zenoh answers a query that expired with an error reply of its own.
             Err(e) if payload_bytes(e.payload()) == b"Timeout" => {
                 if let Some(cause) = self.dead() {
@@ -574,6 +621,15 @@ impl RemoteComponent {
                 })
             }
         };
+        let round_trip = sent.elapsed().as_secs_f64();
+        self.stats.calls += 1;
+        self.stats.round_trip_s += round_trip;
+        if let Some(t) = timing {
+            self.stats.timed_calls += 1;
+            self.stats.timed_round_trip_s += round_trip;
+            self.stats.work_s += t.work_s;
+            self.stats.component_codec_s += t.codec_s;
+        }
         record(Traffic {
             role: &self.role,
             direction: "reply",

@@ -2,8 +2,9 @@
 
 use crate::model::{Model, ModelError, StepOutcome};
 use crate::value::{Causality, ComponentInfo, Location, Value, ValueKind};
-use crate::wire::{self, Call, Reply, ReplyData, Request};
+use crate::wire::{self, Call, CallTiming, Reply, ReplyData, Request};
 use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
 
 /// The FMI 3.0 Co-Simulation states (reduced to those a master here uses).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -256,24 +257,40 @@ impl<M: Model> Component<M> {
     /// Decode a request, answer it, and encode the reply: what a server does per message.
     /// Never panics on the bytes: a malformed message gets a protocol-error reply.
     pub fn handle_bytes(&mut self, bytes: &[u8]) -> Vec<u8> {
+        self.handle_bytes_timed(bytes).0
+    }
+
+    /// [`Self::handle_bytes`], with where the time went: in the call, and in the decoding
+    /// and encoding around it.
+    pub fn handle_bytes_timed(&mut self, bytes: &[u8]) -> (Vec<u8>, CallTiming) {
+        let start = Instant::now();
+        let mut work = Duration::ZERO;
         let reply = match wire::decode::<Request>(bytes) {
             Ok(req) => {
                 let seq = req.seq;
-                match self.call(req.call) {
+                let called = Instant::now();
+                let result = self.call(req.call);
+                work = called.elapsed();
+                match result {
                     Ok(data) => Reply::ok(seq, data),
                     Err(e) => Reply::error(seq, e),
                 }
             }
             Err(e) => Reply::error(wire::peek_seq(bytes).unwrap_or(0), e.into()),
         };
-        wire::encode(&reply).unwrap_or_else(|e| {
+        let out = wire::encode(&reply).unwrap_or_else(|e| {
             // Only a reply that cannot be encoded at all lands here; say so in a small reply.
             let r = Reply::error(
                 reply.seq,
                 ModelError::Protocol(format!("cannot encode reply: {e}")),
             );
             wire::encode(&r).unwrap_or_default()
-        })
+        });
+        let timing = CallTiming {
+            work_s: work.as_secs_f64(),
+            codec_s: start.elapsed().saturating_sub(work).as_secs_f64(),
+        };
+        (out, timing)
     }
 }
 
@@ -535,5 +552,37 @@ mod tests {
         let reply: Reply = decode(&c.handle_bytes(b"\x00garbage")).unwrap();
         assert!(matches!(reply.error, Some(ModelError::Protocol(_))));
         assert_eq!(c.state(), State::StepMode);
+    }
+
+    #[test]
+    fn timed_handling_gives_the_same_reply_and_its_timing_reads_back() {
+        let n = 200_000;
+        let (mut a, mut b) = (ready(n), ready(n));
+        let get = Request {
+            v: PROTOCOL_VERSION,
+            seq: 7,
+            sim_time: 0.0,
+            call: Call::Get {
+                names: vec!["level".into()],
+            },
+        };
+        let bytes = encode(&get).unwrap();
+        let (timed, timing) = a.handle_bytes_timed(&bytes);
+        assert_eq!(timed, b.handle_bytes(&bytes));
+        // Encoding a 1.6 MB field takes time; so does the call.
+        assert!(timing.codec_s > 0.0 && timing.work_s > 0.0, "{timing:?}");
+        assert_eq!(CallTiming::decode(&timing.encode()), Some(timing));
+        // Not a timing, or an impossible one: ignored, never an error.
+        assert_eq!(CallTiming::decode(b"\x00garbage"), None);
+        let negative = CallTiming {
+            work_s: -1.0,
+            codec_s: 0.0,
+        };
+        assert_eq!(CallTiming::decode(&negative.encode()), None);
+        let nan = CallTiming {
+            work_s: 0.0,
+            codec_s: f64::NAN,
+        };
+        assert_eq!(CallTiming::decode(&nan.encode()), None);
     }
 }

@@ -13,6 +13,7 @@ mod cbor;
 pub mod component;
 pub mod grid;
 pub mod keys;
+mod le_bytes;
 pub mod model;
 pub mod roles;
 pub mod value;
@@ -29,7 +30,7 @@ pub use model::{params_into, Model, ModelError, Params, StepOutcome};
 pub use value::{
     Causality, ComponentInfo, Field, IndexField, Location, Value, ValueKind, VariableInfo,
 };
-pub use wire::{Call, Reply, ReplyData, Request, PROTOCOL_VERSION};
+pub use wire::{Call, CallTiming, Reply, ReplyData, Request, PROTOCOL_VERSION};
 
 /// The displacement beyond which a node of the rockfill counts as failed, when the case
 /// does not set `solid.failure_threshold` \[m\] (docs/MODEL.md section 4). Here because the

@@ -50,7 +50,7 @@ pub struct Field {
     pub mesh_version: u64,
     /// Values per entry: 1 for a scalar field, 2 for a 2D vector, 3 for a triangle's nodes.
     pub components: u32,
-    #[serde(with = "crate::wire::f64_le_bytes")]
+    #[serde(with = "crate::le_bytes::f64_le_bytes")]
     pub data: Vec<f64>,
 }
 
@@ -94,7 +94,7 @@ pub struct IndexField {
     pub location: Location,
     pub mesh_version: u64,
     pub components: u32,
-    #[serde(with = "crate::wire::u32_le_bytes")]
+    #[serde(with = "crate::le_bytes::u32_le_bytes")]
     pub data: Vec<u32>,
 }
 

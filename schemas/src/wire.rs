@@ -128,6 +128,34 @@ impl Reply {
     }
 }
 
+/// Where a component's time for one call went. Sent beside the reply (a zenoh attachment),
+/// never in it: a reply's bytes stay a function of the call alone, so that replay can
+/// compare them byte for byte, and the master can tell the bus's cost from the model's.
+/// Optional: a component that sends none is timed by its round trips only.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct CallTiming {
+    /// In the model and the contract's checks: the call itself \[s\].
+    pub work_s: f64,
+    /// Decoding the call and encoding the reply \[s\].
+    pub codec_s: f64,
+}
+
+impl CallTiming {
+    /// The attachment's bytes: a CBOR map `{"work_s": f64, "codec_s": f64}`.
+    pub fn encode(&self) -> Vec<u8> {
+        // Two f64 in a map cannot fail to encode.
+        encode(self).unwrap_or_default()
+    }
+
+    /// None for an attachment that is not a timing (or has a negative or non-finite time):
+    /// a timing is a measurement, never a reason to refuse a reply.
+    pub fn decode(bytes: &[u8]) -> Option<CallTiming> {
+        let t: CallTiming = ciborium::from_reader(bytes).ok()?;
+        let ok = |v: f64| v.is_finite() && v >= 0.0;
+        (ok(t.work_s) && ok(t.codec_s)).then_some(t)
+    }
+}
+
 /// Errors of encoding and decoding.
 #[derive(Debug, thiserror::Error)]
 pub enum WireError {
@@ -244,90 +272,8 @@ impl HasVersion for Reply {
     }
 }
 
-/// `Vec<f64>` as one CBOR byte string of little-endian f64 (numpy: `frombuffer(b, '<f8')`).
-pub mod f64_le_bytes {
-    use serde::{Deserializer, Serializer};
-
-    pub fn serialize<S: Serializer>(data: &[f64], s: S) -> Result<S::Ok, S::Error> {
-        #[cfg(target_endian = "little")]
-        {
-            s.serialize_bytes(bytemuck::cast_slice(data))
-        }
-        #[cfg(not(target_endian = "little"))]
-        {
-            let bytes: Vec<u8> = data.iter().flat_map(|v| v.to_le_bytes()).collect();
-            s.serialize_bytes(&bytes)
-        }
-    }
-
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
-        d.deserialize_byte_buf(super::LeBytes::<8, f64>(f64::from_le_bytes, "f64"))
-    }
-}
-
-/// `Vec<u32>` as one CBOR byte string of little-endian u32.
-pub mod u32_le_bytes {
-    use serde::{Deserializer, Serializer};
-
-    pub fn serialize<S: Serializer>(data: &[u32], s: S) -> Result<S::Ok, S::Error> {
-        #[cfg(target_endian = "little")]
-        {
-            s.serialize_bytes(bytemuck::cast_slice(data))
-        }
-        #[cfg(not(target_endian = "little"))]
-        {
-            let bytes: Vec<u8> = data.iter().flat_map(|v| v.to_le_bytes()).collect();
-            s.serialize_bytes(&bytes)
-        }
-    }
-
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<u32>, D::Error> {
-        d.deserialize_byte_buf(super::LeBytes::<4, u32>(u32::from_le_bytes, "u32"))
-    }
-}
-
-/// Reads a byte string of little-endian numbers straight into their `Vec` (one copy). It
-/// takes what `serde_bytes::ByteBuf` takes (bytes, a text, a sequence of u8), with the same
-/// `expecting` text, so that the errors of a bad message stay as they were.
-struct LeBytes<const N: usize, T>(fn([u8; N]) -> T, &'static str);
-
-impl<'de, const N: usize, T> serde::de::Visitor<'de> for LeBytes<N, T> {
-    type Value = Vec<T>;
-
-    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-        f.write_str("byte array")
-    }
-
-    fn visit_bytes<E: serde::de::Error>(self, bytes: &[u8]) -> Result<Vec<T>, E> {
-        if !bytes.len().is_multiple_of(N) {
-            return Err(E::custom(format!(
-                "{} array of {} bytes is not a multiple of {N}",
-                self.1,
-                bytes.len()
-            )));
-        }
-        let mut out = Vec::with_capacity(bytes.len() / N);
-        // As fast as a memcpy once optimised (measured), and right on any byte order.
-        out.extend(
-            bytes
-                .chunks_exact(N)
-                .map(|c| (self.0)(<[u8; N]>::try_from(c).unwrap_or([0; N]))),
-        );
-        Ok(out)
-    }
-
-    fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Vec<T>, E> {
-        self.visit_bytes(v.as_bytes())
-    }
-
-    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<T>, A::Error> {
-        let mut bytes = Vec::with_capacity(seq.size_hint().unwrap_or(0).min(4096));
-        while let Some(b) = seq.next_element::<u8>()? {
-            bytes.push(b);
-        }
-        self.visit_bytes(&bytes)
-    }
-}
+/// The serde adapters of the fields' byte strings, where they always were (`wire::f64_le_bytes`).
+pub use crate::le_bytes::{f64_le_bytes, u32_le_bytes};
 
 #[cfg(test)]
 mod tests {

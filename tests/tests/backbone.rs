@@ -89,6 +89,39 @@ fn staggered_loop_moves_million_entry_fields_in_the_right_order() {
         comps.contains(&"fluid") && comps.contains(&"solid"),
         "{comps:?}"
     );
+
+    // The bus's cost: every call of the Rust components came back with their timing, which
+    // fits inside the round trip the master measured; the transport is the difference.
+    let bus = &s["bus"];
+    for role in ["fluid", "solid"] {
+        let r = &bus["roles"][role];
+        let f = |k: &str| {
+            r[k].as_f64()
+                .unwrap_or_else(|| panic!("bus.{role}.{k}: {r}"))
+        };
+        // At least the loop's steps (30 fluid, 3 solid), each with a set or a get beside it.
+        let steps = if role == "fluid" { 30.0 } else { 3.0 };
+        assert!(f("calls") > steps + 3.0, "{role}: {r}");
+        assert_eq!(r["timed_calls"], r["calls"], "{role}: {r}");
+        // 8 MB fields are encoded and decoded on both sides.
+        assert!(
+            f("component_codec_s") > 0.0 && f("master_codec_s") > 0.0,
+            "{role}: {r}"
+        );
+        let inside = f("work_s") + f("component_codec_s");
+        assert!(
+            inside < f("round_trip_s"),
+            "{role}: the component's time {inside} s exceeds the round trip: {r}"
+        );
+        let transport = f("round_trip_s") - inside;
+        assert!(
+            (f("transport_s") - transport).abs() <= 1e-9 * f("round_trip_s"),
+            "{role}: {r}"
+        );
+    }
+    let share = bus["transport_share"].as_f64().unwrap();
+    let total = bus["bus_share"].as_f64().unwrap();
+    assert!(share > 0.0 && share < total && total < 1.0, "{bus}");
 }
 
 #[test]
@@ -279,6 +312,15 @@ fn python_component_takes_the_place_of_a_rust_one() {
     );
     let s = summary(&out);
     assert_eq!(s["components"]["solid"], "ode-component-python");
+    // The Python component sends no timing (it is optional): counted, not split.
+    let py_bus = &s["bus"]["roles"]["solid"];
+    assert!(py_bus["calls"].as_u64().unwrap() > 0, "{py_bus}");
+    assert_eq!(py_bus["timed_calls"], 0, "{py_bus}");
+    assert_eq!(py_bus["transport_s"], 0.0, "{py_bus}");
+    assert_eq!(
+        s["bus"]["roles"]["fluid"]["timed_calls"],
+        s["bus"]["roles"]["fluid"]["calls"]
+    );
     let (solid_sent, fluid_sent) = reference(n, steps, ratio, dt);
     let got = recorded_gets(&out.join("run.mcap"), "solid", "x");
     assert_eq!(got.len(), solid_sent.len());

@@ -185,6 +185,14 @@ impl<'c> Master<'c> {
             .collect()
     }
 
+    /// What each role's calls have cost so far.
+    pub fn call_stats(&self) -> BTreeMap<String, schemas::bus::CallStats> {
+        self.peers
+            .iter()
+            .map(|(r, p)| (r.to_string(), p.proxy.stats()))
+            .collect()
+    }
+
     fn call(&mut self, role: &str, call: Call) -> Result<ReplyData, RunError> {
         if !matches!(call, Call::Get { .. }) {
             // A set or a step may change what the role would answer.
@@ -677,6 +685,7 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Summary {
         };
         master.write_final_frame(&fields);
         master.report.end_fields = Some(fields);
+        master.report.call_stats = master.call_stats();
         let report = std::mem::replace(&mut master.report, Report::new(case));
         let shut = master.shutdown();
         match (outcome, shut) {
@@ -701,5 +710,7 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Summary {
     summary.error = summary.error.as_deref().map(crate::plain::plain_text);
     summary.wall_time_s =
         wall.elapsed().as_secs_f64() + opts.resume.as_ref().map_or(0.0, |c| c.wall_time_s);
+    // The calls are this session's: their share is of this session's wall time.
+    summary.bus.set_shares(wall.elapsed().as_secs_f64());
     summary
 }
