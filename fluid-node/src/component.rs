@@ -237,7 +237,7 @@ impl Model for FluidModel {
         ComponentInfo {
             name: "fluid-node".into(),
             version: env!("CARGO_PKG_VERSION").into(),
-            role: "fluid".into(),
+            role: schemas::roles::FLUID.into(),
             variables: vec![
                 VariableInfo::field(
                     "porosity",

@@ -1,3 +1,3 @@
 fn main() -> std::process::ExitCode {
-    schemas::bus::component_main("fluid", fluid_node::FluidModel::new)
+    schemas::bus::component_main(schemas::roles::FLUID, fluid_node::FluidModel::new)
 }

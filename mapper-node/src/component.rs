@@ -559,7 +559,7 @@ impl Model for Mapper {
         ComponentInfo {
             name: "mapper-node".into(),
             version: env!("CARGO_PKG_VERSION").into(),
-            role: "mapper".into(),
+            role: schemas::roles::MAPPER.into(),
             variables,
             can_get_and_set_state: true,
             needs_fixed_step: false,

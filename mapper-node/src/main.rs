@@ -1,3 +1,3 @@
 fn main() -> std::process::ExitCode {
-    schemas::bus::component_main("mapper", mapper_node::Mapper::new)
+    schemas::bus::component_main(schemas::roles::MAPPER, mapper_node::Mapper::new)
 }

@@ -1,3 +1,3 @@
 fn main() -> std::process::ExitCode {
-    schemas::bus::component_main("solid", solid_node::SolidModel::new)
+    schemas::bus::component_main(schemas::roles::SOLID, solid_node::SolidModel::new)
 }

@@ -93,7 +93,7 @@ impl Model for SolidModel {
         ComponentInfo {
             name: "solid-node".into(),
             version: env!("CARGO_PKG_VERSION").into(),
-            role: "solid".into(),
+            role: schemas::roles::SOLID.into(),
             variables: vec![
                 f(
                     "node_pressure",
