@@ -25,3 +25,15 @@ pub fn flume_grid(
     .to_grid()
     .map_err(|e| MapError::BadGrid(e.to_string()))
 }
+
+/// The 3D grid over `[x_min, x_max] x [y_min, y_max] x [z_min, z_max]` with `nx` x `ny` x
+/// `nz` cells (axis 1 is y, across the flume), checked.
+pub fn flume_grid3(
+    x: [f64; 2],
+    y: [f64; 2],
+    z: [f64; 2],
+    cells: [usize; 3],
+) -> Result<schemas::grid::Grid3, MapError> {
+    schemas::grid::Grid3::new([x[0], y[0], z[0]], [x[1], y[1], z[1]], cells)
+        .map_err(|e| MapError::BadGrid(e.to_string()))
+}

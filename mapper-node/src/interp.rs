@@ -102,7 +102,7 @@ pub enum Placement {
 
 /// Lower cell-centre index and the local coordinate along one axis: `s` is the position in
 /// cell-centre units (cell i's centre at s = i).
-fn axis(s: f64, n: usize) -> (usize, usize, f64) {
+pub(crate) fn axis(s: f64, n: usize) -> (usize, usize, f64) {
     if n == 1 {
         return (0, 0, 0.0);
     }

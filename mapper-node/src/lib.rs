@@ -6,23 +6,34 @@
 //!   forces (fluid to solid);
 //! - [`interp`]: consistent (bilinear) interpolation of cell fields at the nodes;
 //! - [`grid`], [`mesh`], [`obstacle`]: the two discretisations and the fixed obstacles;
-//! - [`component`]: the [`Mapper`] on the contract (`schemas::Model`).
+//! - [`component`]: the [`Mapper`] on the contract (`schemas::Model`);
+//! - in 3D (not yet on the contract): [`tet_mesh`], [`clip3`], [`overlap3`], [`interp3`],
+//!   the siblings of `mesh`, `clip`, `overlap` and `interp` for a tetrahedral mesh on a
+//!   `Grid3`, and [`fixtures3`].
 
 pub mod clip;
+pub mod clip3;
 pub mod component;
 pub mod error;
 pub mod fixtures;
+pub mod fixtures3;
 pub mod grid;
 pub mod interp;
+pub mod interp3;
 pub mod mesh;
 pub mod obstacle;
 pub mod overlap;
+pub mod overlap3;
 pub mod sum;
+pub mod tet_mesh;
 
 pub use component::{Mapper, MapperParams, DEFAULT_SOLID_POROSITY};
 pub use error::MapError;
-pub use grid::{flume_grid, Grid};
+pub use grid::{flume_grid, flume_grid3, Grid};
 pub use interp::NodeWeights;
+pub use interp3::NodeWeights3;
 pub use mesh::SolidMesh;
 pub use obstacle::Obstacle;
 pub use overlap::Overlaps;
+pub use overlap3::Overlaps3;
+pub use tet_mesh::TetMesh;

@@ -217,7 +217,7 @@ impl Chunk {
 /// floor(x) by an integer conversion: `f64::floor` is a libm call on the x86-64 baseline,
 /// and it runs five times per triangle. Exact for |x| < 2^63; larger values saturate, which
 /// the callers clamp to the grid anyway.
-fn floor(x: f64) -> f64 {
+pub(crate) fn floor(x: f64) -> f64 {
     let t = x as i64 as f64;
     if t > x {
         t - 1.0

@@ -1,0 +1,440 @@
+//! Cell-tetrahedron overlaps: every piece of every tetrahedron inside every grid cell, by
+//! exact clipping (the 3D sibling of [`crate::overlap`]). They give the porosity (solid to
+//! fluid) and the conservative nodal forces (fluid to solid); both depend only on the mesh,
+//! so they are built once per mesh.
+
+// Loops over the three axes and the vertex slots index several arrays with one index;
+// iterators would hide that.
+#![allow(clippy::needless_range_loop)]
+
+use crate::clip3::Polyhedron;
+use crate::error::MapError;
+use crate::overlap::floor;
+use crate::sum::Sum;
+use crate::tet_mesh::{six_volume, TetMesh};
+use rayon::prelude::*;
+use schemas::grid::Grid3;
+
+/// The pieces of the tetrahedral mesh on the grid, grouped by tetrahedron in mesh order.
+#[derive(Debug, Clone, Default)]
+pub struct Overlaps3 {
+    /// The pieces of consecutive chunks of tetrahedra, in mesh order, kept as the parallel
+    /// tasks built them (joining them would copy the whole table per rebuild).
+    chunks: Vec<Chunk>,
+    nodes: usize,
+    cells: usize,
+    /// Total volume of the tetrahedra \[m3\].
+    pub solid_volume: f64,
+    /// Volume of the tetrahedra that lie entirely inside the grid \[m3\], and the sum of their
+    /// pieces: equal to round-off when the clipping is right.
+    pub inside_volume: f64,
+    pub inside_piece_volume: f64,
+}
+
+#[derive(Debug, Clone, Default)]
+struct Chunk {
+    /// Pieces of the chunk's tetrahedron t are `start[t]..start[t + 1]`.
+    start: Vec<usize>,
+    cell: Vec<u32>,
+    /// Volume of each piece \[m3\].
+    volume: Vec<f64>,
+    /// Each piece's volume times the linear shape function of the tetrahedron's four nodes at
+    /// the piece's centroid \[m3\]: the exact integrals of the shape functions over the piece.
+    share: Vec<[f64; 4]>,
+    tet_nodes: Vec<[u32; 4]>,
+    /// Compensated sums of the tetrahedron volumes, of those inside the grid, and of their
+    /// pieces.
+    sums: [Sum; 3],
+}
+
+/// Tetrahedra per parallel task: fixed, not derived from the thread count, so that the sums
+/// combine in the same order on any machine (same bytes).
+const CHUNK: usize = 512;
+
+impl Overlaps3 {
+    /// Clip every tetrahedron against the cells of its bounding box, chunks in parallel,
+    /// kept in mesh order (deterministic).
+    pub fn build(grid: &Grid3, mesh: &TetMesh) -> Result<Self, MapError> {
+        let mut o = Overlaps3::default();
+        o.rebuild(grid, mesh)?;
+        Ok(o)
+    }
+
+    /// [`Overlaps3::build`] into the buffers of a previous build.
+    pub fn rebuild(&mut self, grid: &Grid3, mesh: &TetMesh) -> Result<(), MapError> {
+        let t_count = mesh.tet_count();
+        self.nodes = mesh.node_count();
+        self.cells = grid.cell_count();
+        self.chunks
+            .resize_with(t_count.div_ceil(CHUNK), Chunk::default);
+        let results: Vec<Result<(), MapError>> = self
+            .chunks
+            .par_iter_mut()
+            .enumerate()
+            .map(|(c, chunk)| chunk.fill(grid, mesh, c * CHUNK, ((c + 1) * CHUNK).min(t_count)))
+            .collect();
+        results.into_iter().collect::<Result<(), _>>()?;
+        let mut sums = [Sum::default(); 3];
+        for chunk in &self.chunks {
+            for (s, cs) in sums.iter_mut().zip(&chunk.sums) {
+                s.merge(cs);
+            }
+        }
+        self.solid_volume = sums[0].value();
+        self.inside_volume = sums[1].value();
+        self.inside_piece_volume = sums[2].value();
+        Ok(())
+    }
+
+    pub fn pieces(&self) -> usize {
+        self.chunks.iter().map(|c| c.cell.len()).sum()
+    }
+
+    /// Solid volume in each cell \[m3\] (the raw sum of pieces).
+    pub fn covered_volume_per_cell(&self) -> Vec<f64> {
+        let mut covered = Vec::new();
+        self.covered_volume_into(&mut covered);
+        covered
+    }
+
+    /// [`Overlaps3::covered_volume_per_cell`] into a caller's buffer; sequential in mesh
+    /// order, so the same bytes on every run.
+    pub fn covered_volume_into(&self, covered: &mut Vec<f64>) {
+        covered.clear();
+        covered.resize(self.cells, 0.0);
+        for chunk in &self.chunks {
+            for (&c, &v) in chunk.cell.iter().zip(&chunk.volume) {
+                covered[c as usize] += v;
+            }
+        }
+    }
+
+    /// Conservative nodal forces \[N\] from a piecewise-constant cell force density
+    /// \[N/m3\] with `components` values per cell: F_k = sum over the pieces of density(cell)
+    /// times the integral of node k's shape function over the piece (the Galerkin load of
+    /// the 2D mapper). Their sum is the integral of the density over the solid.
+    pub fn nodal_totals(&self, density: &[f64], components: usize) -> Result<Vec<f64>, MapError> {
+        self.check_cell_field(density, components)?;
+        let mut total = vec![0.0; self.nodes * components];
+        for chunk in &self.chunks {
+            for (t, tet) in chunk.tet_nodes.iter().enumerate() {
+                for p in chunk.start[t]..chunk.start[t + 1] {
+                    let cell = chunk.cell[p] as usize;
+                    let d = &density[cell * components..(cell + 1) * components];
+                    for (&node, &w) in tet.iter().zip(&chunk.share[p]) {
+                        let n = node as usize * components;
+                        for (fi, di) in total[n..n + components].iter_mut().zip(d) {
+                            *fi += w * di;
+                        }
+                    }
+                }
+            }
+        }
+        Ok(total)
+    }
+
+    /// The integral of a cell density over the solid, sum over cells of density(cell) times
+    /// the solid volume in the cell \[N for N/m3\], compensated.
+    pub fn covered_integral(
+        &self,
+        covered: &[f64],
+        density: &[f64],
+        components: usize,
+    ) -> Result<Vec<f64>, MapError> {
+        self.check_cell_field(density, components)?;
+        if covered.len() != self.cells {
+            return Err(MapError::BadField(format!(
+                "covered volumes have {} values, the grid {} cells",
+                covered.len(),
+                self.cells
+            )));
+        }
+        let mut total = vec![Sum::default(); components];
+        for (c, &v) in covered.iter().enumerate() {
+            if v != 0.0 {
+                for (k, t) in total.iter_mut().enumerate() {
+                    t.add(v * density[c * components + k]);
+                }
+            }
+        }
+        Ok(total.iter().map(Sum::value).collect())
+    }
+
+    fn check_cell_field(&self, field: &[f64], components: usize) -> Result<(), MapError> {
+        if components == 0 || field.len() != self.cells * components {
+            return Err(MapError::BadField(format!(
+                "force density has {} values, the grid {} cells x {components} components",
+                field.len(),
+                self.cells
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The porosity of each cell from the solid volume in it, `n = 1 - f (1 - n_r)` with the
+/// covered fraction `f` clamped to [0, 1] (docs/MODEL.md 1, as the 2D mapper), and the
+/// clamped covered volume and the volume clamped away \[m3\] (round-off for a valid mesh).
+pub fn porosity_from_covered(
+    covered: &[f64],
+    cell_volume: f64,
+    solid_porosity: f64,
+) -> (Vec<f64>, f64, f64) {
+    let solid_fraction = 1.0 - solid_porosity;
+    let mut covered_total = Sum::default();
+    let mut clamped = Sum::default();
+    let porosity = covered
+        .iter()
+        .map(|&v| {
+            let f = v / cell_volume;
+            let fc = f.clamp(0.0, 1.0);
+            if fc != 0.0 {
+                covered_total.add(fc * cell_volume);
+            }
+            if f != fc {
+                clamped.add((f - fc).abs() * cell_volume);
+            }
+            1.0 - fc * solid_fraction
+        })
+        .collect();
+    (porosity, covered_total.value(), clamped.value())
+}
+
+impl Chunk {
+    fn fill(
+        &mut self,
+        grid: &Grid3,
+        mesh: &TetMesh,
+        first: usize,
+        end: usize,
+    ) -> Result<(), MapError> {
+        let n = end - first;
+        self.start.clear();
+        self.cell.clear();
+        self.volume.clear();
+        self.share.clear();
+        self.tet_nodes.clear();
+        self.sums = Default::default();
+        // A tetrahedron of about a cell in size cuts some ten cells.
+        self.start.reserve(n + 1);
+        self.tet_nodes.reserve(n);
+        self.cell.reserve(10 * n);
+        self.volume.reserve(10 * n);
+        self.share.reserve(10 * n);
+        self.start.push(0);
+        let mut scratch = Scratch::default();
+        for t in first..end {
+            let [a, b, c, d] = mesh.tet_nodes(t);
+            self.tet_nodes
+                .push([a as u32, b as u32, c as u32, d as u32]);
+            clip_tet(grid, mesh.tet(t), self, &mut scratch)?;
+            self.start.push(self.cell.len());
+        }
+        Ok(())
+    }
+}
+
+/// Polyhedra the sweep splits into, reused from tetrahedron to tetrahedron; the sweep swaps
+/// references to them instead of copying vertices.
+#[derive(Default)]
+struct Scratch {
+    poly: Polyhedron,
+    rest: Polyhedron,
+    slab: Polyhedron,
+    slab_rest: Polyhedron,
+    column: Polyhedron,
+    column_rest: Polyhedron,
+    piece: Polyhedron,
+}
+
+/// Split `from` by the plane `coordinate[axis] = c` into `below` and the rest, which becomes
+/// `from`. Where the polyhedron lies on one side only, references are swapped, not copied.
+fn cut<'a>(
+    axis: usize,
+    c: f64,
+    from: &mut &'a mut Polyhedron,
+    below: &mut &'a mut Polyhedron,
+    rest: &mut &'a mut Polyhedron,
+) -> Result<(), MapError> {
+    let (lo, hi) = from.bounds(axis);
+    if hi <= c {
+        std::mem::swap(below, from);
+        from.clear();
+    } else if lo >= c {
+        below.clear();
+    } else {
+        from.split_crossing(axis, c, below, rest)?;
+        std::mem::swap(from, rest);
+    }
+    Ok(())
+}
+
+/// Cut one slab, column or cell off `from` along `axis`: the piece of cell index `i` (of
+/// `first..=last` along the axis, relative to `first`), or, for the last index inside the
+/// grid, all that is left, so that a vertex on a cell face that round-off puts a hair
+/// beyond it is not lost.
+#[allow(clippy::too_many_arguments)]
+fn next_piece<'a>(
+    axis: usize,
+    i: usize,
+    first: usize,
+    last: usize,
+    cells: usize,
+    h: f64,
+    from: &mut &'a mut Polyhedron,
+    piece: &mut &'a mut Polyhedron,
+    rest: &mut &'a mut Polyhedron,
+) -> Result<(), MapError> {
+    if i == last && last + 1 < cells {
+        std::mem::swap(piece, from);
+        from.clear();
+        Ok(())
+    } else {
+        cut(axis, (i + 1 - first) as f64 * h, from, piece, rest)
+    }
+}
+
+/// Cut one tetrahedron into cell pieces: slabs by the x faces, columns by the y faces, cells
+/// by the z faces, in coordinates relative to the corner of the first cell it touches (the
+/// arithmetic on numbers of the cell's size, not of the domain's).
+fn clip_tet(
+    grid: &Grid3,
+    tet: [[f64; 3]; 4],
+    o: &mut Chunk,
+    scratch: &mut Scratch,
+) -> Result<(), MapError> {
+    let Scratch {
+        poly,
+        rest,
+        slab,
+        slab_rest,
+        column,
+        column_rest,
+        piece,
+    } = scratch;
+    let (mut poly, mut rest, mut slab, mut slab_rest, mut column, mut column_rest, mut piece) =
+        (poly, rest, slab, slab_rest, column, column_rest, piece);
+    let mut lo = [0.0; 3];
+    let mut hi = [0.0; 3];
+    let mut c_lo = [0.0; 3];
+    let mut first = [0usize; 3];
+    let mut last = [0usize; 3];
+    for a in 0..3 {
+        lo[a] = tet.iter().map(|p| p[a]).fold(f64::INFINITY, f64::min);
+        hi[a] = tet.iter().map(|p| p[a]).fold(f64::NEG_INFINITY, f64::max);
+        let n = grid.cells[a] as f64;
+        c_lo[a] = floor((lo[a] - grid.origin[a]) / grid.spacing[a]);
+        let c_hi = floor((hi[a] - grid.origin[a]) / grid.spacing[a]);
+        first[a] = c_lo[a].clamp(0.0, n - 1.0) as usize;
+        last[a] = c_hi.clamp(0.0, n - 1.0) as usize;
+    }
+    let origin = grid.cell_corner(first);
+    let local = tet.map(|p| crate::tet_mesh::sub(p, origin));
+    let [la, lb, lc, ld] = local;
+    let six = six_volume(la, lb, lc, ld);
+    let volume = six / 6.0;
+    o.sums[0].add(volume);
+    let inside = (0..3).all(|a| c_lo[a] >= 0.0 && hi[a] <= grid.upper[a]);
+    if inside {
+        o.sums[1].add(volume);
+    }
+    if (0..3).any(|a| hi[a] < grid.origin[a] || lo[a] > grid.upper[a]) {
+        return Ok(());
+    }
+    poly.set_tetrahedron(la, lb, lc, ld);
+
+    // Barycentric coordinates of a point of the tetrahedron, for the nodal shares.
+    let shape = |p: [f64; 3]| -> [f64; 4] {
+        if six <= 0.0 {
+            return [0.25; 4];
+        }
+        let na = six_volume(p, lb, lc, ld) / six;
+        let nb = six_volume(la, p, lc, ld) / six;
+        let nc = six_volume(la, lb, p, ld) / six;
+        [na, nb, nc, 1.0 - na - nb - nc]
+    };
+
+    // Parts before the grid's lower faces are not on the grid.
+    for a in 0..3 {
+        if c_lo[a] < 0.0 {
+            cut(a, 0.0, &mut poly, &mut piece, &mut rest)?;
+        }
+    }
+    let [dx, dy, dz] = grid.spacing;
+    for i in first[0]..=last[0] {
+        if poly.is_empty() {
+            break;
+        }
+        next_piece(
+            0,
+            i,
+            first[0],
+            last[0],
+            grid.cells[0],
+            dx,
+            &mut poly,
+            &mut slab,
+            &mut rest,
+        )?;
+        if slab.is_empty() {
+            continue;
+        }
+        // Start at the slab's lowest row: rows below it hold nothing.
+        let j_first = (floor(slab.bounds(1).0 / dy).max(0.0) as usize + first[1]).min(last[1]);
+        for j in j_first..=last[1] {
+            if slab.is_empty() {
+                break;
+            }
+            next_piece(
+                1,
+                j,
+                first[1],
+                last[1],
+                grid.cells[1],
+                dy,
+                &mut slab,
+                &mut column,
+                &mut slab_rest,
+            )?;
+            if column.is_empty() {
+                continue;
+            }
+            let k_first =
+                (floor(column.bounds(2).0 / dz).max(0.0) as usize + first[2]).min(last[2]);
+            for k in k_first..=last[2] {
+                if column.is_empty() {
+                    break;
+                }
+                next_piece(
+                    2,
+                    k,
+                    first[2],
+                    last[2],
+                    grid.cells[2],
+                    dz,
+                    &mut column,
+                    &mut piece,
+                    &mut column_rest,
+                )?;
+                if piece.is_empty() {
+                    continue;
+                }
+                let (v, centroid) = piece.volume_and_centroid();
+                if v == 0.0 {
+                    continue;
+                }
+                let n = shape(centroid);
+                o.cell.push(grid.cell_index([i, j, k]) as u32);
+                o.volume.push(v);
+                o.share.push([v * n[0], v * n[1], v * n[2], v * n[3]]);
+                if inside {
+                    o.sums[2].add(v);
+                }
+            }
+            // What is left of the column is above the grid.
+        }
+        // What is left of the slab is beyond the grid in y.
+    }
+    // What is left of the tetrahedron is beyond the grid in x.
+    Ok(())
+}
