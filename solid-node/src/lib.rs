@@ -22,6 +22,7 @@ pub mod failure_extent;
 pub mod fem;
 pub mod material_laws;
 pub mod mesh;
+pub mod mesh3d;
 pub mod rheology;
 pub mod state;
 pub mod vtk;
