@@ -166,6 +166,7 @@ fn cube_in_five_or_six_tetrahedra() {
                 worst < 1e-14,
                 "box {lo:?}-{hi:?}, six {six}: worst {worst:e}"
             );
+            println!("box {lo:?}-{hi:?}, six {six}: worst cell {worst:.2e} of a cell");
             let (porosity, _, clamped) = porosity_from_covered(&covered, cell, 0.41);
             for (c, e) in exact.iter().enumerate() {
                 if *e == cell {
@@ -221,6 +222,7 @@ fn turned_cube_fills_the_cells_inside_it() {
         q.iter().all(|v| v.abs() < half - 1e-9)
     };
     let mut full = 0;
+    let mut worst_full: f64 = 0.0;
     for (k, &v) in covered.iter().enumerate() {
         let corner = grid.cell_corner(grid.cell_multi_index(k));
         let all_in = (0..8).all(|b| {
@@ -235,6 +237,7 @@ fn turned_cube_fills_the_cells_inside_it() {
         });
         if all_in {
             full += 1;
+            worst_full = worst_full.max((v - cell).abs() / cell);
             assert!((v - cell).abs() < 1e-14 * cell, "cell {k}: {v} of {cell}");
         }
     }
@@ -242,6 +245,10 @@ fn turned_cube_fills_the_cells_inside_it() {
     let exact = (2.0 * half).powi(3);
     let total = sum(covered.iter().copied());
     assert!((total - exact).abs() < 1e-13 * exact, "{total} vs {exact}");
+    println!(
+        "turned cube: {full} full cells, worst {worst_full:.2e} of a cell, total {:.2e}",
+        (total - exact).abs() / exact
+    );
 }
 
 /// Random soups of overlapping tetrahedra of any shape, from a hundredth of the grid to the
@@ -282,6 +289,7 @@ fn random_tetrahedra_are_conserved() {
 #[test]
 fn jittered_box_meshes_tile_the_cells_exactly() {
     let mut rng = Rng::new(402);
+    let (mut worst_cell, mut worst_total): (f64, f64) = (0.0, 0.0);
     for case in 0..16 {
         let cells = [rng.int(1, 20), rng.int(1, 20), rng.int(1, 20)];
         let grid = flume_grid3([0.0, 1.0], [0.0, 1.0], [0.0, 1.0], cells).unwrap();
@@ -310,7 +318,12 @@ fn jittered_box_meshes_tile_the_cells_exactly() {
         let v: f64 = (0..3).map(|a| hi[a] - lo[a]).product();
         let total = sum(covered.iter().copied());
         assert!((total - v).abs() < 1e-12 * v, "case {case}: {total} vs {v}");
+        worst_cell = worst_cell.max(worst);
+        worst_total = worst_total.max((total - v).abs() / v);
     }
+    println!(
+        "jittered boxes: worst cell {worst_cell:.2e} of a cell, worst total {worst_total:.2e}"
+    );
 }
 
 /// A box overlapping the grid's boundary on every side: only the part inside is covered,
@@ -409,6 +422,12 @@ fn case_a_dam_extruded_on_a_4_cm_grid() {
     assert!(clamped < 1e-12 * exact, "clamped {clamped}");
     let solid = sum(porosity.iter().map(|n| (1.0 - n) * grid.cell_volume()));
     assert!((solid - 0.59 * exact).abs() < 1e-12 * exact);
+    println!(
+        "Case A extruded, {} tetrahedra, {} pieces: volume {:.2e}, clamped {clamped:.1e} m3",
+        mesh.tet_count(),
+        o.pieces(),
+        (total - exact).abs() / exact
+    );
 }
 
 /// Same bytes for 1 and 2 threads: the chunks are fixed and joined in mesh order.

@@ -20,6 +20,7 @@ fn cell_field(grid: &Grid3, f: impl Fn([f64; 3]) -> f64) -> Vec<f64> {
 #[test]
 fn linear_fields_are_exact() {
     let mut rng = Rng::new(501);
+    let mut worst: f64 = 0.0;
     for case in 0..64 {
         let cells = [rng.int(1, 30), rng.int(1, 30), rng.int(1, 30)];
         let lo = [
@@ -59,6 +60,7 @@ fn linear_fields_are_exact() {
                 .map(|k| b[k].abs() * (lo[k].abs() + hi[k].abs()))
                 .sum::<f64>();
         for (p, g) in points.iter().zip(&got) {
+            worst = worst.max((g - f(*p)).abs() / scale);
             assert!(
                 (g - f(*p)).abs() <= 1e-12 * scale,
                 "case {case} at {p:?}: {g} vs {}",
@@ -67,6 +69,7 @@ fn linear_fields_are_exact() {
         }
         assert_eq!(w.outside_nodes, 0);
     }
+    println!("linear fields: worst error {worst:.2e} of the scale");
 }
 
 /// Nodes outside the grid get 0; a node whose eight cells are all in obstacles gets 0;
@@ -111,6 +114,7 @@ fn outside_and_blocked_nodes() {
 #[test]
 fn nodal_totals_sum_to_the_covered_integral() {
     let mut rng = Rng::new(502);
+    let mut worst: f64 = 0.0;
     for case in 0..24 {
         let cells = [rng.int(1, 16), rng.int(1, 16), rng.int(1, 16)];
         let grid = flume_grid3([0.0, 1.0], [0.0, 1.0], [0.0, 1.0], cells).unwrap();
@@ -140,6 +144,7 @@ fn nodal_totals_sum_to_the_covered_integral() {
             .sum();
         for d in 0..3 {
             let s = sum((0..mesh.node_count()).map(|k| nodal[3 * k + d]));
+            worst = worst.max((s - integral[d]).abs() / scale.max(f64::MIN_POSITIVE));
             assert!(
                 (s - integral[d]).abs() <= 1e-12 * scale.max(f64::MIN_POSITIVE),
                 "case {case}, component {d}: {s} vs {}",
@@ -147,6 +152,7 @@ fn nodal_totals_sum_to_the_covered_integral() {
             );
         }
     }
+    println!("nodal totals: worst {worst:.2e} of the integral of |D|");
 }
 
 /// The split is the Galerkin one, F_k = integral of D_h N_k, so sum_k F_k x_k is the exact
@@ -156,6 +162,7 @@ fn nodal_totals_sum_to_the_covered_integral() {
 #[test]
 fn nodal_split_keeps_the_first_moment() {
     let mut rng = Rng::new(503);
+    let mut worst: f64 = 0.0;
     for case in 0..16 {
         let cells = [rng.int(1, 12), rng.int(1, 12), rng.int(1, 12)];
         let grid = flume_grid3([0.0, 1.0], [0.0, 1.0], [0.0, 1.0], cells).unwrap();
@@ -192,12 +199,14 @@ fn nodal_split_keeps_the_first_moment() {
         }
         for (dim, want) in exact.iter().enumerate() {
             let moment = sum((0..mesh.node_count()).map(|k| nodal[k] * mesh.node(k)[dim]));
+            worst = worst.max((moment - want).abs() / scale);
             assert!(
                 (moment - want).abs() <= 1e-12 * scale,
                 "case {case}, dim {dim}: {moment} vs {want}"
             );
         }
     }
+    println!("first moments: worst {worst:.2e} of the integral of |D|");
 }
 
 /// Integral of each node's shape function over the tetrahedra around it: V_t / 4 per
