@@ -24,6 +24,7 @@ pub mod mesh;
 pub mod obstacle;
 pub mod overlap;
 pub mod overlap3;
+mod pieces;
 pub mod sum;
 pub mod tet_mesh;
 

@@ -6,44 +6,18 @@ use crate::clip::Polygon;
 use crate::error::MapError;
 use crate::grid::Grid;
 use crate::mesh::SolidMesh;
-use crate::sum::Sum;
-use rayon::prelude::*;
+use crate::pieces::{Chunk, Pieces};
 
 /// The pieces of the solid mesh on the grid, grouped by triangle in mesh order.
 #[derive(Debug, Clone, Default)]
 pub struct Overlaps {
-    /// The pieces of consecutive chunks of triangles, in mesh order. Kept as built by the
-    /// parallel tasks: joining them into one array would copy megabytes per rebuild.
-    chunks: Vec<Chunk>,
-    /// Nodes of the mesh and cells of the grid the pieces were built on.
-    nodes: usize,
-    cells: usize,
+    pieces: Pieces<3>,
     /// Total area of the triangles \[m2\].
     pub solid_area: f64,
     /// Area of the triangles that lie entirely inside the grid \[m2\], and the sum of their
     /// pieces: equal to round-off when the clipping is right.
     pub inside_area: f64,
     pub inside_piece_area: f64,
-}
-
-/// The pieces of a run of consecutive triangles.
-#[derive(Debug, Clone, Default)]
-struct Chunk {
-    /// Pieces of the chunk's triangle t are `start[t]..start[t + 1]`.
-    start: Vec<usize>,
-    /// Cell-field index of each piece.
-    cell: Vec<u32>,
-    /// Area of each piece [m2].
-    area: Vec<f64>,
-    /// Each piece's area times the linear shape function of the triangle's three nodes at the
-    /// piece's centroid [m2]: the exact integral of the shape functions over the piece, since
-    /// they are linear. The three add up to the piece's area.
-    share: Vec<[f64; 3]>,
-    /// Node indices of each triangle.
-    triangle_nodes: Vec<[u32; 3]>,
-    /// Compensated sums of: the triangle areas, the areas of the triangles inside the grid,
-    /// and their pieces.
-    sums: [Sum; 3],
 }
 
 /// Triangles per parallel task. Fixed, not derived from the thread count, so that the
@@ -62,33 +36,21 @@ impl Overlaps {
     /// [`Overlaps::build`] into the buffers of a previous build: a moving mesh is clipped
     /// every step, and fresh megabyte-sized buffers would cost page faults each time.
     pub fn rebuild(&mut self, grid: &Grid, mesh: &SolidMesh) -> Result<(), MapError> {
-        let t_count = mesh.triangle_count();
-        self.nodes = mesh.node_count();
-        self.cells = grid.cell_count();
-        self.chunks
-            .resize_with(t_count.div_ceil(CHUNK), Chunk::default);
-        let results: Vec<Result<(), MapError>> = self
-            .chunks
-            .par_iter_mut()
-            .enumerate()
-            .map(|(c, chunk)| chunk.fill(grid, mesh, c * CHUNK, ((c + 1) * CHUNK).min(t_count)))
-            .collect();
-        // The first failing chunk in mesh order, whichever thread finished first.
-        results.into_iter().collect::<Result<(), _>>()?;
-        let mut sums = [Sum::default(); 3];
-        for chunk in &self.chunks {
-            for (s, cs) in sums.iter_mut().zip(&chunk.sums) {
-                s.merge(cs);
-            }
-        }
-        self.solid_area = sums[0].value();
-        self.inside_area = sums[1].value();
-        self.inside_piece_area = sums[2].value();
+        let [solid, inside, inside_pieces] = self.pieces.rebuild(
+            mesh.triangle_count(),
+            mesh.node_count(),
+            grid.cell_count(),
+            CHUNK,
+            |chunk, first, end| fill(chunk, grid, mesh, first, end),
+        )?;
+        self.solid_area = solid;
+        self.inside_area = inside;
+        self.inside_piece_area = inside_pieces;
         Ok(())
     }
 
     pub fn pieces(&self) -> usize {
-        self.chunks.iter().map(|c| c.cell.len()).sum()
+        self.pieces.count()
     }
 
     /// Solid area in each cell \[m2\] (the raw sum of pieces: above the cell area only where
@@ -99,16 +61,11 @@ impl Overlaps {
         covered
     }
 
-    /// [`Overlaps::covered_area_per_cell`] into a caller's buffer.
+    /// [`Overlaps::covered_area_per_cell`] into a caller's buffer (`cells`: the grid's cell
+    /// count, which the pieces were built on).
     pub fn covered_area_into(&self, cells: usize, covered: &mut Vec<f64>) {
-        covered.clear();
+        self.pieces.measure_into(covered);
         covered.resize(cells, 0.0);
-        // Sequential in mesh order: the sums are the same bytes on every run.
-        for chunk in &self.chunks {
-            for (&c, &a) in chunk.cell.iter().zip(&chunk.area) {
-                covered[c as usize] += a;
-            }
-        }
     }
 
     /// Conservative nodal forces [N/m] from a piecewise-constant cell force density
@@ -116,40 +73,7 @@ impl Overlaps {
     /// density(cell) times the integral of node k's shape function over the piece. Their sum
     /// is the integral of the density over the covered cells.
     pub fn nodal_totals(&self, density: &[f64], components: usize) -> Result<Vec<f64>, MapError> {
-        self.check_cell_field("force density", density, components)?;
-        let mut total = vec![0.0; self.nodes * components];
-        for chunk in &self.chunks {
-            for (t, tri) in chunk.triangle_nodes.iter().enumerate() {
-                for p in chunk.start[t]..chunk.start[t + 1] {
-                    let cell = chunk.cell[p] as usize;
-                    let d = &density[cell * components..(cell + 1) * components];
-                    for (&node, &w) in tri.iter().zip(&chunk.share[p]) {
-                        let n = node as usize * components;
-                        for (fi, di) in total[n..n + components].iter_mut().zip(d) {
-                            *fi += w * di;
-                        }
-                    }
-                }
-            }
-        }
-        Ok(total)
-    }
-
-    /// A cell field must have `components` values for each cell of the grid built on.
-    fn check_cell_field(
-        &self,
-        what: &str,
-        field: &[f64],
-        components: usize,
-    ) -> Result<(), MapError> {
-        if components == 0 || field.len() != self.cells * components {
-            return Err(MapError::BadField(format!(
-                "{what} has {} values, the grid {} cells x {components} components",
-                field.len(),
-                self.cells
-            )));
-        }
-        Ok(())
+        self.pieces.nodal_totals(density, components)
     }
 
     /// The integral of a cell density over the covered cells, sum over cells of
@@ -160,58 +84,29 @@ impl Overlaps {
         density: &[f64],
         components: usize,
     ) -> Result<Vec<f64>, MapError> {
-        self.check_cell_field("force density", density, components)?;
-        if covered.len() != self.cells {
-            return Err(MapError::BadField(format!(
-                "covered areas have {} values, the grid {} cells",
-                covered.len(),
-                self.cells
-            )));
-        }
-        let mut total = vec![Sum::default(); components];
-        for (c, &a) in covered.iter().enumerate() {
-            if a != 0.0 {
-                for (k, t) in total.iter_mut().enumerate() {
-                    t.add(a * density[c * components + k]);
-                }
-            }
-        }
-        Ok(total.iter().map(Sum::value).collect())
+        self.pieces
+            .covered_integral("covered areas", covered, density, components)
     }
 }
 
-impl Chunk {
-    /// The pieces of triangles `first..end`, sequentially, into this chunk's buffers.
-    fn fill(
-        &mut self,
-        grid: &Grid,
-        mesh: &SolidMesh,
-        first: usize,
-        end: usize,
-    ) -> Result<(), MapError> {
-        let n = end - first;
-        self.start.clear();
-        self.cell.clear();
-        self.area.clear();
-        self.share.clear();
-        self.triangle_nodes.clear();
-        self.sums = Default::default();
-        // A triangle of about a cell in size cuts four to six cells.
-        self.start.reserve(n + 1);
-        self.triangle_nodes.reserve(n);
-        self.cell.reserve(6 * n);
-        self.area.reserve(6 * n);
-        self.share.reserve(6 * n);
-        self.start.push(0);
-        let mut scratch = Scratch::default();
-        for t in first..end {
-            let [a, b, c] = mesh.triangle_nodes(t);
-            self.triangle_nodes.push([a as u32, b as u32, c as u32]);
-            clip_triangle(grid, mesh.triangle(t), self, &mut scratch)?;
-            self.start.push(self.cell.len());
-        }
-        Ok(())
+/// The pieces of triangles `first..end`, sequentially, into one chunk's buffers.
+fn fill(
+    chunk: &mut Chunk<3>,
+    grid: &Grid,
+    mesh: &SolidMesh,
+    first: usize,
+    end: usize,
+) -> Result<(), MapError> {
+    // A triangle of about a cell in size cuts four to six cells.
+    chunk.reset(end - first, 6);
+    let mut scratch = Scratch::default();
+    for t in first..end {
+        let [a, b, c] = mesh.triangle_nodes(t);
+        chunk.element_nodes.push([a as u32, b as u32, c as u32]);
+        clip_triangle(grid, mesh.triangle(t), chunk, &mut scratch)?;
+        chunk.start.push(chunk.cell.len());
     }
+    Ok(())
 }
 
 /// floor(x) by an integer conversion: `f64::floor` is a libm call on the x86-64 baseline,
@@ -267,7 +162,7 @@ fn cut<'a>(
 fn clip_triangle(
     grid: &Grid,
     tri: [[f64; 2]; 3],
-    o: &mut Chunk,
+    o: &mut Chunk<3>,
     scratch: &mut Scratch,
 ) -> Result<(), MapError> {
     let Scratch {
@@ -389,7 +284,7 @@ fn clip_triangle(
             }
             let n = shape(centroid);
             o.cell.push(grid.cell_index([i, j]) as u32);
-            o.area.push(a);
+            o.measure.push(a);
             o.share.push([a * n[0], a * n[1], a * n[2]]);
             if inside {
                 o.sums[2].add(a);

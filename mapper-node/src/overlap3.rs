@@ -10,41 +10,21 @@
 use crate::clip3::Polyhedron;
 use crate::error::MapError;
 use crate::overlap::floor;
+use crate::pieces::{Chunk, Pieces};
 use crate::sum::Sum;
 use crate::tet_mesh::{six_volume, TetMesh};
-use rayon::prelude::*;
 use schemas::grid::Grid3;
 
 /// The pieces of the tetrahedral mesh on the grid, grouped by tetrahedron in mesh order.
 #[derive(Debug, Clone, Default)]
 pub struct Overlaps3 {
-    /// The pieces of consecutive chunks of tetrahedra, in mesh order, kept as the parallel
-    /// tasks built them (joining them would copy the whole table per rebuild).
-    chunks: Vec<Chunk>,
-    nodes: usize,
-    cells: usize,
+    pieces: Pieces<4>,
     /// Total volume of the tetrahedra \[m3\].
     pub solid_volume: f64,
     /// Volume of the tetrahedra that lie entirely inside the grid \[m3\], and the sum of their
     /// pieces: equal to round-off when the clipping is right.
     pub inside_volume: f64,
     pub inside_piece_volume: f64,
-}
-
-#[derive(Debug, Clone, Default)]
-struct Chunk {
-    /// Pieces of the chunk's tetrahedron t are `start[t]..start[t + 1]`.
-    start: Vec<usize>,
-    cell: Vec<u32>,
-    /// Volume of each piece \[m3\].
-    volume: Vec<f64>,
-    /// Each piece's volume times the linear shape function of the tetrahedron's four nodes at
-    /// the piece's centroid \[m3\]: the exact integrals of the shape functions over the piece.
-    share: Vec<[f64; 4]>,
-    tet_nodes: Vec<[u32; 4]>,
-    /// Compensated sums of the tetrahedron volumes, of those inside the grid, and of their
-    /// pieces.
-    sums: [Sum; 3],
 }
 
 /// Tetrahedra per parallel task: fixed, not derived from the thread count, so that the sums
@@ -62,32 +42,21 @@ impl Overlaps3 {
 
     /// [`Overlaps3::build`] into the buffers of a previous build.
     pub fn rebuild(&mut self, grid: &Grid3, mesh: &TetMesh) -> Result<(), MapError> {
-        let t_count = mesh.tet_count();
-        self.nodes = mesh.node_count();
-        self.cells = grid.cell_count();
-        self.chunks
-            .resize_with(t_count.div_ceil(CHUNK), Chunk::default);
-        let results: Vec<Result<(), MapError>> = self
-            .chunks
-            .par_iter_mut()
-            .enumerate()
-            .map(|(c, chunk)| chunk.fill(grid, mesh, c * CHUNK, ((c + 1) * CHUNK).min(t_count)))
-            .collect();
-        results.into_iter().collect::<Result<(), _>>()?;
-        let mut sums = [Sum::default(); 3];
-        for chunk in &self.chunks {
-            for (s, cs) in sums.iter_mut().zip(&chunk.sums) {
-                s.merge(cs);
-            }
-        }
-        self.solid_volume = sums[0].value();
-        self.inside_volume = sums[1].value();
-        self.inside_piece_volume = sums[2].value();
+        let [solid, inside, inside_pieces] = self.pieces.rebuild(
+            mesh.tet_count(),
+            mesh.node_count(),
+            grid.cell_count(),
+            CHUNK,
+            |chunk, first, end| fill(chunk, grid, mesh, first, end),
+        )?;
+        self.solid_volume = solid;
+        self.inside_volume = inside;
+        self.inside_piece_volume = inside_pieces;
         Ok(())
     }
 
     pub fn pieces(&self) -> usize {
-        self.chunks.iter().map(|c| c.cell.len()).sum()
+        self.pieces.count()
     }
 
     /// Solid volume in each cell \[m3\] (the raw sum of pieces).
@@ -100,13 +69,7 @@ impl Overlaps3 {
     /// [`Overlaps3::covered_volume_per_cell`] into a caller's buffer; sequential in mesh
     /// order, so the same bytes on every run.
     pub fn covered_volume_into(&self, covered: &mut Vec<f64>) {
-        covered.clear();
-        covered.resize(self.cells, 0.0);
-        for chunk in &self.chunks {
-            for (&c, &v) in chunk.cell.iter().zip(&chunk.volume) {
-                covered[c as usize] += v;
-            }
-        }
+        self.pieces.measure_into(covered);
     }
 
     /// Conservative nodal forces \[N\] from a piecewise-constant cell force density
@@ -114,23 +77,7 @@ impl Overlaps3 {
     /// times the integral of node k's shape function over the piece (the Galerkin load of
     /// the 2D mapper). Their sum is the integral of the density over the solid.
     pub fn nodal_totals(&self, density: &[f64], components: usize) -> Result<Vec<f64>, MapError> {
-        self.check_cell_field(density, components)?;
-        let mut total = vec![0.0; self.nodes * components];
-        for chunk in &self.chunks {
-            for (t, tet) in chunk.tet_nodes.iter().enumerate() {
-                for p in chunk.start[t]..chunk.start[t + 1] {
-                    let cell = chunk.cell[p] as usize;
-                    let d = &density[cell * components..(cell + 1) * components];
-                    for (&node, &w) in tet.iter().zip(&chunk.share[p]) {
-                        let n = node as usize * components;
-                        for (fi, di) in total[n..n + components].iter_mut().zip(d) {
-                            *fi += w * di;
-                        }
-                    }
-                }
-            }
-        }
-        Ok(total)
+        self.pieces.nodal_totals(density, components)
     }
 
     /// The integral of a cell density over the solid, sum over cells of density(cell) times
@@ -141,34 +88,8 @@ impl Overlaps3 {
         density: &[f64],
         components: usize,
     ) -> Result<Vec<f64>, MapError> {
-        self.check_cell_field(density, components)?;
-        if covered.len() != self.cells {
-            return Err(MapError::BadField(format!(
-                "covered volumes have {} values, the grid {} cells",
-                covered.len(),
-                self.cells
-            )));
-        }
-        let mut total = vec![Sum::default(); components];
-        for (c, &v) in covered.iter().enumerate() {
-            if v != 0.0 {
-                for (k, t) in total.iter_mut().enumerate() {
-                    t.add(v * density[c * components + k]);
-                }
-            }
-        }
-        Ok(total.iter().map(Sum::value).collect())
-    }
-
-    fn check_cell_field(&self, field: &[f64], components: usize) -> Result<(), MapError> {
-        if components == 0 || field.len() != self.cells * components {
-            return Err(MapError::BadField(format!(
-                "force density has {} values, the grid {} cells x {components} components",
-                field.len(),
-                self.cells
-            )));
-        }
-        Ok(())
+        self.pieces
+            .covered_integral("covered volumes", covered, density, components)
     }
 }
 
@@ -200,38 +121,26 @@ pub fn porosity_from_covered(
     (porosity, covered_total.value(), clamped.value())
 }
 
-impl Chunk {
-    fn fill(
-        &mut self,
-        grid: &Grid3,
-        mesh: &TetMesh,
-        first: usize,
-        end: usize,
-    ) -> Result<(), MapError> {
-        let n = end - first;
-        self.start.clear();
-        self.cell.clear();
-        self.volume.clear();
-        self.share.clear();
-        self.tet_nodes.clear();
-        self.sums = Default::default();
-        // A tetrahedron of about a cell in size cuts some ten cells.
-        self.start.reserve(n + 1);
-        self.tet_nodes.reserve(n);
-        self.cell.reserve(10 * n);
-        self.volume.reserve(10 * n);
-        self.share.reserve(10 * n);
-        self.start.push(0);
-        let mut scratch = Scratch::default();
-        for t in first..end {
-            let [a, b, c, d] = mesh.tet_nodes(t);
-            self.tet_nodes
-                .push([a as u32, b as u32, c as u32, d as u32]);
-            clip_tet(grid, mesh.tet(t), self, &mut scratch)?;
-            self.start.push(self.cell.len());
-        }
-        Ok(())
+/// The pieces of tetrahedra `first..end`, sequentially, into one chunk's buffers.
+fn fill(
+    chunk: &mut Chunk<4>,
+    grid: &Grid3,
+    mesh: &TetMesh,
+    first: usize,
+    end: usize,
+) -> Result<(), MapError> {
+    // A tetrahedron of about a cell in size cuts some ten cells.
+    chunk.reset(end - first, 10);
+    let mut scratch = Scratch::default();
+    for t in first..end {
+        let [a, b, c, d] = mesh.tet_nodes(t);
+        chunk
+            .element_nodes
+            .push([a as u32, b as u32, c as u32, d as u32]);
+        clip_tet(grid, mesh.tet(t), chunk, &mut scratch)?;
+        chunk.start.push(chunk.cell.len());
     }
+    Ok(())
 }
 
 /// Polyhedra the sweep splits into, reused from tetrahedron to tetrahedron; the sweep swaps
@@ -300,7 +209,7 @@ fn next_piece<'a>(
 fn clip_tet(
     grid: &Grid3,
     tet: [[f64; 3]; 4],
-    o: &mut Chunk,
+    o: &mut Chunk<4>,
     scratch: &mut Scratch,
 ) -> Result<(), MapError> {
     let Scratch {
@@ -425,7 +334,7 @@ fn clip_tet(
                 }
                 let n = shape(centroid);
                 o.cell.push(grid.cell_index([i, j, k]) as u32);
-                o.volume.push(v);
+                o.measure.push(v);
                 o.share.push([v * n[0], v * n[1], v * n[2], v * n[3]]);
                 if inside {
                     o.sums[2].add(v);
