@@ -475,3 +475,36 @@ fn thread_count_determinism() {
     assert_eq!(one, run(2));
     assert_eq!(one, run(2), "a second run with the same threads");
 }
+
+/// Degenerate input the solid can send: a flat tetrahedron (four coplanar points, across
+/// many cells) and one whose vertices and edges lie on cell faces, edges and corners. No
+/// error; the flat one covers nothing (below 1e-17 m3 per cell, round-off of the fan
+/// volumes), the other exactly its volume, 1e-15 relative.
+#[test]
+fn degenerate_tetrahedra_are_taken() {
+    let grid = flume_grid3([0.0, 1.0], [0.0, 1.0], [0.0, 1.0], [4, 4, 4]).unwrap();
+    let flat = tet_mesh(
+        &[
+            [0.1, 0.1, 0.3],
+            [0.9, 0.2, 0.3],
+            [0.3, 0.8, 0.3],
+            [0.5, 0.5, 0.3],
+        ],
+        &[[0, 1, 2, 3]],
+    );
+    let o = Overlaps3::build(&grid, &flat).unwrap();
+    assert!(o.covered_volume_per_cell().iter().all(|v| v.abs() < 1e-17));
+    let on_faces = tet_mesh(
+        &[
+            [0.25, 0.25, 0.25],
+            [0.75, 0.25, 0.25],
+            [0.25, 0.75, 0.25],
+            [0.25, 0.25, 1.0],
+        ],
+        &[[0, 1, 2, 3]],
+    );
+    let o = Overlaps3::build(&grid, &on_faces).unwrap();
+    let v = on_faces.tet_volume(0);
+    let total = sum(o.covered_volume_per_cell());
+    assert!((total - v).abs() < 1e-15 * v, "{total} vs {v}");
+}

@@ -222,6 +222,11 @@ mod tests {
                 (v - exact).abs() < 1e-13 * exact,
                 "{layers} layers: {v} vs {exact}"
             );
+            println!(
+                "{layers} layers, {} tetrahedra: volume relative error {:.1e}",
+                body.tets.len(),
+                (v - exact).abs() / exact
+            );
             assert_eq!(body.tets.len(), 3 * layers * section.triangles.len());
             assert_eq!(body.nodes.len(), (layers + 1) * section.nodes.len());
         }
@@ -238,6 +243,7 @@ mod tests {
             .map(|t| body.tet_volume(t))
             .fold(f64::INFINITY, f64::min);
         assert!(min > 1e-3 * mean, "smallest {min}, mean {mean}");
+        println!("smallest tetrahedron {:.3} of the mean", min / mean);
         let dy = W / 7.0;
         for (t, tri) in section.triangles.iter().enumerate() {
             let [a, b, c] = tri.map(|k| section.nodes[k]);
@@ -311,6 +317,12 @@ mod tests {
             boundary,
             2 * section.triangles.len() + 2 * layers * boundary_edges.len()
         );
+        println!(
+            "{} faces, {boundary} on the boundary ({} triangles, {} boundary edges, {layers} layers)",
+            orientation.len(),
+            section.triangles.len(),
+            boundary_edges.len()
+        );
     }
 
     /// The outward area vectors of the boundary faces add up to zero (a closed surface),
@@ -337,6 +349,11 @@ mod tests {
         }
         let v = body.volume();
         assert!((flux - v).abs() < 1e-12 * v, "{flux} vs {v}");
+        println!(
+            "boundary normals: sum {:.1e} of the boundary area, divergence theorem {:.1e}",
+            total.iter().map(|t| t.abs()).fold(0.0, f64::max) / area,
+            (flux - v).abs() / v
+        );
     }
 
     #[test]
