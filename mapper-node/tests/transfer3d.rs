@@ -342,3 +342,30 @@ fn buoyancy_of_a_closed_body_in_a_uniform_pressure_gradient() {
         );
     }
 }
+
+/// A smooth field, sin 3x cos 2y + x z^2 on [0, 1]^3, at 500 random points (the boundary
+/// strips included) converges at second order: the observed order between successive
+/// grids of n = 8 ... 64 cells per axis lies in (1.8, 2.3), as in 2D.
+#[test]
+fn smooth_field_converges_at_second_order() {
+    let f = |p: [f64; 3]| (3.0 * p[0]).sin() * (2.0 * p[1]).cos() + p[0] * p[2] * p[2];
+    let mut rng = Rng::new(504);
+    let points: Vec<f64> = (0..3 * 500).map(|_| rng.uniform()).collect();
+    let mesh = TetMesh::new(1, points, vec![]).unwrap();
+    let mut errors = Vec::new();
+    for n in [8, 16, 32, 64] {
+        let grid = flume_grid3([0.0, 1.0], [0.0, 1.0], [0.0, 1.0], [n, n, n]).unwrap();
+        let got = NodeWeights3::build(&grid, &mesh, &[])
+            .interpolate(&cell_field(&grid, f), 1)
+            .unwrap();
+        let e = (0..mesh.node_count())
+            .map(|k| (got[k] - f(mesh.node(k))).abs())
+            .fold(0.0, f64::max);
+        errors.push(e);
+    }
+    let orders: Vec<f64> = errors.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+    println!("smooth field: max errors {errors:?}, orders {orders:.3?}");
+    for o in &orders {
+        assert!(*o > 1.8 && *o < 2.3, "orders {orders:?}, errors {errors:?}");
+    }
+}
