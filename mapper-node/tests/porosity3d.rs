@@ -508,3 +508,38 @@ fn degenerate_tetrahedra_are_taken() {
     let total = sum(o.covered_volume_per_cell());
     assert!((total - v).abs() < 1e-15 * v, "{total} vs {v}");
 }
+
+/// Tetrahedra whose vertices are snapped to half-cell multiples, so that vertices, edges
+/// and faces lie on cell planes all the time (the cuts through vertices that leave
+/// zero-length edges): no error, and the pieces add up to the volumes, 1e-12 relative.
+#[test]
+fn tetrahedra_on_cell_planes_are_conserved() {
+    let mut rng = Rng::new(403);
+    let mut worst: f64 = 0.0;
+    for case in 0..16 {
+        let n = rng.int(2, 12);
+        let grid = flume_grid3([0.0, 1.0], [0.0, 1.0], [0.0, 1.0], [n, n, n]).unwrap();
+        let snap = |v: f64| (v * 2.0 * n as f64).round() / (2.0 * n as f64);
+        let raw = soup(1, [0.0; 3], [1.0; 3], 100, rng.next_u64()).unwrap();
+        let nodes: Vec<f64> = raw.nodes().iter().map(|&v| snap(v)).collect();
+        // Snapping may flip a thin tetrahedron: order each one to positive volume again.
+        let mut tets: Vec<u32> = raw.tets().to_vec();
+        for t in tets.chunks_mut(4) {
+            let p = |k: u32| {
+                let k = 3 * k as usize;
+                [nodes[k], nodes[k + 1], nodes[k + 2]]
+            };
+            if mapper_node::tet_mesh::six_volume(p(t[0]), p(t[1]), p(t[2]), p(t[3])) < 0.0 {
+                t.swap(1, 2);
+            }
+        }
+        let m = TetMesh::new(1, nodes, tets).unwrap();
+        let o = Overlaps3::build(&grid, &m).unwrap();
+        let exact = mesh_volume(&m);
+        let covered = sum(o.covered_volume_per_cell());
+        let err = (covered - exact).abs() / exact;
+        worst = worst.max(err);
+        assert!(err < 1e-12, "case {case}: {covered} vs {exact}");
+    }
+    println!("tetrahedra on cell planes: worst relative volume error {worst:.2e}");
+}
