@@ -207,6 +207,27 @@ impl Polygon {
     }
 }
 
+impl crate::sweep::Convex for Polygon {
+    fn bounds(&self, axis: usize) -> (f64, f64) {
+        Polygon::bounds(self, axis)
+    }
+    fn split_crossing(
+        &self,
+        axis: usize,
+        c: f64,
+        below: &mut Self,
+        above: &mut Self,
+    ) -> Result<(), MapError> {
+        Polygon::split_crossing(self, axis, c, below, above)
+    }
+    fn clear(&mut self) {
+        Polygon::clear(self)
+    }
+    fn is_empty(&self) -> bool {
+        Polygon::is_empty(self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

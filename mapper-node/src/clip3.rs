@@ -339,6 +339,27 @@ fn broken() -> MapError {
     )
 }
 
+impl crate::sweep::Convex for Polyhedron {
+    fn bounds(&self, axis: usize) -> (f64, f64) {
+        Polyhedron::bounds(self, axis)
+    }
+    fn split_crossing(
+        &self,
+        axis: usize,
+        c: f64,
+        below: &mut Self,
+        above: &mut Self,
+    ) -> Result<(), MapError> {
+        Polyhedron::split_crossing(self, axis, c, below, above)
+    }
+    fn clear(&mut self) {
+        Polyhedron::clear(self)
+    }
+    fn is_empty(&self) -> bool {
+        Polyhedron::is_empty(self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -26,6 +26,7 @@ pub mod overlap;
 pub mod overlap3;
 mod pieces;
 pub mod sum;
+mod sweep;
 pub mod tet_mesh;
 
 pub use component::{Mapper, MapperParams, DEFAULT_SOLID_POROSITY};

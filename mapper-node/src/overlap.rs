@@ -7,6 +7,7 @@ use crate::error::MapError;
 use crate::grid::Grid;
 use crate::mesh::SolidMesh;
 use crate::pieces::{Chunk, Pieces};
+use crate::sweep::Sweep;
 
 /// The pieces of the solid mesh on the grid, grouped by triangle in mesh order.
 #[derive(Debug, Clone, Default)]
@@ -99,11 +100,11 @@ fn fill(
 ) -> Result<(), MapError> {
     // A triangle of about a cell in size cuts four to six cells.
     chunk.reset(end - first, 6);
-    let mut scratch = Scratch::default();
+    let mut sweep = Sweep::default();
     for t in first..end {
         let [a, b, c] = mesh.triangle_nodes(t);
         chunk.element_nodes.push([a as u32, b as u32, c as u32]);
-        clip_triangle(grid, mesh.triangle(t), chunk, &mut scratch)?;
+        clip_triangle(grid, mesh.triangle(t), chunk, &mut sweep)?;
         chunk.start.push(chunk.cell.len());
     }
     Ok(())
@@ -121,40 +122,6 @@ pub(crate) fn floor(x: f64) -> f64 {
     }
 }
 
-/// Polygons the sweep splits into, reused from triangle to triangle. The sweep swaps
-/// references to them instead of copying vertices.
-#[derive(Default)]
-struct Scratch {
-    poly: Polygon,
-    rest: Polygon,
-    column: Polygon,
-    column_rest: Polygon,
-    piece: Polygon,
-}
-
-/// Split `from` by the line `coordinate[axis] = c` into `below` and `rest`, then make `rest`
-/// the polygon to continue with (`from`). Where the polygon lies on one side only, no vertex
-/// is copied: the references are swapped.
-fn cut<'a>(
-    axis: usize,
-    c: f64,
-    from: &mut &'a mut Polygon,
-    below: &mut &'a mut Polygon,
-    rest: &mut &'a mut Polygon,
-) -> Result<(), MapError> {
-    let (lo, hi) = from.bounds(axis);
-    if hi <= c {
-        std::mem::swap(below, from);
-        from.clear();
-    } else if lo >= c {
-        below.clear();
-    } else {
-        from.split_crossing(axis, c, below, rest)?;
-        std::mem::swap(from, rest);
-    }
-    Ok(())
-}
-
 /// Cut one triangle into cell pieces: split off one column at a time by the vertical cell
 /// edges, then each column into cells by the horizontal edges. Coordinates are relative to
 /// the corner of the first cell the triangle touches, so that the arithmetic is on numbers
@@ -163,17 +130,9 @@ fn clip_triangle(
     grid: &Grid,
     tri: [[f64; 2]; 3],
     o: &mut Chunk<3>,
-    scratch: &mut Scratch,
+    sweep: &mut Sweep<Polygon>,
 ) -> Result<(), MapError> {
-    let Scratch {
-        poly,
-        rest,
-        column,
-        column_rest,
-        piece,
-    } = scratch;
-    let (mut poly, mut rest, mut column, mut column_rest, mut piece) =
-        (poly, rest, column, column_rest, piece);
+    let poly = sweep.element();
     let (dx, dz) = (grid.spacing[0], grid.spacing[1]);
     let x_lo = tri[0][0].min(tri[1][0]).min(tri[2][0]);
     let x_hi = tri[0][0].max(tri[1][0]).max(tri[2][0]);
@@ -229,58 +188,15 @@ fn clip_triangle(
         [na, nb, 1.0 - na - nb]
     };
 
-    // Parts of the triangle left of or below the grid are not on the grid.
-    if ci_lo < 0.0 {
-        cut(0, 0.0, &mut poly, &mut piece, &mut rest)?;
-    }
-    if cj_lo < 0.0 {
-        cut(1, 0.0, &mut poly, &mut piece, &mut rest)?;
-    }
-    for i in i0..=i1 {
-        if poly.is_empty() {
-            break;
-        }
-        // The last column inside the grid takes all that is left, so that a vertex on a cell
-        // edge that round-off puts a hair beyond it is not lost.
-        if i == i1 && i1 + 1 < grid.cells[0] {
-            std::mem::swap(&mut column, &mut poly);
-            poly.clear();
-        } else {
-            cut(
-                0,
-                (i + 1 - i0) as f64 * dx,
-                &mut poly,
-                &mut column,
-                &mut rest,
-            )?;
-        }
-        if column.is_empty() {
-            continue;
-        }
-        // Start at the column piece's lowest row: rows below it hold nothing.
-        let first_row = (floor(column.bounds(1).0 / dz).max(0.0) as usize + j0).min(j1);
-        for j in first_row..=j1 {
-            if column.is_empty() {
-                break;
-            }
-            if j == j1 && j1 + 1 < grid.cells[1] {
-                std::mem::swap(&mut piece, &mut column);
-                column.clear();
-            } else {
-                cut(
-                    1,
-                    (j + 1 - j0) as f64 * dz,
-                    &mut column,
-                    &mut piece,
-                    &mut column_rest,
-                )?;
-            }
-            if piece.is_empty() {
-                continue;
-            }
+    sweep.run(
+        grid,
+        [i0, j0],
+        [i1, j1],
+        [ci_lo, cj_lo],
+        &mut |piece, [i, j]| {
             let (a, centroid) = piece.area_and_centroid();
             if a == 0.0 {
-                continue;
+                return Ok(());
             }
             let n = shape(centroid);
             o.cell.push(grid.cell_index([i, j]) as u32);
@@ -289,11 +205,9 @@ fn clip_triangle(
             if inside {
                 o.sums[2].add(a);
             }
-        }
-        // What is left of the column is above the grid.
-    }
-    // What is left of the triangle is right of the grid.
-    Ok(())
+            Ok(())
+        },
+    )
 }
 
 #[cfg(test)]

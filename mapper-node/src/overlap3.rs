@@ -12,6 +12,7 @@ use crate::error::MapError;
 use crate::overlap::floor;
 use crate::pieces::{Chunk, Pieces};
 use crate::sum::Sum;
+use crate::sweep::Sweep;
 use crate::tet_mesh::{six_volume, TetMesh};
 use schemas::grid::Grid3;
 
@@ -131,76 +132,16 @@ fn fill(
 ) -> Result<(), MapError> {
     // A tetrahedron of about a cell in size cuts some ten cells.
     chunk.reset(end - first, 10);
-    let mut scratch = Scratch::default();
+    let mut sweep = Sweep::default();
     for t in first..end {
         let [a, b, c, d] = mesh.tet_nodes(t);
         chunk
             .element_nodes
             .push([a as u32, b as u32, c as u32, d as u32]);
-        clip_tet(grid, mesh.tet(t), chunk, &mut scratch)?;
+        clip_tet(grid, mesh.tet(t), chunk, &mut sweep)?;
         chunk.start.push(chunk.cell.len());
     }
     Ok(())
-}
-
-/// Polyhedra the sweep splits into, reused from tetrahedron to tetrahedron; the sweep swaps
-/// references to them instead of copying vertices.
-#[derive(Default)]
-struct Scratch {
-    poly: Polyhedron,
-    rest: Polyhedron,
-    slab: Polyhedron,
-    slab_rest: Polyhedron,
-    column: Polyhedron,
-    column_rest: Polyhedron,
-    piece: Polyhedron,
-}
-
-/// Split `from` by the plane `coordinate[axis] = c` into `below` and the rest, which becomes
-/// `from`. Where the polyhedron lies on one side only, references are swapped, not copied.
-fn cut<'a>(
-    axis: usize,
-    c: f64,
-    from: &mut &'a mut Polyhedron,
-    below: &mut &'a mut Polyhedron,
-    rest: &mut &'a mut Polyhedron,
-) -> Result<(), MapError> {
-    let (lo, hi) = from.bounds(axis);
-    if hi <= c {
-        std::mem::swap(below, from);
-        from.clear();
-    } else if lo >= c {
-        below.clear();
-    } else {
-        from.split_crossing(axis, c, below, rest)?;
-        std::mem::swap(from, rest);
-    }
-    Ok(())
-}
-
-/// Cut one slab, column or cell off `from` along `axis`: the piece of cell index `i` (of
-/// `first..=last` along the axis, relative to `first`), or, for the last index inside the
-/// grid, all that is left, so that a vertex on a cell face that round-off puts a hair
-/// beyond it is not lost.
-#[allow(clippy::too_many_arguments)]
-fn next_piece<'a>(
-    axis: usize,
-    i: usize,
-    first: usize,
-    last: usize,
-    cells: usize,
-    h: f64,
-    from: &mut &'a mut Polyhedron,
-    piece: &mut &'a mut Polyhedron,
-    rest: &mut &'a mut Polyhedron,
-) -> Result<(), MapError> {
-    if i == last && last + 1 < cells {
-        std::mem::swap(piece, from);
-        from.clear();
-        Ok(())
-    } else {
-        cut(axis, (i + 1 - first) as f64 * h, from, piece, rest)
-    }
 }
 
 /// Cut one tetrahedron into cell pieces: slabs by the x faces, columns by the y faces, cells
@@ -210,19 +151,8 @@ fn clip_tet(
     grid: &Grid3,
     tet: [[f64; 3]; 4],
     o: &mut Chunk<4>,
-    scratch: &mut Scratch,
+    sweep: &mut Sweep<Polyhedron>,
 ) -> Result<(), MapError> {
-    let Scratch {
-        poly,
-        rest,
-        slab,
-        slab_rest,
-        column,
-        column_rest,
-        piece,
-    } = scratch;
-    let (mut poly, mut rest, mut slab, mut slab_rest, mut column, mut column_rest, mut piece) =
-        (poly, rest, slab, slab_rest, column, column_rest, piece);
     let mut lo = [0.0; 3];
     let mut hi = [0.0; 3];
     let mut c_lo = [0.0; 3];
@@ -250,7 +180,7 @@ fn clip_tet(
     if (0..3).any(|a| hi[a] < grid.origin[a] || lo[a] > grid.upper[a]) {
         return Ok(());
     }
-    poly.set_tetrahedron(la, lb, lc, ld);
+    sweep.element().set_tetrahedron(la, lb, lc, ld);
 
     // Barycentric coordinates of a point of the tetrahedron, for the nodal shares.
     let shape = |p: [f64; 3]| -> [f64; 4] {
@@ -263,87 +193,18 @@ fn clip_tet(
         [na, nb, nc, 1.0 - na - nb - nc]
     };
 
-    // Parts before the grid's lower faces are not on the grid.
-    for a in 0..3 {
-        if c_lo[a] < 0.0 {
-            cut(a, 0.0, &mut poly, &mut piece, &mut rest)?;
+    sweep.run(grid, first, last, c_lo, &mut |piece, cell| {
+        let (v, centroid) = piece.volume_and_centroid();
+        if v == 0.0 {
+            return Ok(());
         }
-    }
-    let [dx, dy, dz] = grid.spacing;
-    for i in first[0]..=last[0] {
-        if poly.is_empty() {
-            break;
+        let n = shape(centroid);
+        o.cell.push(grid.cell_index(cell) as u32);
+        o.measure.push(v);
+        o.share.push([v * n[0], v * n[1], v * n[2], v * n[3]]);
+        if inside {
+            o.sums[2].add(v);
         }
-        next_piece(
-            0,
-            i,
-            first[0],
-            last[0],
-            grid.cells[0],
-            dx,
-            &mut poly,
-            &mut slab,
-            &mut rest,
-        )?;
-        if slab.is_empty() {
-            continue;
-        }
-        // Start at the slab's lowest row: rows below it hold nothing.
-        let j_first = (floor(slab.bounds(1).0 / dy).max(0.0) as usize + first[1]).min(last[1]);
-        for j in j_first..=last[1] {
-            if slab.is_empty() {
-                break;
-            }
-            next_piece(
-                1,
-                j,
-                first[1],
-                last[1],
-                grid.cells[1],
-                dy,
-                &mut slab,
-                &mut column,
-                &mut slab_rest,
-            )?;
-            if column.is_empty() {
-                continue;
-            }
-            let k_first =
-                (floor(column.bounds(2).0 / dz).max(0.0) as usize + first[2]).min(last[2]);
-            for k in k_first..=last[2] {
-                if column.is_empty() {
-                    break;
-                }
-                next_piece(
-                    2,
-                    k,
-                    first[2],
-                    last[2],
-                    grid.cells[2],
-                    dz,
-                    &mut column,
-                    &mut piece,
-                    &mut column_rest,
-                )?;
-                if piece.is_empty() {
-                    continue;
-                }
-                let (v, centroid) = piece.volume_and_centroid();
-                if v == 0.0 {
-                    continue;
-                }
-                let n = shape(centroid);
-                o.cell.push(grid.cell_index([i, j, k]) as u32);
-                o.measure.push(v);
-                o.share.push([v * n[0], v * n[1], v * n[2], v * n[3]]);
-                if inside {
-                    o.sums[2].add(v);
-                }
-            }
-            // What is left of the column is above the grid.
-        }
-        // What is left of the slab is beyond the grid in y.
-    }
-    // What is left of the tetrahedron is beyond the grid in x.
-    Ok(())
+        Ok(())
+    })
 }
