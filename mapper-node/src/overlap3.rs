@@ -1,0 +1,210 @@
+//! Cell-tetrahedron overlaps: every piece of every tetrahedron inside every grid cell, by
+//! exact clipping (the 3D sibling of [`crate::overlap`]). They give the porosity (solid to
+//! fluid) and the conservative nodal forces (fluid to solid); both depend only on the mesh,
+//! so they are built once per mesh.
+
+// Loops over the three axes and the vertex slots index several arrays with one index;
+// iterators would hide that.
+#![allow(clippy::needless_range_loop)]
+
+use crate::clip3::Polyhedron;
+use crate::error::MapError;
+use crate::overlap::floor;
+use crate::pieces::{Chunk, Pieces};
+use crate::sum::Sum;
+use crate::sweep::Sweep;
+use crate::tet_mesh::{six_volume, TetMesh};
+use schemas::grid::Grid3;
+
+/// The pieces of the tetrahedral mesh on the grid, grouped by tetrahedron in mesh order.
+#[derive(Debug, Clone, Default)]
+pub struct Overlaps3 {
+    pieces: Pieces<4>,
+    /// Total volume of the tetrahedra \[m3\].
+    pub solid_volume: f64,
+    /// Volume of the tetrahedra that lie entirely inside the grid \[m3\], and the sum of their
+    /// pieces: equal to round-off when the clipping is right.
+    pub inside_volume: f64,
+    pub inside_piece_volume: f64,
+}
+
+/// Tetrahedra per parallel task: fixed, not derived from the thread count, so that the sums
+/// combine in the same order on any machine (same bytes).
+const CHUNK: usize = 512;
+
+impl Overlaps3 {
+    /// Clip every tetrahedron against the cells of its bounding box, chunks in parallel,
+    /// kept in mesh order (deterministic).
+    pub fn build(grid: &Grid3, mesh: &TetMesh) -> Result<Self, MapError> {
+        let mut o = Overlaps3::default();
+        o.rebuild(grid, mesh)?;
+        Ok(o)
+    }
+
+    /// [`Overlaps3::build`] into the buffers of a previous build.
+    pub fn rebuild(&mut self, grid: &Grid3, mesh: &TetMesh) -> Result<(), MapError> {
+        let [solid, inside, inside_pieces] = self.pieces.rebuild(
+            mesh.tet_count(),
+            mesh.node_count(),
+            grid.cell_count(),
+            CHUNK,
+            |chunk, first, end| fill(chunk, grid, mesh, first, end),
+        )?;
+        self.solid_volume = solid;
+        self.inside_volume = inside;
+        self.inside_piece_volume = inside_pieces;
+        Ok(())
+    }
+
+    pub fn pieces(&self) -> usize {
+        self.pieces.count()
+    }
+
+    /// Solid volume in each cell \[m3\] (the raw sum of pieces).
+    pub fn covered_volume_per_cell(&self) -> Vec<f64> {
+        let mut covered = Vec::new();
+        self.covered_volume_into(&mut covered);
+        covered
+    }
+
+    /// [`Overlaps3::covered_volume_per_cell`] into a caller's buffer; sequential in mesh
+    /// order, so the same bytes on every run.
+    pub fn covered_volume_into(&self, covered: &mut Vec<f64>) {
+        self.pieces.measure_into(covered);
+    }
+
+    /// Conservative nodal forces \[N\] from a piecewise-constant cell force density
+    /// \[N/m3\] with `components` values per cell: F_k = sum over the pieces of density(cell)
+    /// times the integral of node k's shape function over the piece (the Galerkin load of
+    /// the 2D mapper). Their sum is the integral of the density over the solid.
+    pub fn nodal_totals(&self, density: &[f64], components: usize) -> Result<Vec<f64>, MapError> {
+        self.pieces.nodal_totals(density, components)
+    }
+
+    /// The integral of a cell density over the solid, sum over cells of density(cell) times
+    /// the solid volume in the cell \[N for N/m3\], compensated.
+    pub fn covered_integral(
+        &self,
+        covered: &[f64],
+        density: &[f64],
+        components: usize,
+    ) -> Result<Vec<f64>, MapError> {
+        self.pieces
+            .covered_integral("covered volumes", covered, density, components)
+    }
+}
+
+/// The porosity of each cell from the solid volume in it, `n = 1 - f (1 - n_r)` with the
+/// covered fraction `f` clamped to [0, 1] (docs/MODEL.md 1, as the 2D mapper), and the
+/// clamped covered volume and the volume clamped away \[m3\] (round-off for a valid mesh).
+pub fn porosity_from_covered(
+    covered: &[f64],
+    cell_volume: f64,
+    solid_porosity: f64,
+) -> (Vec<f64>, f64, f64) {
+    let solid_fraction = 1.0 - solid_porosity;
+    let mut covered_total = Sum::default();
+    let mut clamped = Sum::default();
+    let porosity = covered
+        .iter()
+        .map(|&v| {
+            let f = v / cell_volume;
+            let fc = f.clamp(0.0, 1.0);
+            if fc != 0.0 {
+                covered_total.add(fc * cell_volume);
+            }
+            if f != fc {
+                clamped.add((f - fc).abs() * cell_volume);
+            }
+            1.0 - fc * solid_fraction
+        })
+        .collect();
+    (porosity, covered_total.value(), clamped.value())
+}
+
+/// The pieces of tetrahedra `first..end`, sequentially, into one chunk's buffers.
+fn fill(
+    chunk: &mut Chunk<4>,
+    grid: &Grid3,
+    mesh: &TetMesh,
+    first: usize,
+    end: usize,
+) -> Result<(), MapError> {
+    // A tetrahedron of about a cell in size cuts some ten cells.
+    chunk.reset(end - first, 10);
+    let mut sweep = Sweep::default();
+    for t in first..end {
+        let [a, b, c, d] = mesh.tet_nodes(t);
+        chunk
+            .element_nodes
+            .push([a as u32, b as u32, c as u32, d as u32]);
+        clip_tet(grid, mesh.tet(t), chunk, &mut sweep)?;
+        chunk.start.push(chunk.cell.len());
+    }
+    Ok(())
+}
+
+/// Cut one tetrahedron into cell pieces: slabs by the x faces, columns by the y faces, cells
+/// by the z faces, in coordinates relative to the corner of the first cell it touches (the
+/// arithmetic on numbers of the cell's size, not of the domain's).
+fn clip_tet(
+    grid: &Grid3,
+    tet: [[f64; 3]; 4],
+    o: &mut Chunk<4>,
+    sweep: &mut Sweep<Polyhedron>,
+) -> Result<(), MapError> {
+    let mut lo = [0.0; 3];
+    let mut hi = [0.0; 3];
+    let mut c_lo = [0.0; 3];
+    let mut first = [0usize; 3];
+    let mut last = [0usize; 3];
+    for a in 0..3 {
+        lo[a] = tet.iter().map(|p| p[a]).fold(f64::INFINITY, f64::min);
+        hi[a] = tet.iter().map(|p| p[a]).fold(f64::NEG_INFINITY, f64::max);
+        let n = grid.cells[a] as f64;
+        c_lo[a] = floor((lo[a] - grid.origin[a]) / grid.spacing[a]);
+        let c_hi = floor((hi[a] - grid.origin[a]) / grid.spacing[a]);
+        first[a] = c_lo[a].clamp(0.0, n - 1.0) as usize;
+        last[a] = c_hi.clamp(0.0, n - 1.0) as usize;
+    }
+    let origin = grid.cell_corner(first);
+    let local = tet.map(|p| crate::tet_mesh::sub(p, origin));
+    let [la, lb, lc, ld] = local;
+    let six = six_volume(la, lb, lc, ld);
+    let volume = six / 6.0;
+    o.sums[0].add(volume);
+    let inside = (0..3).all(|a| c_lo[a] >= 0.0 && hi[a] <= grid.upper[a]);
+    if inside {
+        o.sums[1].add(volume);
+    }
+    if (0..3).any(|a| hi[a] < grid.origin[a] || lo[a] > grid.upper[a]) {
+        return Ok(());
+    }
+    sweep.element().set_tetrahedron(la, lb, lc, ld);
+
+    // Barycentric coordinates of a point of the tetrahedron, for the nodal shares.
+    let shape = |p: [f64; 3]| -> [f64; 4] {
+        if six <= 0.0 {
+            return [0.25; 4];
+        }
+        let na = six_volume(p, lb, lc, ld) / six;
+        let nb = six_volume(la, p, lc, ld) / six;
+        let nc = six_volume(la, lb, p, ld) / six;
+        [na, nb, nc, 1.0 - na - nb - nc]
+    };
+
+    sweep.run(grid, first, last, c_lo, &mut |piece, cell| {
+        let (v, centroid) = piece.volume_and_centroid();
+        if v == 0.0 {
+            return Ok(());
+        }
+        let n = shape(centroid);
+        o.cell.push(grid.cell_index(cell) as u32);
+        o.measure.push(v);
+        o.share.push([v * n[0], v * n[1], v * n[2], v * n[3]]);
+        if inside {
+            o.sums[2].add(v);
+        }
+        Ok(())
+    })
+}
