@@ -161,6 +161,9 @@ pub struct NumericsParams {
     /// The exact-tangent attempt takes a line search instead of ending when its change
     /// grows (see `fem::Numerics::exact_line_search`; off by default).
     pub exact_line_search: bool,
+    /// `"primal"` (default) or `"stress_velocity"`: the tangent of the implicit Newton
+    /// attempts (see `fem::NewtonLinearisation`).
+    pub newton_linearisation: crate::fem::NewtonLinearisation,
 }
 
 impl Default for NumericsParams {
@@ -187,6 +190,7 @@ impl Default for NumericsParams {
             reuse_factorisation: n.reuse_factorisation,
             pspg_tangent: n.pspg_tangent,
             exact_line_search: n.exact_line_search,
+            newton_linearisation: n.newton_linearisation,
         }
     }
 }
@@ -478,6 +482,7 @@ pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
             reuse_factorisation: p.numerics.reuse_factorisation,
             pspg_tangent: p.numerics.pspg_tangent,
             exact_line_search: p.numerics.exact_line_search,
+            newton_linearisation: p.numerics.newton_linearisation,
             ..Numerics::default()
         },
         max_step_halvings: p.numerics.max_step_halvings,

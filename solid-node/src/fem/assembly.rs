@@ -180,6 +180,9 @@ pub(super) struct Linearisation<'a> {
     pub pressure_coupled: bool,
     /// The PSPG time scale's derivative in the tangent (the exact Jacobian).
     pub pspg_tangent: bool,
+    /// The stress-velocity Newton's normalised yield stress per element (`super::stress`),
+    /// or None for the primal tangent.
+    pub dual: Option<&'a [super::stress::Dual]>,
 }
 
 /// The scaled system D A D y = D b of one iteration (x = D y).
@@ -281,6 +284,7 @@ pub(super) fn assemble(
                     pressure,
                     lin.pressure_coupled && !lin.symmetric,
                     lin.weight,
+                    lin.dual.map(|d| d[e]),
                 );
                 if !lin.pspg_tangent {
                     t.dmu = [0.0; 9];

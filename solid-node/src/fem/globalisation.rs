@@ -200,6 +200,7 @@ mod tests {
                     symmetric: false,
                     pressure_coupled: true,
                     pspg_tangent,
+                    dual: None,
                 },
             );
             let scale = system.scale.clone();

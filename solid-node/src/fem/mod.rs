@@ -6,6 +6,7 @@
 //! - `numerics`: the settings ([`Numerics`], [`LinearSolver`]);
 //! - `element`: one element's geometry, strain rate and 9x9 system;
 //! - `tangent`: Newton's tangent of the viscous term;
+//! - `stress`: the normalised yield stress of the stress-velocity Newton;
 //! - `assembly`: the sparsity pattern, the parallel assembly, the scaling, the residual norm;
 //! - `linear`: the factorisations and their reuse by GMRES (`gmres`);
 //! - `globalisation`: the line search and the damping;
@@ -24,6 +25,7 @@ mod linear;
 mod nonlinear;
 mod numerics;
 mod rest;
+mod stress;
 mod tangent;
 
 pub use assembly::{PatternCache, PatternEntry};
@@ -34,8 +36,8 @@ pub use attempts::{
 pub use element::{element, element_viscosities, strain_rate, Element};
 pub use linear::KRYLOV_REFACTOR;
 pub use numerics::{
-    LinearSolver, Numerics, EXACT_MIN_STEP_LENGTH, FORECAST_WINDOW, MIN_STEP_LENGTH,
-    STAGNATION_WARMUP,
+    LinearSolver, NewtonLinearisation, Numerics, EXACT_MIN_STEP_LENGTH, FORECAST_WINDOW,
+    MIN_STEP_LENGTH, STAGNATION_WARMUP,
 };
 pub use rest::rest_pressure;
 

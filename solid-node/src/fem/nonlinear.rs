@@ -8,7 +8,8 @@ use super::attempts::Extension;
 use super::element::element_viscosities;
 use super::globalisation::{damped, LineSearch};
 use super::linear::{solve_iteration, ReusedFactor};
-use super::numerics::{FORECAST_WINDOW, STAGNATION_WARMUP};
+use super::numerics::{NewtonLinearisation, FORECAST_WINDOW, STAGNATION_WARMUP};
+use super::stress;
 use super::{Cost, FemError, LinearSolver, Numerics, PatternCache, Previous, Problem, Solution};
 use std::time::Instant;
 
@@ -202,6 +203,11 @@ pub(super) fn solve_attempt(
     let mut search = LineSearch::new(exact_search, !numerics.lag_yield_pressure);
     let mut velocity = prev.velocity.to_vec();
     let mut pressure = prev.pressure.to_vec();
+    // The stress-velocity Newton's S, from the start of the attempt's velocity (so that its
+    // first iteration is the primal Newton's); the lagged attempts keep the primal tangent.
+    let mut dual = (numerics.newton_linearisation == NewtonLinearisation::StressVelocity
+        && !numerics.lag_yield_pressure)
+        .then(|| stress::consistent(problem, &geo.elements, &velocity));
     let mut worst = Vec::new();
     let mut reused: Option<ReusedFactor> = None;
     let mut p = Progress {
@@ -233,6 +239,7 @@ pub(super) fn solve_attempt(
             symmetric,
             pressure_coupled: !numerics.lag_yield_pressure,
             pspg_tangent: numerics.pspg_tangent,
+            dual: dual.as_deref(),
         };
         let system = assemble(&geo, pat, &velocity, &pressure, &lin);
         let scale = system.scale.clone();
@@ -295,12 +302,28 @@ pub(super) fn solve_attempt(
                 p.weight = numerics.newton_weight;
             }
         }
+        if let Some(d) = dual.as_mut() {
+            stress::update(
+                problem,
+                &geo.elements,
+                &velocity,
+                &new_velocity,
+                p.relaxation,
+                d,
+            );
+        }
         let old_pressure = pressure.clone();
         for i in 0..velocity.len() {
             for c in 0..2 {
                 velocity[i][c] += p.relaxation * (new_velocity[i][c] - velocity[i][c]);
             }
             pressure[i] += p.relaxation * (new_pressure[i] - pressure[i]);
+        }
+        if let Some(d) = dual.as_ref() {
+            if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
+                let (top, count) = stress::lag(problem, &geo.elements, &velocity, d);
+                eprintln!("  dual: |S - S(eps)| largest {top:.3e}, above 0.1 in {count} elements");
+            }
         }
         if p.change < numerics.picard_tolerance {
             break;

@@ -29,6 +29,24 @@ pub enum LinearSolver {
     Ldlt,
 }
 
+/// How Newton's method linearises the regularised yield stress (`numerics.newton_linearisation`).
+/// Both solve the same discrete equations to the same tolerance: only the tangent, and so
+/// the path of the iterates, differs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NewtonLinearisation {
+    /// The derivative of the residual in (u_s, p'_s): the yield part of the tangent is
+    /// tau_0 [2 phi I + (psi' - phi) n (x) n], n = 2 eps / gamma_dot, from the iterate.
+    #[default]
+    Primal,
+    /// The stress-velocity (primal-dual) Newton of Rudi, Shih and Stadler (G-cubed 2020):
+    /// a normalised yield stress S per element (S = psi(gamma_dot) n at a solution, |S| <= 1)
+    /// is carried between the iterations of an attempt and takes the place of psi n in the
+    /// tangent (symmetrised), see `fem/stress.rs`. The implicit attempts only; the lagged
+    /// ones keep the primal tangent.
+    StressVelocity,
+}
+
 /// Numerical settings of the step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Numerics {
@@ -142,6 +160,8 @@ pub struct Numerics {
     /// converge implicitly, four of which fell back to the lagged yield stress without it
     /// (`docs/nonlinear-solver.md`). false: the attempt ends as soon as its change grows.
     pub exact_line_search: bool,
+    /// The tangent of the implicit Newton attempts ([`NewtonLinearisation`]).
+    pub newton_linearisation: NewtonLinearisation,
 }
 
 /// The shortest step of [`Numerics::line_search`] on the lagged attempt.
@@ -183,6 +203,7 @@ impl Default for Numerics {
             newton_weight: 1.0,
             linear_solver: LinearSolver::Auto,
             lag_yield_pressure: false,
+            newton_linearisation: NewtonLinearisation::Primal,
         }
     }
 }

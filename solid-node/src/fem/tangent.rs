@@ -2,6 +2,7 @@
 //! rate and (through the yield stress) to p'_s, and what the PSPG time scale's derivative needs.
 
 use super::element::{strain_rate, Element};
+use super::stress::Dual;
 use super::Problem;
 use crate::rheology::shear_rate;
 
@@ -19,7 +20,11 @@ pub(super) struct Tangent {
 
 /// Newton's correction of the viscous term: with tau = 2 mu(gamma_dot) eps, the tangent is
 /// 2 mu I + 4 (mu'(gamma_dot) / gamma_dot) eps (x) eps. `yield_pressure` gives the yield
-/// stress (the iterate, or the step's start when lagged), `pressure` the iterate.
+/// stress (the iterate, or the step's start when lagged), `pressure` the iterate. With
+/// `dual` (the element's normalised yield stress S of the stress-velocity Newton, see
+/// `super::stress`) the yield part of the correction is tau_0 [psi' n (x) n - (S (x) n + n
+/// (x) S) / (2 gamma_dot)] and its p'_s column tau_0' S instead; the mu(I) part and the
+/// derivative of mu_app that the PSPG time scale needs stay the primal ones.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn viscous_tangent(
     problem: &Problem,
@@ -30,6 +35,7 @@ pub(super) fn viscous_tangent(
     pressure: &[f64],
     pressure_coupled: bool,
     newton_weight: f64,
+    dual: Option<Dual>,
 ) -> Tangent {
     let mut xk = [0.0; 9];
     for i in 0..3 {
@@ -66,16 +72,60 @@ pub(super) fn viscous_tangent(
     } else {
         0.0
     };
-    for r in 0..9 {
-        if r % 3 == 2 {
-            continue;
+    match dual {
+        None => {
+            for r in 0..9 {
+                if r % 3 == 2 {
+                    continue;
+                }
+                for c in 0..9 {
+                    t.e[r][c] = if c % 3 == 2 {
+                        2.0 * el.area * w[r] * dmu_dp
+                    } else {
+                        coef * w[r] * w[c]
+                    };
+                }
+            }
         }
-        for c in 0..9 {
-            t.e[r][c] = if c % 3 == 2 {
-                2.0 * el.area * w[r] * dmu_dp
+        Some(s) => {
+            let rh = &problem.rheology;
+            // With n = 2 eps / gamma_dot, n : eps(N_i e_a) = 2 w / gamma_dot, and
+            // S : eps(N_i e_a) = sigma (the same contraction with S for eps).
+            let sm = [[s[0], s[2]], [s[2], s[1]]];
+            let mut sigma = [0.0; 9];
+            for i in 0..3 {
+                for a in 0..2 {
+                    sigma[3 * i + a] = el.grad[i][0] * sm[a][0] + el.grad[i][1] * sm[a][1];
+                }
+            }
+            let tau0 = rh.yield_stress(p_mean);
+            let psi_slope = rh.mobilised_fraction_slope(gd);
+            let (flow_rate, flow_pressure) = rh.flow_slopes(p_mean, gd);
+            let gd2 = gd * gd;
+            // d tau_0 / d p'_j (the element mean: a third each), zero in tension.
+            let (dtau0_dp, dflow_dp) = if pressure_coupled && p_mean > 0.0 {
+                (rh.yield_stress_slope(p_mean) / 3.0, flow_pressure / 3.0)
             } else {
-                coef * w[r] * w[c]
+                (0.0, 0.0)
             };
+            for r in 0..9 {
+                if r % 3 == 2 {
+                    continue;
+                }
+                for c in 0..9 {
+                    t.e[r][c] = if c % 3 == 2 {
+                        el.area * (dtau0_dp * sigma[r] + 2.0 * w[r] * dflow_dp)
+                    } else {
+                        newton_weight
+                            * el.area
+                            * (tau0
+                                * (4.0 * psi_slope * w[r] * w[c]
+                                    - (sigma[r] * w[c] + w[r] * sigma[c]))
+                                / gd2
+                                + 4.0 * flow_rate / gd * w[r] * w[c])
+                    };
+                }
+            }
         }
     }
     for r in 0..9 {
@@ -171,7 +221,7 @@ mod tests {
                 rheology: tangent_law,
                 ..problem
             };
-            let mut t = viscous_tangent(&tangent_problem, &el, tri, &u0, &p0, &p0, true, 1.0);
+            let mut t = viscous_tangent(&tangent_problem, &el, tri, &u0, &p0, &p0, true, 1.0, None);
             if !with_pspg {
                 t.dmu = [0.0; 9];
             }
@@ -330,5 +380,90 @@ mod tests {
         );
         assert!(missing_mu_i > 1e-2, "{missing_mu_i:.3e}");
         assert!(missing_dphi > 1e-3, "{missing_dphi:.3e}");
+    }
+
+    /// The stress-velocity tangent with the consistent S = 2 phi(gamma_dot) eps is the
+    /// primal one, entry by entry (velocity and p'_s columns), to 1e-9 of the largest entry
+    /// (the two evaluate the same terms in a different order; measured ~1e-15), for the
+    /// Bingham law and with mu(I) and the Barton-Kjaernsli angle, in the transition and
+    /// flowing. With S lagging behind (half the consistent S, an element passing from rigid
+    /// to yielded) it differs by more than 1e-2 of the largest entry and stays symmetric in
+    /// its velocity block to 1e-12: the test sees the dual variable.
+    #[test]
+    fn the_stress_velocity_tangent_with_the_consistent_stress_is_the_primal_one() {
+        let nodes = [[0.0, 0.0], [0.03, 0.004], [0.011, 0.027]];
+        let tri = [0, 1, 2];
+        let el = element(&nodes, tri).unwrap();
+        let mu_i = MuI {
+            friction_rise: 32.76f64.to_radians().tan() - 20.9f64.to_radians().tan(),
+            inertial_number_scale: 0.279,
+            grain_diameter: 0.035,
+            grain_density: 2650.0,
+        };
+        let bk = BartonKjaernsli {
+            basic_angle: 30f64.to_radians(),
+            roughness: 8f64.to_radians(),
+            strength: 1.0e5,
+            max_angle: 60f64.to_radians(),
+            slope: AngleToSlope::Tan,
+        };
+        let both = Rheology {
+            laws: Laws {
+                friction: Some(bk),
+                flow: Some(mu_i),
+            },
+            ..bingham()
+        };
+        for law in [bingham(), both] {
+            for x0 in [transition(), flowing()] {
+                let problem = Problem {
+                    nodes: &nodes,
+                    triangles: &[tri],
+                    fixed: &[[false; 2]; 3],
+                    pressure_fixed: &[false; 3],
+                    density: 1490.0,
+                    rheology: law,
+                    nodal_force: &[[0.0; 2]; 3],
+                    element_force: &[[0.0; 2]],
+                };
+                let u: Vec<[f64; 2]> = (0..3).map(|i| [x0[3 * i], x0[3 * i + 1]]).collect();
+                let p: Vec<f64> = (0..3).map(|i| x0[3 * i + 2]).collect();
+                let e = strain_rate(&el, tri, &u);
+                let phi = law.regularised_factor(shear_rate(e[0], e[1], e[2]));
+                let s = e.map(|c| 2.0 * phi * c);
+                let tangent =
+                    |dual| viscous_tangent(&problem, &el, tri, &u, &p, &p, true, 1.0, dual);
+                let (primal, dual, lagging) = (
+                    tangent(None),
+                    tangent(Some(s)),
+                    tangent(Some(s.map(|c| 0.5 * c))),
+                );
+                let top = primal
+                    .e
+                    .iter()
+                    .flatten()
+                    .fold(0.0f64, |a, v| a.max(v.abs()));
+                let miss = |t: &super::Tangent| {
+                    (0..81).fold(0.0f64, |a, k| {
+                        a.max((t.e[k / 9][k % 9] - primal.e[k / 9][k % 9]).abs())
+                    }) / top
+                };
+                let asym = (0..81)
+                    .filter(|k| k / 9 % 3 != 2 && k % 9 % 3 != 2)
+                    .fold(0.0f64, |a, k| {
+                        a.max((lagging.e[k / 9][k % 9] - lagging.e[k % 9][k / 9]).abs())
+                    })
+                    / top;
+                eprintln!(
+                    "consistent S: {:.2e}, lagging S: {:.2e}, asymmetry {asym:.2e}",
+                    miss(&dual),
+                    miss(&lagging)
+                );
+                assert!(miss(&dual) < 1e-9, "{:.3e}", miss(&dual));
+                assert!(miss(&lagging) > 1e-2, "{:.3e}", miss(&lagging));
+                assert!(asym < 1e-12, "{asym:.3e}");
+                assert_eq!(dual.dmu, primal.dmu);
+            }
+        }
     }
 }

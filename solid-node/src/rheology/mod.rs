@@ -125,6 +125,37 @@ impl Rheology {
         }
     }
 
+    /// phi(gamma_dot) = (1 - exp(-m gamma_dot)) / gamma_dot \[s\], the yield part of mu_app per
+    /// unit yield stress (its limit m at rest; the series of [`Self::apparent_viscosity`]
+    /// below m gamma_dot = 1e-6).
+    pub fn regularised_factor(&self, shear_rate: f64) -> f64 {
+        let m = self.regularisation;
+        let x = m * shear_rate.abs();
+        if x < 1e-6 {
+            m * (1.0 - 0.5 * x)
+        } else {
+            -(-x).exp_m1() / shear_rate.abs()
+        }
+    }
+
+    /// psi'(gamma_dot) = m exp(-m gamma_dot) \[s\], the slope of the mobilised fraction
+    /// psi = 1 - exp(-m gamma_dot) (the equivalent yield-part stress per unit yield stress).
+    pub fn mobilised_fraction_slope(&self, shear_rate: f64) -> f64 {
+        self.regularisation * (-self.regularisation * shear_rate.abs()).exp()
+    }
+
+    /// The mu(I) law's parts of d mu_app / d gamma_dot and d mu_app / d p'_s (zero without
+    /// it): the stress-velocity tangent treats the yield part on its own.
+    pub fn flow_slopes(&self, effective_pressure: f64, shear_rate: f64) -> (f64, f64) {
+        match self.laws.flow {
+            None => (0.0, 0.0),
+            Some(flow) => (
+                flow.excess_viscosity_rate_slope(effective_pressure, shear_rate),
+                flow.excess_viscosity_pressure_slope(effective_pressure, shear_rate),
+            ),
+        }
+    }
+
     /// Equivalent shear stress tau = mu_app gamma_dot \[Pa\] (in simple shear, tau_xz).
     pub fn shear_stress(&self, effective_pressure: f64, shear_rate: f64) -> f64 {
         self.apparent_viscosity(effective_pressure, shear_rate) * shear_rate
