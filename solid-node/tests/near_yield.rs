@@ -569,3 +569,81 @@ fn every_recorded_step_converges_implicitly() {
         );
     }
 }
+
+/// The largest nodal velocity difference of two solutions [m/s].
+fn velocity_misfit(a: &SolidModel, b: &SolidModel) -> f64 {
+    let (va, vb) = (&a.body().unwrap().velocity, &b.body().unwrap().velocity);
+    va.iter()
+        .zip(vb)
+        .map(|(x, y)| (x[0] - y[0]).hypot(x[1] - y[1]))
+        .fold(0.0, f64::max)
+}
+
+/// The stress-velocity Newton (`numerics.newton_linearisation = "stress_velocity"`,
+/// docs/nonlinear-solver.md) solves the same discrete equations. On every recorded hard
+/// step of `tests/data` (lagged countdowns cleared) it converges implicitly and whole (no
+/// fallback, no halving) within the cap, at the default tolerance and at 1e-6, and the
+/// default-tolerance solution is within `own` of the tight one at every node, relative to
+/// the larger of the largest speed and the 1e-3 m/s velocity floor: 1e-4 where the exact
+/// attempt ends quadratically (measured 7e-9 to 7.1e-7 sliding, 3.9e-6 near rest at 135.5
+/// s), 2e-3 on the near-yield A1 step, whose partial-tangent tail converges linearly
+/// (measured 1.22e-3; the primal's 1.17e-3). On the sliding A2.1 steps the primal solution
+/// is within the same 1e-4 of it (measured 1.9e-9 to 7.0e-6). Near rest it is not (measured
+/// 0.41: the primal chain's partial-tangent attempt stops on a slow tail, at a scaled
+/// residual of 6.4e-4 against 4.6e-6, and does not converge to 1e-6 implicitly): printed,
+/// not asserted. The impact step of B2a.3 is not here: neither converges it implicitly.
+#[test]
+fn the_stress_velocity_newton_converges_the_recorded_steps_implicitly() {
+    let steps = [
+        // (state, time, tolerance of its own solution, sliding)
+        ("a1_near_yield_t52.0.bin", 52.0, 2e-3, false),
+        ("a2_1_failing_t48.4.bin", 48.4, 1e-4, true),
+        ("a2_1_failing_t57.0.bin", 57.0, 1e-4, true),
+        ("a2_1_halving_t60.7.bin", 60.7, 1e-4, true),
+        ("a2_1_plateau_t64.0.bin", 64.0, 1e-4, true),
+        ("a2_1_exact_diverges_t80.5.bin", 80.5, 1e-4, true),
+        ("a2_1_last_halving_t135.5.bin", 135.5, 1e-4, false),
+    ];
+    let run = |file: &str, t: f64, linearisation: &str, tolerance: f64| {
+        let state = std::fs::read(format!("{DATA}/{file}")).unwrap();
+        let mut model = restored(
+            &[
+                ("newton_linearisation", linearisation.into()),
+                ("picard_tolerance", tolerance.into()),
+            ],
+            &state,
+        );
+        let body = model.body_mut().unwrap();
+        body.lagged_steps_left = 0;
+        body.lagged_period = 0;
+        model.do_step(t, 0.1).unwrap();
+        model
+    };
+    for (file, t, tolerance, sliding) in steps {
+        let dual = run(file, t, "stress_velocity", 1e-4);
+        let tight = run(file, t, "stress_velocity", 1e-6);
+        let primal = run(file, t, "primal", 1e-4);
+        for (name, model) in [("default tolerance", &dual), ("tolerance 1e-6", &tight)] {
+            eprint!("{file}, {name}: ");
+            let last = reported(model);
+            assert_eq!((last.fallbacks, last.substeps), (0, 1), "{file}, {name}");
+            assert!(
+                last.picard_iterations <= 60,
+                "{file}: {}",
+                last.picard_iterations
+            );
+        }
+        let scale = largest_speed(&tight).max(1e-3);
+        let (own, against_primal) = (
+            velocity_misfit(&dual, &tight) / scale,
+            velocity_misfit(&primal, &tight) / scale,
+        );
+        eprintln!(
+            "  misfit to the tight solution (of {scale:.3e} m/s): stress-velocity {own:.3e}, primal {against_primal:.3e}"
+        );
+        assert!(own < tolerance, "{file}: {own:.3e}");
+        if sliding {
+            assert!(against_primal < 1e-4, "{file}: primal {against_primal:.3e}");
+        }
+    }
+}

@@ -326,6 +326,18 @@ pub(super) fn solve_attempt(
             }
         }
         if p.change < numerics.picard_tolerance {
+            if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
+                // What the change test stands for: the scaled residual at the converged
+                // iterate (tangents differ in how small a change a given residual gives).
+                let r = super::assembly::residual_norm(
+                    &geo,
+                    &velocity,
+                    &pressure,
+                    &scale,
+                    !numerics.lag_yield_pressure,
+                );
+                eprintln!("  converged: scaled residual {r:.3e}");
+            }
             break;
         }
         let window_applies = use_newton && (!line_searched || exact_search);

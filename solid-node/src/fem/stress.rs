@@ -5,12 +5,16 @@
 //! gamma_dot (|n| = 1 in the norm |A| = sqrt(A : A / 2), in which gamma_dot = |2 eps|) and
 //! psi = 1 - exp(-m gamma_dot), so |S| <= 1. Written as the equation
 //!
-//!     F(S, eps) = gamma_dot S - 2 psi(gamma_dot) eps = 0
+//! ```text
+//! F(S, eps) = gamma_dot S - 2 psi(gamma_dot) eps = 0
+//! ```
 //!
 //! with S an unknown of its own, Newton's linearisation at (eps_k, S_k) gives (with
 //! d gamma_dot = n : d eps)
 //!
-//!     dS = (psi_k n_k - S_k) + 2 phi_k d eps + (psi'_k n_k - S_k / gamma_dot_k) (n_k : d eps),
+//! ```text
+//! dS = (psi_k n_k - S_k) + 2 phi_k d eps + (psi'_k n_k - S_k / gamma_dot_k) (n_k : d eps),
+//! ```
 //!
 //! phi = psi / gamma_dot. Put into the momentum rows, S_k + dS replaces S_k: the right-hand
 //! side is that of the primal residual (the yield stress from psi_k n_k, the iterate's), and
@@ -18,8 +22,9 @@
 //! symmetrised as Rudi et al. do (the S (x) n term halved into S (x) n + n (x) S). With S_k =
 //! psi_k n_k it is the primal tangent tau_0 [2 phi I + (psi' - phi) n (x) n]; where S lags
 //! behind the strain rate (an element passing from rigid to yielded within a few
-//! iterations, |S| < psi n . n / 2), the tangent keeps more of its stiffness along n than the
-//! primal one, whose stiffness there is only tau_0 psi' + 2 mu_s on the law's plateau. The
+//! iterations, S : n / 2 < psi), the tangent keeps more of its stiffness along n than the
+//! primal one, whose stiffness along n on the law's plateau is only that of tau_0 psi' +
+//! mu_s (psi' = m exp(-m gamma_dot) vanishing there). The
 //! p'_s coupling of the yield stress linearises the product tau_0(p') S as tau_0' S_k dp'.
 //!
 //! S is per element (P1 velocities: one strain rate an element), condensed element by
@@ -172,11 +177,11 @@ mod tests {
     }
 
     /// From the consistent S_k, S_k + dS is Newton's linearisation of S(eps) at eps_k: it
-    /// agrees with S(eps_k + t de) to second order in t. At t = 1e-3 of eps_k's size the
-    /// misfit must be below 1e-4 of |dS| (second order: measured ~1e-6 in the transition,
-    /// m gamma_dot about 1, and on the plateau, m gamma_dot 50), and halving t must divide it
-    /// by about four (ratio in [3.5, 4.5]). A dS without the psi' n (n : de) term misses by
-    /// far more (checked above 1e-2): the test sees each term.
+    /// agrees with S(eps_k + t de) to second order in t. At t = 1e-2 (strain-rate changes of
+    /// 0.2-0.7 % of eps_k's components) the misfit must be below 1e-2 of |dS| (measured
+    /// 2.0e-3 in the transition, m gamma_dot = 1, and 4.1e-3 on the plateau, m gamma_dot =
+    /// 50), and halving t must divide it by four (ratio in [3.5, 4.5]; measured 4.000 and
+    /// 4.004): a wrong or missing first-order term would leave a first-order misfit, ratio 2.
     #[test]
     fn the_dual_increment_is_the_linearisation_of_the_law() {
         let rh = bingham();

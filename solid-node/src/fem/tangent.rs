@@ -383,12 +383,12 @@ mod tests {
     }
 
     /// The stress-velocity tangent with the consistent S = 2 phi(gamma_dot) eps is the
-    /// primal one, entry by entry (velocity and p'_s columns), to 1e-9 of the largest entry
-    /// (the two evaluate the same terms in a different order; measured ~1e-15), for the
+    /// primal one, entry by entry (velocity and p'_s columns), to 1e-12 of the largest entry
+    /// (the two evaluate the same terms in a different order; measured 1.1e-16 to 3.9e-16), for the
     /// Bingham law and with mu(I) and the Barton-Kjaernsli angle, in the transition and
     /// flowing. With S lagging behind (half the consistent S, an element passing from rigid
-    /// to yielded) it differs by more than 1e-2 of the largest entry and stays symmetric in
-    /// its velocity block to 1e-12: the test sees the dual variable.
+    /// to yielded) it differs by more than 1e-2 of the largest entry (measured 0.46-1.09) and
+    /// stays symmetric in its velocity block to 1e-12: the test sees the dual variable.
     #[test]
     fn the_stress_velocity_tangent_with_the_consistent_stress_is_the_primal_one() {
         let nodes = [[0.0, 0.0], [0.03, 0.004], [0.011, 0.027]];
@@ -459,7 +459,7 @@ mod tests {
                     miss(&dual),
                     miss(&lagging)
                 );
-                assert!(miss(&dual) < 1e-9, "{:.3e}", miss(&dual));
+                assert!(miss(&dual) < 1e-12, "{:.3e}", miss(&dual));
                 assert!(miss(&lagging) > 1e-2, "{:.3e}", miss(&lagging));
                 assert!(asym < 1e-12, "{asym:.3e}");
                 assert_eq!(dual.dmu, primal.dmu);
