@@ -10,11 +10,25 @@ const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
 /// The state after one step from the recorded sliding A2.1 state at t = 57.0 s (several
 /// Newton iterations, line searches and GMRES solves), on a pool of `threads` threads.
 fn state_after_step(threads: usize) -> Vec<u8> {
-    let params: serde_json::Value = serde_json::from_str(
+    state_after("a2_1_failing_t57.0.bin", 57.0, "primal", false, threads)
+}
+
+/// The state after one step from the recorded state `file` at time `t`, with the Newton
+/// linearisation `linearisation` (and the state's lagged countdown cleared if
+/// `clear_countdown`, as a default run takes the step), on a pool of `threads` threads.
+fn state_after(
+    file: &str,
+    t: f64,
+    linearisation: &str,
+    clear_countdown: bool,
+    threads: usize,
+) -> Vec<u8> {
+    let mut params: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(format!("{DATA}/a1_near_yield_params.json")).unwrap(),
     )
     .unwrap();
-    let state = std::fs::read(format!("{DATA}/a2_1_failing_t57.0.bin")).unwrap();
+    params["numerics"]["newton_linearisation"] = linearisation.into();
+    let state = std::fs::read(format!("{DATA}/{file}")).unwrap();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -25,7 +39,12 @@ fn state_after_step(threads: usize) -> Vec<u8> {
         model.enter_initialization(0.0, 300.0).unwrap();
         model.exit_initialization().unwrap();
         model.set_state(&state).unwrap();
-        model.do_step(57.0, 0.1).unwrap();
+        if clear_countdown {
+            let body = model.body_mut().unwrap();
+            body.lagged_steps_left = 0;
+            body.lagged_period = 0;
+        }
+        model.do_step(t, 0.1).unwrap();
         let last = model.body().unwrap().last;
         assert!(last.picard_iterations > 2, "{last:?}");
         model.get_state().unwrap()
@@ -37,6 +56,20 @@ fn a_step_gives_the_same_bytes_on_one_and_two_threads() {
     let one = state_after_step(1);
     let two = state_after_step(2);
     assert_eq!(one.len(), two.len());
+    assert!(
+        one == two,
+        "the states after the step differ between 1 and 2 threads"
+    );
+}
+
+/// The same with the stress-velocity Newton (its S per element, updated in parallel) on the
+/// near-rest A2.1 step at t = 135.5 s, which its exact attempt converges in 11 iterations
+/// after 4 of LDLT, both carrying S.
+#[test]
+fn a_stress_velocity_step_gives_the_same_bytes_on_one_and_two_threads() {
+    let file = "a2_1_last_halving_t135.5.bin";
+    let one = state_after(file, 135.5, "stress_velocity", true, 1);
+    let two = state_after(file, 135.5, "stress_velocity", true, 2);
     assert!(
         one == two,
         "the states after the step differ between 1 and 2 threads"
