@@ -66,6 +66,8 @@ fn main() -> anyhow::Result<()> {
             right: wall,
             bottom: wall,
             top: SideCondition::Outflow,
+            front: SideCondition::Wall(WallKind::Slip),
+            back: SideCondition::Wall(WallKind::Slip),
             inlet: None,
             left_outflow_above: None,
         },

@@ -440,10 +440,10 @@ impl Model for FluidModel {
                 ))
             }
             "velocity_faces_x" => {
-                Value::Field(Field::scalar(Location::GridFacesX, 0, s.ux.clone()))
+                Value::Field(Field::scalar(Location::GridFacesX, 0, s.u[0].clone()))
             }
             "velocity_faces_z" => {
-                Value::Field(Field::scalar(Location::GridFacesZ, 0, s.uz.clone()))
+                Value::Field(Field::scalar(Location::GridFacesZ, 0, s.u[1].clone()))
             }
             "inflow_volume" => Value::f64(s.balance.inflow),
             "outflow_volume" => Value::f64(s.balance.outflow),
@@ -471,7 +471,7 @@ impl Model for FluidModel {
             .as_ref()
             .ok_or_else(|| ModelError::OutOfOrder("the fluid is not instantiated".into()))?;
         let mut out =
-            Vec::with_capacity(8 * (4 * s.porosity.len() + s.ux.len() + s.uz.len()) + 128);
+            Vec::with_capacity(8 * (4 * s.porosity.len() + s.u[0].len() + s.u[1].len()) + 128);
         out.extend_from_slice(STATE_MAGIC);
         let [nx, nz] = s.grid().cells;
         out.extend_from_slice(&(nx as u64).to_le_bytes());
@@ -487,7 +487,7 @@ impl Model for FluidModel {
         ] {
             out.extend_from_slice(&v.to_le_bytes());
         }
-        for arr in [&s.porosity, &s.fraction, &s.ux, &s.uz, &s.pressure] {
+        for arr in [&s.porosity, &s.fraction, &s.u[0], &s.u[1], &s.pressure] {
             for v in arr.iter() {
                 out.extend_from_slice(&v.to_le_bytes());
             }
@@ -500,7 +500,7 @@ impl Model for FluidModel {
         let s = self.solver_mut()?;
         let [nx, nz] = s.grid().cells;
         let ncell = s.porosity.len();
-        let expected = 8 + 8 * 3 + 8 * 5 + 8 * (ncell * 3 + s.ux.len() + s.uz.len()) + ncell;
+        let expected = 8 + 8 * 3 + 8 * 5 + 8 * (ncell * 3 + s.u[0].len() + s.u[1].len()) + ncell;
         if state.len() != expected || &state[..8] != STATE_MAGIC {
             return Err(ModelError::BadState(format!(
                 "fluid state must be {expected} bytes starting with {:?}, got {} bytes",
@@ -526,13 +526,8 @@ impl Model for FluidModel {
         s.balance.porosity_exchange = f(6);
         s.balance.clipping = f(7);
         let mut k = 8;
-        for arr in [
-            &mut s.porosity,
-            &mut s.fraction,
-            &mut s.ux,
-            &mut s.uz,
-            &mut s.pressure,
-        ] {
+        let [ux, uz] = &mut s.u;
+        for arr in [&mut s.porosity, &mut s.fraction, ux, uz, &mut s.pressure] {
             for v in arr.iter_mut() {
                 *v = f(k);
                 k += 1;

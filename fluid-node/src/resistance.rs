@@ -77,11 +77,14 @@ impl ResistanceLaw {
     }
 
     /// `D(u)` per unit volume for a Darcy velocity `u` [N/m^3].
-    pub fn force(&self, n: f64, mu: f64, rho: f64, u: [f64; 2]) -> [f64; 2] {
+    pub fn force<const D: usize>(&self, n: f64, mu: f64, rho: f64, u: [f64; D]) -> [f64; D] {
         let (a, b) = self.coefficients(n, mu, rho);
-        let speed = (u[0] * u[0] + u[1] * u[1]).sqrt();
-        let c = a + b * speed;
-        [c * u[0], c * u[1]]
+        let mut speed_sq = u[0] * u[0];
+        for v in &u[1..] {
+            speed_sq += v * v;
+        }
+        let c = a + b * speed_sq.sqrt();
+        u.map(|v| c * v)
     }
 }
 

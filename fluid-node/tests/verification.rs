@@ -29,6 +29,8 @@ fn closed_box() -> Boundaries {
         right: SideCondition::Wall(WallKind::Slip),
         bottom: SideCondition::Wall(WallKind::Slip),
         top: SideCondition::Outflow,
+        front: SideCondition::Wall(WallKind::Slip),
+        back: SideCondition::Wall(WallKind::Slip),
         inlet: None,
         left_outflow_above: None,
     }
@@ -110,7 +112,10 @@ fn still_water_with_a_porous_block_stays_hydrostatic() {
         let exact = RHO * G * (level - z);
         worst = worst.max((s.pressure[k] - exact).abs() / exact);
     }
-    let umax = s.ux.iter().chain(&s.uz).fold(0.0f64, |m, u| m.max(u.abs()));
+    let umax = s.u[0]
+        .iter()
+        .chain(&s.u[1])
+        .fold(0.0f64, |m, u| m.max(u.abs()));
     println!("hydrostatic: worst relative pressure error {worst:.3e}, max |u| {umax:.3e} m/s");
     // Tolerances of the issue: 0.5% on p, 1e-4 m/s on u after 10 s; a wrong factor n on
     // either the gravity or the pressure gradient breaks the balance in the block at once.
@@ -145,6 +150,8 @@ fn porous_column(law: ResistanceLaw, darcy_u: f64) -> (f64, f64) {
         right: SideCondition::Outflow,
         bottom: SideCondition::Wall(WallKind::Slip),
         top: SideCondition::Wall(WallKind::Slip),
+        front: SideCondition::Wall(WallKind::Slip),
+        back: SideCondition::Wall(WallKind::Slip),
         inlet: Some((0.0, height)),
         left_outflow_above: None,
     };
@@ -210,6 +217,8 @@ fn poiseuille(nz: usize) -> (f64, f64) {
         right: SideCondition::Outflow,
         bottom: SideCondition::Wall(WallKind::NoSlip),
         top: SideCondition::Wall(WallKind::NoSlip),
+        front: SideCondition::Wall(WallKind::Slip),
+        back: SideCondition::Wall(WallKind::Slip),
         inlet: Some((0.0, height)),
         left_outflow_above: None,
     };
@@ -217,7 +226,7 @@ fn poiseuille(nz: usize) -> (f64, f64) {
     let mut s = solver(g, physics, boundaries, &[[0.0, q]], vec![]);
     s.fill_still_water(10.0, 10.0);
     // Start from the uniform plug, which is divergence-free: the profile must develop.
-    s.ux.iter_mut().for_each(|u| *u = u_mean);
+    s.u[0].iter_mut().for_each(|u| *u = u_mean);
     // The slowest viscous mode decays as exp(-4 pi^2 nu t / H^2) (half-width H/2):
     // e^-40 after 10 s.
     s.advance(0.0, 10.0).expect("steady Poiseuille");
@@ -226,7 +235,7 @@ fn poiseuille(nz: usize) -> (f64, f64) {
     for j in 0..nz {
         let z = (j as f64 + 0.5) * g.spacing[1] / height;
         let exact = 6.0 * u_mean * z * (1.0 - z);
-        let u = s.ux[i + (nx + 1) * j];
+        let u = s.u[0][i + (nx + 1) * j];
         e2 += (u - exact).powi(2);
         n2 += exact * exact;
     }
@@ -505,6 +514,8 @@ fn draining_column(cfl: f64) -> (f64, f64) {
         right: SideCondition::Wall(WallKind::Slip),
         bottom: SideCondition::Outflow,
         top: SideCondition::Outflow,
+        front: SideCondition::Wall(WallKind::Slip),
+        back: SideCondition::Wall(WallKind::Slip),
         inlet: None,
         left_outflow_above: None,
     };
@@ -525,7 +536,7 @@ fn draining_column(cfl: f64) -> (f64, f64) {
     s.fill_still_water(0.9, 10.0);
     s.advance(0.0, 0.5).expect("drain");
     let level = (0..40).map(|j| s.fraction[2 * j]).sum::<f64>() * g.spacing[1];
-    (-s.uz[20 * 2], level)
+    (-s.u[1][20 * 2], level)
 }
 
 #[test]
@@ -598,6 +609,8 @@ fn seepage_through_a_block(cells_per_m: usize) -> (f64, f64, f64) {
         right: SideCondition::Outflow,
         bottom: SideCondition::Wall(WallKind::Slip),
         top: SideCondition::Outflow,
+        front: SideCondition::Wall(WallKind::Slip),
+        back: SideCondition::Wall(WallKind::Slip),
         inlet: Some((0.0, 0.1)),
         left_outflow_above: None,
     };

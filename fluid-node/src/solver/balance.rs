@@ -3,7 +3,7 @@
 
 use super::{FluidError, FluidSolver, POROSITY_ROUND_OFF};
 
-/// Cumulative water balance per metre of width [m^3/m].
+/// Cumulative water balance, per metre of width in 2D [m^3/m], in m^3 in 3D.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct WaterBalance {
     pub inflow: f64,
@@ -16,7 +16,7 @@ pub struct WaterBalance {
     pub clipping: f64,
 }
 
-impl FluidSolver {
+impl<const D: usize> FluidSolver<D> {
     /// Replace the porosity field. Values must lie in (0, 1] (1 + 1e-9 is taken as 1);
     /// obstacle cells ignore theirs.
     /// The filled fraction f is kept, so stored water changes by `sum (n_new - n_old) f V`,
@@ -34,11 +34,9 @@ impl FluidSolver {
             // Round-off above 1 (a mapper's 1 - f (1 - n_r) with f = -1e-17) is open water.
             let valid = v > 0.0 && v <= 1.0 + POROSITY_ROUND_OFF;
             if !valid && !self.solid[k] {
-                let [i, j] = g.cell_multi_index(k);
-                let c = g.cell_centre([i, j]);
+                let (cell, centre) = self.cell_place(k);
                 return Err(FluidError::Input(format!(
-                    "porosity {v} at cell (i = {i}, j = {j}), x = {:.4} m, z = {:.4} m is outside (0, 1]",
-                    c[0], c[1]
+                    "porosity {v} at cell {cell}, {centre} is outside (0, 1]"
                 )));
             }
         }
@@ -57,23 +55,21 @@ impl FluidSolver {
     }
 
     /// Fill with still water up to `level` upstream of `x_max` (partial cells get their
-    /// covered fraction), and restart the water balance from there.
+    /// covered fraction; in 3D across the whole width), and restart the water balance from
+    /// there.
     pub fn fill_still_water(&mut self, level: f64, x_max: f64) {
         let g = self.cfg.grid;
-        let [nx, nz] = g.cells;
-        let [dx, dz] = g.spacing;
-        for j in 0..nz {
-            for i in 0..nx {
-                let k = g.cell_index([i, j]);
-                if self.solid[k] {
-                    continue;
-                }
-                let x0 = g.origin[0] + i as f64 * dx;
-                let z0 = g.origin[1] + j as f64 * dz;
-                let fx = ((x_max - x0) / dx).clamp(0.0, 1.0);
-                let fz = ((level - z0) / dz).clamp(0.0, 1.0);
-                self.fraction[k] = self.fraction[k].max(fx * fz);
+        let (dx, dz) = (g.spacing[0], g.spacing[D - 1]);
+        for k in 0..g.cell_count() {
+            if self.solid[k] {
+                continue;
             }
+            let idx = g.cell_multi_index(k);
+            let x0 = g.origin[0] + idx[0] as f64 * dx;
+            let z0 = g.origin[D - 1] + idx[D - 1] as f64 * dz;
+            let fx = ((x_max - x0) / dx).clamp(0.0, 1.0);
+            let fz = ((level - z0) / dz).clamp(0.0, 1.0);
+            self.fraction[k] = self.fraction[k].max(fx * fz);
         }
         self.restart_balance();
     }
@@ -86,7 +82,7 @@ impl FluidSolver {
         };
     }
 
-    /// Stored water: the integral of n f [m^3/m].
+    /// Stored water: the integral of n f [m^3/m in 2D, m^3 in 3D].
     pub fn stored_volume(&self) -> f64 {
         let v = self.cfg.grid.cell_volume();
         self.porosity

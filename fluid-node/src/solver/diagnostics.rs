@@ -1,80 +1,77 @@
 //! What the solver reports: the divergence check of a step, cell-centred velocity and drag,
 //! bottom pressure heads at the sensors, the largest pore speed.
 
-use super::{FluidError, FluidSolver, WET_THRESHOLD};
+use super::{multi_index, strides, FluidError, FluidSolver, WET_THRESHOLD};
 
-impl FluidSolver {
+/// What a diverging face velocity is called in an error, per axis.
+fn face_quantity(axis: usize, dimensions: usize) -> &'static str {
+    match (axis, dimensions) {
+        (0, _) => "pore velocity u_x/n at the cell's west face [m/s]",
+        (1, 3) => "pore velocity u_y/n at the cell's front face [m/s]",
+        _ => "pore velocity u_z/n at the cell's bottom face [m/s]",
+    }
+}
+
+impl<const D: usize> FluidSolver<D> {
     /// A diverging step is an error naming where and what.
     pub(super) fn check(&self, t: f64) -> Result<(), FluidError> {
         let g = self.cfg.grid;
-        let [nx, nz] = g.cells;
         let vmax = self.cfg.numerics.max_velocity;
-        let fail = |i: usize, j: usize, quantity: &'static str, value: f64| {
-            let c = g.cell_centre([i.min(nx - 1), j.min(nz - 1)]);
+        let fail = |mut idx: [usize; D], quantity: &'static str, value: f64| {
+            for a in 0..D {
+                idx[a] = idx[a].min(g.cells[a] - 1);
+            }
+            let (cell, centre) = self.cell_place(g.cell_index(idx));
             Err(FluidError::Diverged {
                 t,
-                i: i.min(nx - 1),
-                j: j.min(nz - 1),
-                x: c[0],
-                z: c[1],
+                cell,
+                centre,
                 quantity,
                 value,
             })
         };
-        let rows = self.active_rows;
-        for j in 0..rows {
-            for i in 0..=nx {
-                let u = self.ux[i + (nx + 1) * j];
-                if !u.is_finite() || (u / self.face_porosity_x(i, j)).abs() > vmax {
-                    return fail(
-                        i,
-                        j,
-                        "pore velocity u_x/n at the cell's west face [m/s]",
-                        u / self.face_porosity_x(i, j),
-                    );
+        for a in 0..D {
+            let shape = g.face_shape(a);
+            for f in 0..self.active_faces(a) {
+                let u = self.u[a][f];
+                let idx = multi_index(shape, f);
+                let n_f = self.face_porosity(a, idx);
+                if !u.is_finite() || (u / n_f).abs() > vmax {
+                    return fail(idx, face_quantity(a, D), u / n_f);
                 }
             }
         }
-        for j in 0..=rows {
-            for i in 0..nx {
-                let u = self.uz[i + nx * j];
-                if !u.is_finite() || (u / self.face_porosity_z(i, j)).abs() > vmax {
-                    return fail(
-                        i,
-                        j,
-                        "pore velocity u_z/n at the cell's bottom face [m/s]",
-                        u / self.face_porosity_z(i, j),
-                    );
-                }
-            }
-        }
-        for k in 0..nx * rows {
+        for k in 0..self.layer() * self.active_rows {
+            let idx = g.cell_multi_index(k);
             if !self.pressure[k].is_finite() {
-                return fail(k % nx, k / nx, "pressure [Pa]", self.pressure[k]);
+                return fail(idx, "pressure [Pa]", self.pressure[k]);
             }
             if !self.fraction[k].is_finite() {
-                return fail(k % nx, k / nx, "wet fraction", self.fraction[k]);
+                return fail(idx, "wet fraction", self.fraction[k]);
             }
         }
         Ok(())
     }
 
-    /// Cell-centred Darcy velocity (x, z) interleaved [m/s].
+    /// Cell-centred Darcy velocity, D components per cell interleaved ((x, z) in 2D,
+    /// (x, y, z) in 3D) [m/s].
     pub fn cell_velocity(&self) -> Vec<f64> {
-        let [nx, nz] = self.cfg.grid.cells;
-        let mut out = vec![0.0; 2 * nx * nz];
-        for j in 0..nz {
-            for i in 0..nx {
-                let k = i + nx * j;
-                out[2 * k] = 0.5 * (self.ux[i + (nx + 1) * j] + self.ux[i + 1 + (nx + 1) * j]);
-                out[2 * k + 1] = 0.5 * (self.uz[k] + self.uz[k + nx]);
+        let g = &self.cfg.grid;
+        let ncell = g.cell_count();
+        let mut out = vec![0.0; D * ncell];
+        for k in 0..ncell {
+            let idx = g.cell_multi_index(k);
+            for a in 0..D {
+                let lo = g.face_index(a, idx);
+                let hi = lo + strides(g.face_shape(a))[a];
+                out[D * k + a] = 0.5 * (self.u[a][lo] + self.u[a][hi]);
             }
         }
         out
     }
 
-    /// D(u) per unit volume at the cell centres (x, z) interleaved [N/m^3], weighted by the
-    /// wet fraction (the drag acts where water is).
+    /// D(u) per unit volume at the cell centres, interleaved as [`Self::cell_velocity`]
+    /// [N/m^3], weighted by the wet fraction (the drag acts where water is).
     pub fn darcy_force(&self) -> Vec<f64> {
         let v = self.cell_velocity();
         let ph = &self.cfg.physics;
@@ -83,24 +80,23 @@ impl FluidSolver {
             if self.solid[k] || self.fraction[k] == 0.0 {
                 continue;
             }
-            let d = ph.resistance.force(
-                self.porosity[k],
-                ph.viscosity,
-                ph.density,
-                [v[2 * k], v[2 * k + 1]],
-            );
-            out[2 * k] = self.fraction[k] * d[0];
-            out[2 * k + 1] = self.fraction[k] * d[1];
+            let u: [f64; D] = std::array::from_fn(|a| v[D * k + a]);
+            let d = ph
+                .resistance
+                .force(self.porosity[k], ph.viscosity, ph.density, u);
+            for a in 0..D {
+                out[D * k + a] = self.fraction[k] * d[a];
+            }
         }
         out
     }
 
-    /// Pressure on the flume bottom below the centre of column i [Pa].
-    fn bottom_pressure(&self, i: usize) -> f64 {
-        let nx = self.cfg.grid.cells[0];
-        let dz = self.cfg.grid.spacing[1];
+    /// Pressure on the flume bottom below the centre of the bottom cell `k0` [Pa].
+    fn bottom_pressure(&self, k0: usize) -> f64 {
+        let layer = self.layer();
+        let dz = self.cfg.grid.spacing[D - 1];
         let rho_g = self.cfg.physics.density * self.cfg.physics.gravity[1].abs();
-        let (k0, k1) = (i, i + nx);
+        let k1 = k0 + layer;
         let wet = |k: usize| !self.solid[k] && self.fraction[k] >= WET_THRESHOLD;
         if wet(k0) && wet(k1) {
             // Linear extrapolation from the two lowest centres: exact for any linear profile.
@@ -113,40 +109,68 @@ impl FluidSolver {
         }
     }
 
-    /// Bottom pressure head p / (rho g) at x \[m\], interpolated between column centres.
-    pub fn bottom_head(&self, x: f64) -> f64 {
+    /// The bottom pressure interpolated along x between column centres, in the row of
+    /// bottom cells starting at `row` (cell index of i = 0) [Pa].
+    fn bottom_pressure_along_x(&self, x: f64, row: usize) -> Option<f64> {
         let g = self.cfg.grid;
         let nx = g.cells[0];
-        let rho_g = self.cfg.physics.density * self.cfg.physics.gravity[1].abs();
         let s = ((x - g.origin[0]) / g.spacing[0] - 0.5).clamp(0.0, (nx - 1) as f64);
         let i0 = (s.floor() as usize).min(nx - 1);
         let i1 = (i0 + 1).min(nx - 1);
         let mut w = s - i0 as f64;
         // Next to an obstacle (the core) only the open column counts.
-        match (self.solid[i0], self.solid[i1]) {
+        match (self.solid[row + i0], self.solid[row + i1]) {
             (true, false) => w = 1.0,
             (false, true) => w = 0.0,
-            (true, true) => return 0.0,
+            (true, true) => return None,
             _ => {}
         }
-        ((1.0 - w) * self.bottom_pressure(i0) + w * self.bottom_pressure(i1)) / rho_g
+        Some((1.0 - w) * self.bottom_pressure(row + i0) + w * self.bottom_pressure(row + i1))
     }
 
     /// Largest pore speed over the faces [m/s].
     pub fn max_pore_speed(&self) -> f64 {
-        let [nx, nz] = self.cfg.grid.cells;
+        let g = &self.cfg.grid;
         let mut m: f64 = 0.0;
-        for j in 0..nz {
-            for i in 0..=nx {
-                m = m.max((self.ux[i + (nx + 1) * j] / self.face_porosity_x(i, j)).abs());
-            }
-        }
-        for j in 0..=nz {
-            for i in 0..nx {
-                m = m.max((self.uz[i + nx * j] / self.face_porosity_z(i, j)).abs());
+        for a in 0..D {
+            let shape = g.face_shape(a);
+            for (f, &u) in self.u[a].iter().enumerate() {
+                m = m.max((u / self.face_porosity(a, multi_index(shape, f))).abs());
             }
         }
         m
+    }
+}
+
+impl FluidSolver<2> {
+    /// Bottom pressure head p / (rho g) at x \[m\], interpolated between column centres.
+    pub fn bottom_head(&self, x: f64) -> f64 {
+        let rho_g = self.cfg.physics.density * self.cfg.physics.gravity[1].abs();
+        match self.bottom_pressure_along_x(x, 0) {
+            Some(p) => p / rho_g,
+            None => 0.0,
+        }
+    }
+}
+
+impl FluidSolver<3> {
+    /// Bottom pressure head p / (rho g) at (x, y) \[m\], interpolated bilinearly between
+    /// column centres (obstacles span the width, so the x rule of 2D holds on every row).
+    pub fn bottom_head(&self, x: f64, y: f64) -> f64 {
+        let g = self.cfg.grid;
+        let (nx, ny) = (g.cells[0], g.cells[1]);
+        let rho_g = self.cfg.physics.density * self.cfg.physics.gravity[1].abs();
+        let s = ((y - g.origin[1]) / g.spacing[1] - 0.5).clamp(0.0, (ny - 1) as f64);
+        let j0 = (s.floor() as usize).min(ny - 1);
+        let j1 = (j0 + 1).min(ny - 1);
+        let w = s - j0 as f64;
+        let (Some(p0), Some(p1)) = (
+            self.bottom_pressure_along_x(x, nx * j0),
+            self.bottom_pressure_along_x(x, nx * j1),
+        ) else {
+            return 0.0;
+        };
+        ((1.0 - w) * p0 + w * p1) / rho_g
     }
 }
 
@@ -192,23 +216,22 @@ mod tests {
     fn a_diverging_velocity_is_an_error_naming_its_cell_and_quantity() {
         let mut s = box_solver(12, 8, SideCondition::Outflow, Physics::default(), vec![]);
         let nx = s.cfg.grid.cells[0];
-        s.uz[3 + nx * 2] = 25.0;
+        s.u[1][3 + nx * 2] = 25.0;
         let e = s.check(1.5).expect_err("25 m/s is beyond max_velocity");
         assert!(
             matches!(
                 e,
                 FluidError::Diverged {
-                    i: 3,
-                    j: 2,
+                    ref cell,
                     value,
                     ..
-                } if value == 25.0
+                } if cell.0 == [3, 2] && value == 25.0
             ),
             "{e}"
         );
         let text = e.to_string();
         assert!(text.contains("t = 1.5") && text.contains("u_z/n"), "{text}");
-        s.uz[3 + nx * 2] = 0.0;
+        s.u[1][3 + nx * 2] = 0.0;
         s.pressure[5] = f64::NAN;
         assert!(s.check(1.5).unwrap_err().to_string().contains("pressure"));
     }
@@ -222,8 +245,8 @@ mod tests {
         let mut n = vec![1.0; 96];
         n[14] = 0.41;
         s.set_porosity(&n).expect("porosity");
-        s.ux.iter_mut().for_each(|u| *u = 0.02);
-        s.uz.iter_mut().for_each(|u| *u = -0.01);
+        s.u[0].iter_mut().for_each(|u| *u = 0.02);
+        s.u[1].iter_mut().for_each(|u| *u = -0.01);
         s.fraction[14] = 0.75;
         let v = s.cell_velocity();
         assert_eq!((v[28], v[29]), (0.02, -0.01));

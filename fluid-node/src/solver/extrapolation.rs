@@ -1,147 +1,116 @@
 //! Step 4 of a sub-step: the velocity extrapolated from the faces of wet cells into the
 //! air, a few face layers deep, so that the VOF fluxes near the surface have a velocity.
 
-use super::{Face, FluidSolver, EXTRAPOLATION_LAYERS};
+use super::{multi_index, strides, Face, FluidSolver, EXTRAPOLATION_LAYERS};
 
-impl FluidSolver {
+impl<const D: usize> FluidSolver<D> {
     /// Fill the faces that touch no wet cell with the average of their known neighbours,
     /// layer by layer (Jacobi order, so the result does not depend on the loop order).
     pub(super) fn extrapolate(&mut self) {
         let g = self.cfg.grid;
-        let [nx, nz] = g.cells;
-        // Faces of the active rows only (the rest are at rest, see `active_rows`).
+        // Cells and faces of the active layers only (the rest are at rest, see
+        // `active_rows`): along z the cells end at `rows`, the z-faces at `rows + 1`.
         let rows = self.active_rows;
-        let (nfx, nfz, ncell) = ((nx + 1) * rows, nx * (rows + 1), nx * rows);
+        let mut active_cells = g.cells;
+        active_cells[D - 1] = rows;
+        let ncell = self.layer() * rows;
+        let cs = strides(g.cells);
         let wet = &self.wet;
+        let shapes: [[usize; D]; D] = std::array::from_fn(|a| {
+            let mut s = g.face_shape(a);
+            s[D - 1] = if a == D - 1 { rows + 1 } else { rows };
+            s
+        });
+        let nf: [usize; D] = std::array::from_fn(|a| self.active_faces(a));
         // Known: fixed faces and faces next to a wet cell.
-        let mut known_x: Vec<bool> = (0..nfx)
-            .map(|f| {
-                let (i, j) = (f % (nx + 1), f / (nx + 1));
-                matches!(self.xface[f], Face::Wall(_) | Face::Inlet(_))
-                    || (i > 0 && wet[i - 1 + nx * j])
-                    || (i < nx && wet[i + nx * j])
-            })
-            .collect();
-        let mut known_z: Vec<bool> = (0..nfz)
-            .map(|f| {
-                let (i, j) = (f % nx, f / nx);
-                matches!(self.zface[f], Face::Wall(_) | Face::Inlet(_))
-                    || (j > 0 && wet[i + nx * (j - 1)])
-                    || (j < nz && wet[i + nx * j])
-            })
-            .collect();
-        let is_wall_x = |f: usize| matches!(self.xface[f], Face::Wall(_));
-        let is_wall_z = |f: usize| matches!(self.zface[f], Face::Wall(_));
+        let mut known: [Vec<bool>; D] = std::array::from_fn(|a| {
+            (0..nf[a])
+                .map(|f| {
+                    let idx = multi_index(shapes[a], f);
+                    let (l, r) = self.face_cells(a, idx);
+                    self.faces[a][f].is_fixed()
+                        || l.is_some_and(|q| wet[q])
+                        || r.is_some_and(|q| wet[q])
+                })
+                .collect()
+        });
         // Only faces within two cells of water can carry it or enter a stencil that does:
         // the extrapolation visits those alone (most of the flume is air).
         let mut band: Vec<bool> = (0..ncell).map(|k| self.fraction[k] > 0.0).collect();
         for _ in 0..2 {
             let prev = band.clone();
             for k in 0..ncell {
-                let (i, j) = (k % nx, k / nx);
-                band[k] = prev[k]
-                    || (i > 0 && prev[k - 1])
-                    || (i + 1 < nx && prev[k + 1])
-                    || (j > 0 && prev[k - nx])
-                    || (j + 1 < rows && prev[k + nx]);
+                let idx = multi_index(active_cells, k);
+                let mut near = prev[k];
+                for a in 0..D {
+                    near = near
+                        || (idx[a] > 0 && prev[k - cs[a]])
+                        || (idx[a] + 1 < active_cells[a] && prev[k + cs[a]]);
+                }
+                band[k] = near;
             }
         }
-        let cand_x: Vec<usize> = (0..nfx)
-            .filter(|&f| {
-                let (i, j) = (f % (nx + 1), f / (nx + 1));
-                !known_x[f] && ((i > 0 && band[i - 1 + nx * j]) || (i < nx && band[i + nx * j]))
-            })
-            .collect();
-        let cand_z: Vec<usize> = (0..nfz)
-            .filter(|&f| {
-                let (i, j) = (f % nx, f / nx);
-                !known_z[f] && ((j > 0 && band[i + nx * (j - 1)]) || (j < rows && band[i + nx * j]))
-            })
-            .collect();
-        let mut new_x = Vec::new();
-        let mut new_z = Vec::new();
+        let candidates: [Vec<usize>; D] = std::array::from_fn(|a| {
+            (0..nf[a])
+                .filter(|&f| {
+                    let idx = multi_index(shapes[a], f);
+                    let lower = idx[a] > 0 && {
+                        let mut c = idx;
+                        c[a] -= 1;
+                        band[g.cell_index(c)]
+                    };
+                    let upper = idx[a] < active_cells[a] && band[g.cell_index(idx)];
+                    !known[a][f] && (lower || upper)
+                })
+                .collect()
+        });
+        let mut new: [Vec<(usize, f64)>; D] = std::array::from_fn(|_| Vec::new());
         for _ in 0..EXTRAPOLATION_LAYERS {
-            new_x.clear();
-            for &f in &cand_x {
-                if known_x[f] {
-                    continue;
-                }
-                let (i, j) = (f % (nx + 1), f / (nx + 1));
-                let mut s = 0.0;
-                let mut c = 0;
-                let mut take = |q: usize| {
-                    if known_x[q] && !is_wall_x(q) {
-                        s += self.ux[q];
-                        c += 1;
+            for a in 0..D {
+                new[a].clear();
+                let fs = strides(shapes[a]);
+                for &f in &candidates[a] {
+                    if known[a][f] {
+                        continue;
                     }
-                };
-                if i > 0 {
-                    take(f - 1);
-                }
-                if i < nx {
-                    take(f + 1);
-                }
-                if j > 0 {
-                    take(f - (nx + 1));
-                }
-                if j + 1 < rows {
-                    take(f + nx + 1);
-                }
-                if c > 0 {
-                    new_x.push((f, s / c as f64));
+                    let idx = multi_index(shapes[a], f);
+                    let mut s = 0.0;
+                    let mut c = 0;
+                    let mut take = |q: usize| {
+                        if known[a][q] && !matches!(self.faces[a][q], Face::Wall(_)) {
+                            s += self.u[a][q];
+                            c += 1;
+                        }
+                    };
+                    for b in 0..D {
+                        if idx[b] > 0 {
+                            take(f - fs[b]);
+                        }
+                        if idx[b] + 1 < shapes[a][b] {
+                            take(f + fs[b]);
+                        }
+                    }
+                    if c > 0 {
+                        new[a].push((f, s / c as f64));
+                    }
                 }
             }
-            new_z.clear();
-            for &f in &cand_z {
-                if known_z[f] {
-                    continue;
-                }
-                let (i, j) = (f % nx, f / nx);
-                let mut s = 0.0;
-                let mut c = 0;
-                let mut take = |q: usize| {
-                    if known_z[q] && !is_wall_z(q) {
-                        s += self.uz[q];
-                        c += 1;
-                    }
-                };
-                if i > 0 {
-                    take(f - 1);
-                }
-                if i + 1 < nx {
-                    take(f + 1);
-                }
-                if j > 0 {
-                    take(f - nx);
-                }
-                if j < rows {
-                    take(f + nx);
-                }
-                if c > 0 {
-                    new_z.push((f, s / c as f64));
-                }
-            }
-            if new_x.is_empty() && new_z.is_empty() {
+            if new.iter().all(|n| n.is_empty()) {
                 break;
             }
-            for &(f, v) in &new_x {
-                self.ux[f] = v;
-                known_x[f] = true;
-            }
-            for &(f, v) in &new_z {
-                self.uz[f] = v;
-                known_z[f] = true;
+            for a in 0..D {
+                for &(f, v) in &new[a] {
+                    self.u[a][f] = v;
+                    known[a][f] = true;
+                }
             }
         }
         // Beyond the extrapolation band there is no water to carry: rest.
-        for f in 0..nfx {
-            if !known_x[f] {
-                self.ux[f] = 0.0;
-            }
-        }
-        for f in 0..nfz {
-            if !known_z[f] {
-                self.uz[f] = 0.0;
+        for a in 0..D {
+            for f in 0..nf[a] {
+                if !known[a][f] {
+                    self.u[a][f] = 0.0;
+                }
             }
         }
     }
@@ -170,18 +139,18 @@ mod tests {
         let (u, w) = (0.3, -0.1);
         for j in 0..nz {
             for i in 1..nx {
-                s.ux[i + (nx + 1) * j] = if j < 3 { u } else { 7.0 };
+                s.u[0][i + (nx + 1) * j] = if j < 3 { u } else { 7.0 };
             }
         }
         for j in 1..=nz {
             for i in 0..nx {
-                s.uz[i + nx * j] = if j <= 3 { w } else { 7.0 };
+                s.u[1][i + nx * j] = if j <= 3 { w } else { 7.0 };
             }
         }
         s.extrapolate();
         for j in 0..nz {
             for i in 1..nx {
-                let v = s.ux[i + (nx + 1) * j];
+                let v = s.u[0][i + (nx + 1) * j];
                 // Rows 3 to 5 (the film and two rows above it) are within two cells of
                 // water and within four face layers of the wet faces.
                 let expected = if j < 6 { u } else { 0.0 };
@@ -190,15 +159,15 @@ mod tests {
         }
         for j in 1..=nz {
             for i in 0..nx {
-                let v = s.uz[i + nx * j];
+                let v = s.u[1][i + nx * j];
                 let expected = if j <= 6 { w } else { 0.0 };
                 assert_eq!(v, expected, "z-face ({i}, {j})");
             }
         }
         // The walls keep no velocity.
         for j in 0..nz {
-            assert_eq!(s.ux[(nx + 1) * j], 0.0);
-            assert_eq!(s.ux[nx + (nx + 1) * j], 0.0);
+            assert_eq!(s.u[0][(nx + 1) * j], 0.0);
+            assert_eq!(s.u[0][nx + (nx + 1) * j], 0.0);
         }
     }
 }

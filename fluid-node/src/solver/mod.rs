@@ -1,6 +1,6 @@
 //! The porous Navier-Stokes solver with a free surface (docs/MODEL.md section 1) on a staggered
-//! (MAC) grid: Darcy velocity on the faces, pressure, porosity and the volume fraction in the
-//! cells.
+//! (MAC) grid of any dimension `D` (2: x, z; 3: x, y, z): Darcy velocity on the faces,
+//! pressure, porosity and the volume fraction in the cells.
 //!
 //! One sub-step of length `h`:
 //! 1. explicit momentum predictor: advection with the pore velocity u/n (upwind, minmod-
@@ -19,6 +19,12 @@
 //! fluxes conserve it to round-off, and what is lost (clipping of f into [0, 1]) is measured
 //! and reported; a level set needs a volume correction that has no local meaning (docs/MODEL.md
 //! asks for a conserved volume with falling jets).
+//!
+//! The dimension is a const parameter, as in `pressure` and `schemas::grid`: every step
+//! loops over the D face arrays `u[a]` with the same code. In 2D the loops do the same
+//! floating-point operations in the same order as the 2D-only solver they replaced (sums
+//! over axes start from the x term, never from 0), so the 2D results keep their bits
+//! (tests/golden_2d.rs).
 
 mod balance;
 mod config;
@@ -32,10 +38,11 @@ mod vof;
 
 pub use balance::WaterBalance;
 pub use config::{
-    Boundaries, FluidConfig, FluidError, Numerics, Physics, Rect, SideCondition, WallKind,
+    Boundaries, CellIndex, FluidConfig, FluidError, Numerics, Physics, Position, Rect,
+    SideCondition, WallKind,
 };
 
-use crate::grid::{Grid2, MIN_CELLS};
+use crate::grid::{Grid, MIN_CELLS};
 use crate::pressure::{LowerCsc, PressureSolver};
 
 /// A cell counts as wet (a pressure unknown) when its centre is in water: f >= 0.5.
@@ -44,8 +51,8 @@ pub const WET_THRESHOLD: f64 = 0.5;
 const POROSITY_ROUND_OFF: f64 = 1e-9;
 /// Layers of faces the velocity is extrapolated into the air.
 const EXTRAPOLATION_LAYERS: usize = 4;
-/// Rows kept active above the highest water: the extrapolation band (4) plus the half cell
-/// the water may rise per sub-step, with room to spare.
+/// Layers of cells (along z) kept active above the highest water: the extrapolation band
+/// (4) plus the half cell the water may rise per sub-step, with room to spare.
 const ACTIVE_MARGIN: usize = 7;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -54,44 +61,76 @@ enum Face {
     Interior,
     /// No flow: the box walls and the faces of obstacles.
     Wall(WallKind),
-    /// Prescribed inflow; the share of q this face carries.
+    /// Prescribed inflow of the hydrograph; the share of q this face carries.
     Inlet(f64),
+    /// A prescribed Darcy velocity along the axis [m/s] (`SideCondition::Inflow`).
+    Inflow(f64),
     /// Zero pressure beyond the face.
     Outflow,
 }
 
-/// The solver state and its work arrays.
-pub struct FluidSolver {
-    pub cfg: FluidConfig,
+impl Face {
+    /// Faces whose velocity the boundary conditions fix.
+    #[inline]
+    fn is_fixed(self) -> bool {
+        matches!(self, Face::Wall(_) | Face::Inlet(_) | Face::Inflow(_))
+    }
+}
+
+/// Multi-index of entry `k` of an array of shape `shape` (axis 0 fastest).
+#[inline]
+fn multi_index<const D: usize>(shape: [usize; D], mut k: usize) -> [usize; D] {
+    let mut idx = [0; D];
+    for a in 0..D {
+        idx[a] = k % shape[a];
+        k /= shape[a];
+    }
+    idx
+}
+
+/// Strides of an array of shape `shape` (axis 0 fastest).
+#[inline]
+fn strides<const D: usize>(shape: [usize; D]) -> [usize; D] {
+    let mut s = [1; D];
+    for a in 1..D {
+        s[a] = s[a - 1] * shape[a - 1];
+    }
+    s
+}
+
+/// The solver state and its work arrays, on a `D`-dimensional grid (2 by default).
+pub struct FluidSolver<const D: usize = 2> {
+    pub cfg: FluidConfig<D>,
     solid: Vec<bool>,
-    xface: Vec<Face>,
-    zface: Vec<Face>,
+    /// The kind of every face, per axis.
+    faces: [Vec<Face>; D],
     /// Porosity per cell \[1\].
     pub porosity: Vec<f64>,
     /// Volume fraction of the pore space filled with water, per cell \[1\].
     pub fraction: Vec<f64>,
-    /// Darcy velocity normal to the x-faces [m/s], (nx + 1) * nz.
-    pub ux: Vec<f64>,
-    /// Darcy velocity normal to the z-faces [m/s], nx * (nz + 1).
-    pub uz: Vec<f64>,
+    /// Darcy velocity normal to the faces of each axis [m/s]: `u[0]` on the x-faces
+    /// ((nx + 1) nz in 2D), `u[D - 1]` on the z-faces, `u[1]` on the y-faces in 3D; each
+    /// indexed as `Grid::face_index`.
+    pub u: [Vec<f64>; D],
     /// Pressure \[Pa\], 0 outside the wet cells.
     pub pressure: Vec<f64>,
+    /// The water balance, per metre of width in 2D [m^3/m], in m^3 in 3D.
     pub balance: WaterBalance,
     /// Wall time spent in the predictor, the pressure solve and correction, the
     /// extrapolation and the VOF advection \[s\] (statistics, not state).
     pub timing: [f64; 4],
-    /// Cells of the active rows summed over the sub-steps: the cell-updates actually done
+    /// Cells of the active layers summed over the sub-steps: the cell-updates actually done
     /// (statistic, not state; the rest of the grid is air at rest and skipped).
     pub active_cell_updates: u64,
     /// Sub-steps taken since the start (also fixes the VOF sweep order).
     pub substeps: u64,
-    /// Rows of cells that can hold or receive water in this sub-step: the highest water (or
-    /// the inlet) plus `ACTIVE_MARGIN`. Above them every face is at rest and every cell dry,
-    /// so the loops skip them (on A1 three quarters of the grid is air above the water).
+    /// Layers of cells along z ("rows" in 2D) that can hold or receive water in this
+    /// sub-step: the highest water (or the inlet) plus `ACTIVE_MARGIN`. Above them every
+    /// face is at rest and every cell dry, so the loops skip them (on A1 three quarters of
+    /// the grid is air above the water).
     active_rows: usize,
     // work arrays
-    beta_x: Vec<f64>,
-    beta_z: Vec<f64>,
+    beta: [Vec<f64>; D],
     wet: Vec<bool>,
     unknown: Vec<u32>,
     /// Cells of the pressure pattern (wet cells and a margin), in grid order.
@@ -102,7 +141,7 @@ pub struct FluidSolver {
     /// The previous pressure over the pattern: the multigrid's initial guess, then its
     /// solution.
     guess: Vec<f64>,
-    pressure_solver: PressureSolver<2>,
+    pressure_solver: PressureSolver<D>,
 }
 
 /// Statistics of the last `advance` call.
@@ -112,12 +151,16 @@ pub struct AdvanceReport {
     pub smallest_substep: f64,
 }
 
-impl FluidSolver {
-    pub fn new(cfg: FluidConfig) -> Result<Self, FluidError> {
+impl<const D: usize> FluidSolver<D> {
+    pub fn new(cfg: FluidConfig<D>) -> Result<Self, FluidError> {
+        if !(2..=3).contains(&D) {
+            return Err(FluidError::Input(format!(
+                "the fluid solves in 2D or 3D, not in {D} dimensions"
+            )));
+        }
         let g = cfg.grid;
         g.require_cells(MIN_CELLS)
             .map_err(|e| FluidError::Input(format!("grid: {e}")))?;
-        let [nx, nz] = g.cells;
         let p = &cfg.physics;
         if !(p.density > 0.0 && p.viscosity >= 0.0 && p.flume_width > 0.0) {
             return Err(FluidError::Input(format!(
@@ -133,10 +176,11 @@ impl FluidSolver {
                 nm.cfl, nm.max_substep, nm.max_velocity
             )));
         }
-        let solid: Vec<bool> = (0..nx * nz)
+        let ncell = g.cell_count();
+        let solid: Vec<bool> = (0..ncell)
             .map(|k| {
                 let c = g.cell_centre(g.cell_multi_index(k));
-                cfg.obstacles.iter().any(|r| r.contains(c))
+                cfg.obstacles.iter().any(|r| r.contains([c[0], c[D - 1]]))
             })
             .collect();
         let b = &cfg.boundaries;
@@ -147,84 +191,29 @@ impl FluidSolver {
                 )));
             }
         }
-        let dz = g.spacing[1];
-        let side = |c: SideCondition| match c {
-            SideCondition::Wall(w) => Face::Wall(w),
-            SideCondition::Outflow => Face::Outflow,
-        };
-        let mut xface = vec![Face::Interior; g.face_count(0)];
-        for j in 0..nz {
-            let z0 = g.origin[1] + j as f64 * dz;
-            let zc = z0 + 0.5 * dz;
-            for i in 0..=nx {
-                let k = i + (nx + 1) * j;
-                xface[k] = if i == 0 {
-                    let mut f = side(b.left);
-                    if let Some(za) = b.left_outflow_above {
-                        if zc > za {
-                            f = Face::Outflow;
-                        }
+        for a in 0..D {
+            for upper in [false, true] {
+                if let SideCondition::Inflow(v) = b.side::<D>(a, upper) {
+                    if !(v.is_finite() && v >= 0.0) {
+                        return Err(FluidError::Input(format!(
+                            "an inflow side needs a finite velocity >= 0 into the box, got {v} m/s"
+                        )));
                     }
-                    if let Some((a0, a1)) = b.inlet {
-                        let overlap = (z0 + dz).min(a1) - z0.max(a0);
-                        if overlap > 0.0 {
-                            f = Face::Inlet(overlap / (a1 - a0));
-                        }
-                    }
-                    if solid[g.cell_index([0, j])] {
-                        f = Face::Wall(WallKind::Slip);
-                    }
-                    f
-                } else if i == nx {
-                    if solid[g.cell_index([nx - 1, j])] {
-                        Face::Wall(WallKind::Slip)
-                    } else {
-                        side(b.right)
-                    }
-                } else if solid[g.cell_index([i - 1, j])] || solid[g.cell_index([i, j])] {
-                    Face::Wall(WallKind::Slip)
-                } else {
-                    Face::Interior
-                };
+                }
             }
         }
-        let mut zface = vec![Face::Interior; g.face_count(1)];
-        for j in 0..=nz {
-            for i in 0..nx {
-                let k = i + nx * j;
-                zface[k] = if j == 0 {
-                    if solid[g.cell_index([i, 0])] {
-                        Face::Wall(WallKind::Slip)
-                    } else {
-                        side(b.bottom)
-                    }
-                } else if j == nz {
-                    if solid[g.cell_index([i, nz - 1])] {
-                        Face::Wall(WallKind::Slip)
-                    } else {
-                        side(b.top)
-                    }
-                } else if solid[g.cell_index([i, j - 1])] || solid[g.cell_index([i, j])] {
-                    Face::Wall(WallKind::Slip)
-                } else {
-                    Face::Interior
-                };
-            }
-        }
-        let ncell = nx * nz;
+        let faces: [Vec<Face>; D] = std::array::from_fn(|a| Self::face_kinds(&g, b, &solid, a));
         Ok(FluidSolver {
             porosity: vec![1.0; ncell],
             fraction: vec![0.0; ncell],
-            ux: vec![0.0; g.face_count(0)],
-            uz: vec![0.0; g.face_count(1)],
+            u: std::array::from_fn(|a| vec![0.0; g.face_count(a)]),
             pressure: vec![0.0; ncell],
             balance: WaterBalance::default(),
             timing: [0.0; 4],
             active_cell_updates: 0,
             substeps: 0,
-            active_rows: nz,
-            beta_x: vec![1.0; g.face_count(0)],
-            beta_z: vec![1.0; g.face_count(1)],
+            active_rows: g.cells[D - 1],
+            beta: std::array::from_fn(|a| vec![1.0; g.face_count(a)]),
             wet: vec![false; ncell],
             unknown: vec![u32::MAX; ncell],
             wet_list: Vec::new(),
@@ -232,15 +221,66 @@ impl FluidSolver {
             csc: LowerCsc::default(),
             rhs: Vec::new(),
             guess: Vec::new(),
-            pressure_solver: PressureSolver::new(cfg.numerics.pressure_solver, [nx, nz]),
+            pressure_solver: PressureSolver::new(cfg.numerics.pressure_solver, g.cells),
             solid,
-            xface,
-            zface,
+            faces,
             cfg,
         })
     }
 
-    pub fn grid(&self) -> &Grid2 {
+    /// The kind of every face normal to `axis`: box sides, the inlet on the left side,
+    /// obstacle faces (slip walls), interior.
+    fn face_kinds(g: &Grid<D>, b: &Boundaries, solid: &[bool], axis: usize) -> Vec<Face> {
+        let dz = g.spacing[D - 1];
+        let side = |upper: bool| match b.side::<D>(axis, upper) {
+            SideCondition::Wall(w) => Face::Wall(w),
+            SideCondition::Outflow => Face::Outflow,
+            SideCondition::Inflow(v) => Face::Inflow(if upper { -v } else { v }),
+        };
+        let shape = g.face_shape(axis);
+        let n = g.cells[axis];
+        (0..g.face_count(axis))
+            .map(|f| {
+                let idx = multi_index(shape, f);
+                let mut below = idx;
+                below[axis] = idx[axis].wrapping_sub(1);
+                if idx[axis] == 0 {
+                    let mut face = side(false);
+                    if axis == 0 {
+                        let z0 = g.origin[D - 1] + idx[D - 1] as f64 * dz;
+                        let zc = z0 + 0.5 * dz;
+                        if let Some(za) = b.left_outflow_above {
+                            if zc > za {
+                                face = Face::Outflow;
+                            }
+                        }
+                        if let Some((a0, a1)) = b.inlet {
+                            let overlap = (z0 + dz).min(a1) - z0.max(a0);
+                            if overlap > 0.0 {
+                                face = Face::Inlet(overlap / (a1 - a0));
+                            }
+                        }
+                    }
+                    if solid[g.cell_index(idx)] {
+                        face = Face::Wall(WallKind::Slip);
+                    }
+                    face
+                } else if idx[axis] == n {
+                    if solid[g.cell_index(below)] {
+                        Face::Wall(WallKind::Slip)
+                    } else {
+                        side(true)
+                    }
+                } else if solid[g.cell_index(below)] || solid[g.cell_index(idx)] {
+                    Face::Wall(WallKind::Slip)
+                } else {
+                    Face::Interior
+                }
+            })
+            .collect()
+    }
+
+    pub fn grid(&self) -> &Grid<D> {
         &self.cfg.grid
     }
 
@@ -249,73 +289,107 @@ impl FluidSolver {
         self.solid[cell]
     }
 
+    /// Cells in one layer of constant z (nx in 2D, nx ny in 3D).
     #[inline]
-    fn face_porosity_x(&self, i: usize, j: usize) -> f64 {
-        let [nx, _] = self.cfg.grid.cells;
-        let n = &self.porosity;
-        if i == 0 {
-            n[nx * j]
-        } else if i == nx {
-            n[nx - 1 + nx * j]
+    fn layer(&self) -> usize {
+        self.cfg.grid.cells[..D - 1].iter().product()
+    }
+
+    /// Faces normal to `axis` in one layer of constant z index.
+    #[inline]
+    fn face_layer(&self, axis: usize) -> usize {
+        self.cfg.grid.face_shape(axis)[..D - 1].iter().product()
+    }
+
+    /// Faces normal to `axis` in the active layers: `active_rows` layers, one more for the
+    /// z-faces (the top face of the highest active cell).
+    #[inline]
+    fn active_faces(&self, axis: usize) -> usize {
+        let layers = if axis == D - 1 {
+            self.active_rows + 1
         } else {
-            0.5 * (n[i - 1 + nx * j] + n[i + nx * j])
+            self.active_rows
+        };
+        self.face_layer(axis) * layers
+    }
+
+    /// The cells below (lower along `axis`) and above a face, where they exist.
+    #[inline]
+    fn face_cells(&self, axis: usize, idx: [usize; D]) -> (Option<usize>, Option<usize>) {
+        let g = &self.cfg.grid;
+        let lower = (idx[axis] > 0).then(|| {
+            let mut c = idx;
+            c[axis] -= 1;
+            g.cell_index(c)
+        });
+        let upper = (idx[axis] < g.cells[axis]).then(|| g.cell_index(idx));
+        (lower, upper)
+    }
+
+    /// Porosity of a face: the mean of its two cells, or its one cell on the box sides.
+    #[inline]
+    fn face_porosity(&self, axis: usize, idx: [usize; D]) -> f64 {
+        let n = &self.porosity;
+        match self.face_cells(axis, idx) {
+            (Some(l), Some(r)) => 0.5 * (n[l] + n[r]),
+            (None, Some(c)) | (Some(c), None) => n[c],
+            (None, None) => 1.0,
         }
     }
 
+    /// The gravity component along `axis` [m/s^2]: (x, z) from the physics, none along y.
     #[inline]
-    fn face_porosity_z(&self, i: usize, j: usize) -> f64 {
-        let [nx, nz] = self.cfg.grid.cells;
-        let n = &self.porosity;
-        if j == 0 {
-            n[i]
-        } else if j == nz {
-            n[i + nx * (nz - 1)]
+    fn gravity_along(&self, axis: usize) -> f64 {
+        let g = self.cfg.physics.gravity;
+        if axis == 0 {
+            g[0]
+        } else if axis == D - 1 {
+            g[1]
         } else {
-            0.5 * (n[i + nx * (j - 1)] + n[i + nx * j])
+            0.0
         }
     }
 
     /// The largest stable sub-step for the current velocity field \[s\].
     pub fn stable_substep(&self) -> f64 {
         let g = self.cfg.grid;
-        let nx = g.cells[0];
-        let nz = self.active_rows;
-        let [dx, dz] = g.spacing;
         let mut rate: f64 = 0.0;
-        for j in 0..nz {
-            for i in 0..=nx {
-                let u = self.ux[i + (nx + 1) * j];
+        for a in 0..D {
+            let shape = g.face_shape(a);
+            let ua = &self.u[a];
+            for f in 0..self.active_faces(a) {
+                let u = ua[f];
                 if u != 0.0 {
-                    rate = rate.max(u.abs() / (self.face_porosity_x(i, j) * dx));
+                    let n_f = self.face_porosity(a, multi_index(shape, f));
+                    rate = rate.max(u.abs() / (n_f * g.spacing[a]));
                 }
             }
         }
-        for j in 0..=nz {
-            for i in 0..nx {
-                let u = self.uz[i + nx * j];
-                if u != 0.0 {
-                    rate = rate.max(u.abs() / (self.face_porosity_z(i, j) * dz));
-                }
-            }
+        let mut h = g.spacing[0];
+        for a in 1..D {
+            h = h.min(g.spacing[a]);
         }
-        let h = dx.min(dz);
         let gmag =
             (self.cfg.physics.gravity[0].powi(2) + self.cfg.physics.gravity[1].powi(2)).sqrt();
         // The gravity-wave speed sqrt(g h) bounds what a face gains within one sub-step.
         rate += (gmag * h).sqrt() / h;
-        // The inlet velocity may rise within the step: include the largest it reaches.
         let nu = self.cfg.physics.viscosity / self.cfg.physics.density;
         let mut step = self.cfg.numerics.cfl / rate.max(1e-30);
         if nu > 0.0 {
-            step = step.min(0.4 / (nu * (1.0 / (dx * dx) + 1.0 / (dz * dz))));
+            let mut inverse_squares = 1.0 / (g.spacing[0] * g.spacing[0]);
+            for a in 1..D {
+                inverse_squares += 1.0 / (g.spacing[a] * g.spacing[a]);
+            }
+            step = step.min(0.4 / (nu * inverse_squares));
         }
         step.min(self.cfg.numerics.max_substep)
     }
 
-    /// Inlet velocity of a face carrying `share` of q at time t [m/s].
+    /// Inlet velocity of a face carrying `share` of q at time t [m/s]: q share / dz, the
+    /// same in 3D at every y (the inlet spans the width, so a box of width L_y takes q L_y).
     fn inlet_velocity(&self, share: f64, t: f64) -> f64 {
         let q = self.cfg.hydrograph.discharge(t) / self.cfg.physics.flume_width;
-        q * share / self.cfg.grid.spacing[1]
+        q * share / self.cfg.grid.spacing[D - 1]
     }
 
     /// Advance by exactly `dt` from `t`, in as many stable sub-steps as needed.
@@ -347,18 +421,14 @@ impl FluidSolver {
 
     /// One sub-step of length h from time t.
     pub fn substep(&mut self, t: f64, h: f64) -> Result<(), FluidError> {
-        let g = self.cfg.grid;
-        let [nx, nz] = g.cells;
-        for k in 0..nx * nz {
+        for k in 0..self.fraction.len() {
             self.wet[k] = !self.solid[k] && self.fraction[k] >= WET_THRESHOLD;
         }
         self.update_active_rows();
-        self.active_cell_updates += (nx * self.active_rows) as u64;
+        self.active_cell_updates += (self.layer() * self.active_rows) as u64;
         self.set_boundary_velocities(t + 0.5 * h);
         let clock = std::time::Instant::now();
-        let (ux_star, uz_star) = self.predictor(h);
-        self.ux = ux_star;
-        self.uz = uz_star;
+        self.u = self.predictor(h);
         let t1 = clock.elapsed().as_secs_f64();
         self.project(t, h)?;
         let t2 = clock.elapsed().as_secs_f64();
@@ -373,29 +443,44 @@ impl FluidSolver {
         self.check(t + h)
     }
 
-    /// Recompute `active_rows`; when it shrinks, clear the rows it gives up so that the
+    /// Recompute `active_rows`; when it shrinks, clear the layers it gives up so that the
     /// invariant (rest and dry above) holds whatever they held.
     fn update_active_rows(&mut self) {
         let g = self.cfg.grid;
-        let [nx, nz] = g.cells;
-        let dz = g.spacing[1];
-        let highest_water = (0..nx * nz)
+        let nz = g.cells[D - 1];
+        let dz = g.spacing[D - 1];
+        let layer = self.layer();
+        let highest_water = (0..self.fraction.len())
             .rev()
             .find(|&k| self.fraction[k] > 0.0)
-            .map_or(0, |k| k / nx + 1);
+            .map_or(0, |k| k / layer + 1);
         let inlet_top = self.cfg.boundaries.inlet.map_or(0, |(_, z1)| {
-            (((z1 - g.origin[1]) / dz).ceil().max(0.0) as usize).min(nz)
+            (((z1 - g.origin[D - 1]) / dz).ceil().max(0.0) as usize).min(nz)
         });
-        let rows = (highest_water.max(inlet_top) + ACTIVE_MARGIN).min(nz);
+        // An inflow side may bring water in at any height.
+        let b = &self.cfg.boundaries;
+        let inflow_side = (0..D)
+            .flat_map(|a| [b.side::<D>(a, false), b.side::<D>(a, true)])
+            .any(|c| matches!(c, SideCondition::Inflow(_)));
+        let rows = if inflow_side {
+            nz
+        } else {
+            (highest_water.max(inlet_top) + ACTIVE_MARGIN).min(nz)
+        };
         let old = self.active_rows;
         if rows < old {
-            self.ux[(nx + 1) * rows..(nx + 1) * old]
-                .iter_mut()
-                .for_each(|u| *u = 0.0);
-            self.uz[nx * (rows + 1)..nx * (old + 1)]
-                .iter_mut()
-                .for_each(|u| *u = 0.0);
-            self.pressure[nx * rows..nx * old]
+            for a in 0..D {
+                let fl = self.face_layer(a);
+                let (lo, hi) = if a == D - 1 {
+                    (rows + 1, old + 1)
+                } else {
+                    (rows, old)
+                };
+                self.u[a][fl * lo..fl * hi]
+                    .iter_mut()
+                    .for_each(|u| *u = 0.0);
+            }
+            self.pressure[layer * rows..layer * old]
                 .iter_mut()
                 .for_each(|p| *p = 0.0);
         }
@@ -419,7 +504,7 @@ impl FluidSolver {
         }
         // A restored state may hold water anywhere: widen the active rows; the next
         // sub-step narrows them again exactly as the saving run did.
-        self.active_rows = self.cfg.grid.cells[1];
+        self.active_rows = self.cfg.grid.cells[D - 1];
         self.wet_list.clear();
         for (k, &m) in mask.iter().enumerate() {
             let m = m && !self.solid[k];
@@ -444,7 +529,22 @@ impl FluidSolver {
     pub fn pressure_iterations(&self) -> u64 {
         self.pressure_solver.iterations()
     }
+
+    /// The place of a cell for an error message.
+    fn cell_place(&self, k: usize) -> (CellIndex, Position) {
+        let g = &self.cfg.grid;
+        let idx = g.cell_multi_index(k);
+        (
+            CellIndex(idx.to_vec()),
+            Position(g.cell_centre(idx).to_vec()),
+        )
+    }
 }
+
+/// The 2D solver (x, z), the one the component serves.
+pub type FluidSolver2 = FluidSolver<2>;
+/// The 3D solver (x, y, z).
+pub type FluidSolver3 = FluidSolver<3>;
 
 #[cfg(test)]
 mod tests {

@@ -1,7 +1,7 @@
 //! Steps 1 and 2 of a sub-step: the explicit momentum predictor (advection with the pore
 //! velocity u/n, viscous diffusion, gravity n g) and the point-implicit resistance.
 
-use super::{Face, FluidSolver, SideCondition, WallKind};
+use super::{multi_index, strides, Face, FluidSolver, SideCondition, WallKind};
 use rayon::prelude::*;
 
 /// Upwind derivative of u along one direction with a minmod-limited linear reconstruction
@@ -31,18 +31,16 @@ fn limited_derivative(u: [f64; 5], v: f64, h: f64) -> f64 {
     }
 }
 
-impl FluidSolver {
+impl<const D: usize> FluidSolver<D> {
     pub(super) fn set_boundary_velocities(&mut self, t: f64) {
-        for k in 0..self.xface.len() {
-            match self.xface[k] {
-                Face::Inlet(share) => self.ux[k] = self.inlet_velocity(share, t),
-                Face::Wall(_) => self.ux[k] = 0.0,
-                _ => {}
-            }
-        }
-        for k in 0..self.zface.len() {
-            if let Face::Wall(_) = self.zface[k] {
-                self.uz[k] = 0.0;
+        for a in 0..D {
+            for k in 0..self.faces[a].len() {
+                match self.faces[a][k] {
+                    Face::Inlet(share) => self.u[a][k] = self.inlet_velocity(share, t),
+                    Face::Inflow(v) => self.u[a][k] = v,
+                    Face::Wall(_) => self.u[a][k] = 0.0,
+                    _ => {}
+                }
             }
         }
     }
@@ -64,210 +62,183 @@ impl FluidSolver {
         }
     }
 
+    /// The ghost rule of a side: a wall's own, mirrored at an outflow, negated at an
+    /// inflow (no tangential velocity where the velocity is prescribed).
     fn side_wall(c: SideCondition) -> Option<WallKind> {
         match c {
             SideCondition::Wall(w) => Some(w),
             SideCondition::Outflow => None,
+            SideCondition::Inflow(_) => Some(WallKind::NoSlip),
+        }
+    }
+
+    /// The tangential ghost of `u` across the lower or upper box side of axis `b`, for a
+    /// face at height `z` \[m\]: on the left side the inlet (no tangential velocity) and
+    /// the outflow above a height (mirrored) come first.
+    #[inline]
+    fn side_ghost(&self, b: usize, upper: bool, u: f64, z: f64) -> f64 {
+        let bd = &self.cfg.boundaries;
+        if b == 0 && !upper {
+            let inlet = bd.inlet.is_some_and(|(a0, a1)| z >= a0 && z <= a1);
+            let outflow = bd.left_outflow_above.is_some_and(|za| z > za);
+            if inlet {
+                -u
+            } else if outflow {
+                u
+            } else {
+                Self::ghost(u, Self::side_wall(bd.left))
+            }
+        } else {
+            Self::ghost(u, Self::side_wall(bd.side::<D>(b, upper)))
         }
     }
 
     /// Explicit momentum (advection with u/n, viscosity, gravity n g) and the point-implicit
-    /// resistance; fills `beta_x`, `beta_z`.
-    pub(super) fn predictor(&mut self, h: f64) -> (Vec<f64>, Vec<f64>) {
-        let g = self.cfg.grid;
-        let [nx, nz] = g.cells;
-        let [dx, dz] = g.spacing;
-        let ph = self.cfg.physics;
+    /// resistance on every face of every axis; fills `beta`.
+    pub(super) fn predictor(&mut self, h: f64) -> [Vec<f64>; D] {
+        let mut u_new: [Vec<f64>; D] = std::array::from_fn(|a| vec![0.0; self.u[a].len()]);
+        let mut beta: [Vec<f64>; D] = std::array::from_fn(|a| vec![1.0; self.u[a].len()]);
+        for a in 0..D {
+            let shape = self.cfg.grid.face_shape(a);
+            let line = shape[0];
+            // Layers above the water (and its margin) stay at rest: see `active_rows`.
+            let lines = self.active_faces(a) / line;
+            let this = &*self;
+            u_new[a]
+                .par_chunks_mut(line)
+                .zip(beta[a].par_chunks_mut(line))
+                .take(lines)
+                .enumerate()
+                .for_each(|(l, (row, brow))| {
+                    let mut idx = multi_index(shape, l * line);
+                    for i in 0..line {
+                        idx[0] = i;
+                        let (v, b) = this.predict_face(a, idx, l * line + i, h);
+                        row[i] = v;
+                        brow[i] = b;
+                    }
+                });
+        }
+        self.beta = beta;
+        u_new
+    }
+
+    /// The predicted velocity and the resistance factor beta of face `k` (multi-index
+    /// `idx`) normal to `axis`.
+    #[inline]
+    fn predict_face(&self, axis: usize, idx: [usize; D], k: usize, h: f64) -> (f64, f64) {
+        let ua = &self.u[axis];
+        if self.faces[axis][k].is_fixed() {
+            return (ua[k], 1.0);
+        }
+        let (below_cell, above_cell) = self.face_cells(axis, idx);
+        let water = below_cell.is_some_and(|c| self.cell_has_water(c))
+            || above_cell.is_some_and(|c| self.cell_has_water(c));
+        if !water {
+            return (0.0, 1.0);
+        }
+        let g = &self.cfg.grid;
+        let ph = &self.cfg.physics;
         let nu = ph.viscosity / ph.density;
-        let b = &self.cfg.boundaries;
-        let (ux, uz) = (&self.ux, &self.uz);
-        let top_wall = Self::side_wall(b.top);
-        let bottom_wall = Self::side_wall(b.bottom);
-        let left_wall = Self::side_wall(b.left);
-        let right_wall = Self::side_wall(b.right);
-        let this = &*self;
-        let mut ux_new = vec![0.0; ux.len()];
-        let mut bx = vec![1.0; ux.len()];
-        // Rows above the water (and its margin) stay at rest: see `active_rows`.
-        let rows = self.active_rows;
-        ux_new
-            .par_chunks_mut(nx + 1)
-            .zip(bx.par_chunks_mut(nx + 1))
-            .take(rows)
-            .enumerate()
-            .for_each(|(j, (row, brow))| {
-                for i in 0..=nx {
-                    let k = i + (nx + 1) * j;
-                    match this.xface[k] {
-                        Face::Wall(_) | Face::Inlet(_) => {
-                            row[i] = ux[k];
-                            continue;
-                        }
-                        _ => {}
+        let shape = g.face_shape(axis);
+        let stride = strides(shape);
+        let na = g.cells[axis];
+        let u = ua[k];
+        let n_f = self.face_porosity(axis, idx);
+        // Across an obstacle's wall face the tangential neighbour is this face's own value.
+        let interior = idx[axis] > 0 && idx[axis] < na;
+        let neighbour = |q: usize| match self.faces[axis][q] {
+            Face::Wall(_) if interior => None,
+            _ => Some(ua[q]),
+        };
+        let dz = g.spacing[D - 1];
+        let z = if axis == D - 1 {
+            g.origin[D - 1] + idx[D - 1] as f64 * dz
+        } else {
+            let z0 = g.origin[D - 1] + idx[D - 1] as f64 * dz;
+            z0 + 0.5 * dz
+        };
+        // Per axis b: the five values around the face along b, the advecting pore velocity
+        // along b, and the square of the transverse Darcy velocity (for |u|).
+        let mut stencil = [[0.0; 5]; D];
+        let mut pore_velocity = [0.0; D];
+        let mut transverse_sq = [0.0; D];
+        for b in 0..D {
+            let s = stride[b];
+            if b == axis {
+                let west = if idx[b] == 0 { u } else { ua[k - s] };
+                let east = if idx[b] == na { u } else { ua[k + s] };
+                let west2 = if idx[b] >= 2 { ua[k - 2 * s] } else { west };
+                let east2 = if idx[b] + 2 <= na {
+                    ua[k + 2 * s]
+                } else {
+                    east
+                };
+                stencil[b] = [west2, west, u, east, east2];
+                pore_velocity[b] = u / n_f;
+            } else {
+                let nb = g.cells[b];
+                let below = if idx[b] == 0 {
+                    self.side_ghost(b, false, u, z)
+                } else {
+                    neighbour(k - s).unwrap_or(u)
+                };
+                let above = if idx[b] + 1 == nb {
+                    self.side_ghost(b, true, u, z)
+                } else {
+                    neighbour(k + s).unwrap_or(u)
+                };
+                // Second neighbours for the limited reconstruction; across a wall they
+                // repeat the first (the slope limiter then flattens there).
+                let below2 = if idx[b] >= 2 {
+                    neighbour(k - s).and(neighbour(k - 2 * s)).unwrap_or(below)
+                } else {
+                    below
+                };
+                let above2 = if idx[b] + 2 < nb {
+                    neighbour(k + s).and(neighbour(k + 2 * s)).unwrap_or(above)
+                } else {
+                    above
+                };
+                stencil[b] = [below2, below, u, above, above2];
+                // Transverse velocity: the four (2D) b-faces of the cells beside this face.
+                let step_b = strides(g.face_shape(b))[b];
+                let mut w = 0.0;
+                let mut cnt = 0.0;
+                for c in [idx[axis].wrapping_sub(1), idx[axis]] {
+                    if c < na {
+                        let mut cell = idx;
+                        cell[axis] = c;
+                        let lo = g.face_index(b, cell);
+                        w += self.u[b][lo] + self.u[b][lo + step_b];
+                        cnt += 2.0;
                     }
-                    let left_water = i > 0 && this.cell_has_water(i - 1 + nx * j);
-                    let right_water = i < nx && this.cell_has_water(i + nx * j);
-                    if !(left_water || right_water) {
-                        row[i] = 0.0;
-                        continue;
-                    }
-                    let u = ux[k];
-                    let n_f = this.face_porosity_x(i, j);
-                    // Tangential neighbours along z, with wall ghosts.
-                    let below = if j == 0 {
-                        Self::ghost(u, bottom_wall)
-                    } else {
-                        match this.xface[k - (nx + 1)] {
-                            Face::Wall(_) if i > 0 && i < nx => u,
-                            _ => ux[k - (nx + 1)],
-                        }
-                    };
-                    let above = if j + 1 == nz {
-                        Self::ghost(u, top_wall)
-                    } else {
-                        match this.xface[k + nx + 1] {
-                            Face::Wall(_) if i > 0 && i < nx => u,
-                            _ => ux[k + nx + 1],
-                        }
-                    };
-                    let west = if i == 0 { u } else { ux[k - 1] };
-                    let east = if i == nx { u } else { ux[k + 1] };
-                    // Second neighbours for the limited reconstruction; across a wall they
-                    // repeat the first (the slope limiter then flattens there).
-                    let tx = |q: usize| match this.xface[q] {
-                        Face::Wall(_) if i > 0 && i < nx => None,
-                        _ => Some(ux[q]),
-                    };
-                    let s = nx + 1;
-                    let below2 = if j >= 2 {
-                        tx(k - s).and(tx(k - 2 * s)).unwrap_or(below)
-                    } else {
-                        below
-                    };
-                    let above2 = if j + 2 < nz {
-                        tx(k + s).and(tx(k + 2 * s)).unwrap_or(above)
-                    } else {
-                        above
-                    };
-                    let west2 = if i >= 2 { ux[k - 2] } else { west };
-                    let east2 = if i + 2 <= nx { ux[k + 2] } else { east };
-                    // Transverse pore velocity: the four z-faces around this x-face.
-                    let mut wz = 0.0;
-                    let mut cnt = 0.0;
-                    for ic in [i.wrapping_sub(1), i] {
-                        if ic < nx {
-                            wz += uz[ic + nx * j] + uz[ic + nx * (j + 1)];
-                            cnt += 2.0;
-                        }
-                    }
-                    let vz = wz / cnt / n_f;
-                    let vx = u / n_f;
-                    let dudx = limited_derivative([west2, west, u, east, east2], vx, dx);
-                    let dudz = limited_derivative([below2, below, u, above, above2], vz, dz);
-                    let lap =
-                        (west - 2.0 * u + east) / (dx * dx) + (below - 2.0 * u + above) / (dz * dz);
-                    let star = u + h * (-(vx * dudx + vz * dudz) + nu * lap + n_f * ph.gravity[0]);
-                    let (a, bq) = ph.resistance.coefficients(n_f, ph.viscosity, ph.density);
-                    let speed = (u * u + (wz / cnt).powi(2)).sqrt();
-                    let beta = 1.0 / (1.0 + h * n_f * (a + bq * speed) / ph.density);
-                    row[i] = beta * star;
-                    brow[i] = beta;
                 }
-            });
-        let mut uz_new = vec![0.0; uz.len()];
-        let mut bz = vec![1.0; uz.len()];
-        uz_new
-            .par_chunks_mut(nx)
-            .zip(bz.par_chunks_mut(nx))
-            .take(rows + 1)
-            .enumerate()
-            .for_each(|(j, (row, brow))| {
-                let zf = g.origin[1] + j as f64 * dz;
-                for i in 0..nx {
-                    let k = i + nx * j;
-                    match this.zface[k] {
-                        Face::Wall(_) | Face::Inlet(_) => {
-                            row[i] = uz[k];
-                            continue;
-                        }
-                        _ => {}
-                    }
-                    let below_water = j > 0 && this.cell_has_water(i + nx * (j - 1));
-                    let above_water = j < nz && this.cell_has_water(i + nx * j);
-                    if !(below_water || above_water) {
-                        row[i] = 0.0;
-                        continue;
-                    }
-                    let u = uz[k];
-                    let n_f = this.face_porosity_z(i, j);
-                    let west = if i == 0 {
-                        // The left side at this height: inlet (no tangential velocity), outflow, wall.
-                        let inlet = b.inlet.is_some_and(|(a0, a1)| zf >= a0 && zf <= a1);
-                        let outflow = b.left_outflow_above.is_some_and(|za| zf > za);
-                        if inlet {
-                            -u
-                        } else if outflow {
-                            u
-                        } else {
-                            Self::ghost(u, left_wall)
-                        }
-                    } else {
-                        match this.zface[k - 1] {
-                            Face::Wall(_) if j > 0 && j < nz => u,
-                            _ => uz[k - 1],
-                        }
-                    };
-                    let east = if i + 1 == nx {
-                        Self::ghost(u, right_wall)
-                    } else {
-                        match this.zface[k + 1] {
-                            Face::Wall(_) if j > 0 && j < nz => u,
-                            _ => uz[k + 1],
-                        }
-                    };
-                    let below = if j == 0 { u } else { uz[k - nx] };
-                    let above = if j == nz { u } else { uz[k + nx] };
-                    let tz = |q: usize| match this.zface[q] {
-                        Face::Wall(_) if j > 0 && j < nz => None,
-                        _ => Some(uz[q]),
-                    };
-                    let west2 = if i >= 2 {
-                        tz(k - 1).and(tz(k - 2)).unwrap_or(west)
-                    } else {
-                        west
-                    };
-                    let east2 = if i + 2 < nx {
-                        tz(k + 1).and(tz(k + 2)).unwrap_or(east)
-                    } else {
-                        east
-                    };
-                    let below2 = if j >= 2 { uz[k - 2 * nx] } else { below };
-                    let above2 = if j + 2 <= nz { uz[k + 2 * nx] } else { above };
-                    let mut wx = 0.0;
-                    let mut cnt = 0.0;
-                    for jc in [j.wrapping_sub(1), j] {
-                        if jc < nz {
-                            wx += ux[i + (nx + 1) * jc] + ux[i + 1 + (nx + 1) * jc];
-                            cnt += 2.0;
-                        }
-                    }
-                    let vx = wx / cnt / n_f;
-                    let vz = u / n_f;
-                    let dudx = limited_derivative([west2, west, u, east, east2], vx, dx);
-                    let dudz = limited_derivative([below2, below, u, above, above2], vz, dz);
-                    let lap =
-                        (west - 2.0 * u + east) / (dx * dx) + (below - 2.0 * u + above) / (dz * dz);
-                    let star = u + h * (-(vx * dudx + vz * dudz) + nu * lap + n_f * ph.gravity[1]);
-                    let (a, bq) = ph.resistance.coefficients(n_f, ph.viscosity, ph.density);
-                    let speed = (u * u + (wx / cnt).powi(2)).sqrt();
-                    let beta = 1.0 / (1.0 + h * n_f * (a + bq * speed) / ph.density);
-                    row[i] = beta * star;
-                    brow[i] = beta;
-                }
-            });
-        self.beta_x = bx;
-        self.beta_z = bz;
-        (ux_new, uz_new)
+                pore_velocity[b] = w / cnt / n_f;
+                transverse_sq[b] = (w / cnt).powi(2);
+            }
+        }
+        let d = g.spacing;
+        let mut advection =
+            pore_velocity[0] * limited_derivative(stencil[0], pore_velocity[0], d[0]);
+        let [_, m0, _, p0, _] = stencil[0];
+        let mut lap = (m0 - 2.0 * u + p0) / (d[0] * d[0]);
+        for b in 1..D {
+            advection += pore_velocity[b] * limited_derivative(stencil[b], pore_velocity[b], d[b]);
+            let [_, m, _, p, _] = stencil[b];
+            lap += (m - 2.0 * u + p) / (d[b] * d[b]);
+        }
+        let star = u + h * (-advection + nu * lap + n_f * self.gravity_along(axis));
+        let (ca, cb) = ph.resistance.coefficients(n_f, ph.viscosity, ph.density);
+        let mut speed_sq = u * u;
+        for b in 0..D {
+            if b != axis {
+                speed_sq += transverse_sq[b];
+            }
+        }
+        let speed = speed_sq.sqrt();
+        let beta = 1.0 / (1.0 + h * n_f * (ca + cb * speed) / ph.density);
+        (beta * star, beta)
     }
 }
 
@@ -334,7 +305,7 @@ mod tests {
         }
         let h = 0.1;
         let mut smallest_beta: f64 = 1.0;
-        let (ux, uz) = s.predictor(h);
+        let [ux, uz] = s.predictor(h);
         assert!(ux.iter().all(|&u| u == 0.0), "x momentum from still water");
         for j in 1..4 {
             for i in 0..nx {
@@ -352,7 +323,7 @@ mod tests {
                     uz[f]
                 );
                 smallest_beta = smallest_beta.min(beta);
-                assert_eq!(s.beta_z[f], beta);
+                assert_eq!(s.beta[1][f], beta);
             }
         }
         // Fine gravel (D50 = 5 mm) at n = 0.3 damps strongly (beta about 0.23), so the test

@@ -2,10 +2,10 @@
 //! div(u*)` over the wet cells (ghost-fluid p = 0 at the free surface, p = 0 on outflow
 //! boundaries) and the velocity correction that makes the wet cells divergence-free.
 
-use super::{Face, FluidError, FluidSolver};
+use super::{multi_index, strides, Face, FluidError, FluidSolver};
 use crate::pressure::PressureMethod;
 
-impl FluidSolver {
+impl<const D: usize> FluidSolver<D> {
     /// Distance from the centre of wet cell `c` to the interface towards air cell `a`, in
     /// cells: `f_c - 1/2` inside c plus `f_a` into a (exact for an interface normal to the
     /// line of centres), kept away from zero so the coefficient stays bounded.
@@ -17,8 +17,10 @@ impl FluidSolver {
     /// Solve for the pressure and make the velocity divergence-free in the wet cells.
     pub(super) fn project(&mut self, t: f64, h: f64) -> Result<(), FluidError> {
         let g = self.cfg.grid;
-        let [nx, nz] = g.cells;
-        let [dx, dz] = g.spacing;
+        let cells = g.cells;
+        let ncell = g.cell_count();
+        let cs = strides(cells);
+        let layer = self.layer();
         let rho = self.cfg.physics.density;
         // The unknowns are a pattern of cells covering the wet ones with a margin; cells of
         // the pattern that are not wet get the identity row p = 0. The symbolic analysis
@@ -26,24 +28,27 @@ impl FluidSolver {
         // cell leaves the pattern or the pattern has grown far larger than the water.
         let wet_count = self.wet.iter().filter(|&&w| w).count();
         if wet_count == 0 {
-            self.pressure[..nx * self.active_rows]
+            self.pressure[..layer * self.active_rows]
                 .iter_mut()
                 .for_each(|p| *p = 0.0);
             return Ok(());
         }
-        let escaped = (0..nx * nz).any(|k| self.wet[k] && !self.in_pattern[k]);
-        if escaped || self.wet_list.len() > 2 * wet_count + 4 * (nx + nz) {
-            for k in 0..nx * nz {
-                let (i, j) = (k % nx, k / nx);
-                let near = self.wet[k]
-                    || (i > 0 && self.wet[k - 1])
-                    || (i + 1 < nx && self.wet[k + 1])
-                    || (j > 0 && self.wet[k - nx])
-                    || (j + 1 < nz && self.wet[k + nx]);
+        let escaped = (0..ncell).any(|k| self.wet[k] && !self.in_pattern[k]);
+        // The slack: four layers of cells across each axis (4 (nx + nz) in 2D).
+        let slack: usize = 4 * (0..D).map(|a| ncell / cells[a]).sum::<usize>();
+        if escaped || self.wet_list.len() > 2 * wet_count + slack {
+            for k in 0..ncell {
+                let idx = g.cell_multi_index(k);
+                let mut near = self.wet[k];
+                for a in 0..D {
+                    near = near
+                        || (idx[a] > 0 && self.wet[k - cs[a]])
+                        || (idx[a] + 1 < cells[a] && self.wet[k + cs[a]]);
+                }
                 self.in_pattern[k] = near && !self.solid[k];
             }
             self.wet_list.clear();
-            for k in 0..nx * nz {
+            for k in 0..ncell {
                 if self.in_pattern[k] {
                     self.unknown[k] = self.wet_list.len() as u32;
                     self.wet_list.push(k as u32);
@@ -55,70 +60,67 @@ impl FluidSolver {
         let m = self.wet_list.len();
         self.csc.clear();
         self.rhs.clear();
-        let (ix2, iz2) = (1.0 / (dx * dx), 1.0 / (dz * dz));
+        let inverse_square: [f64; D] = std::array::from_fn(|a| 1.0 / (g.spacing[a] * g.spacing[a]));
         for r in 0..m {
             let k = self.wet_list[r] as usize;
-            let (i, j) = (k % nx, k / nx);
+            let idx = g.cell_multi_index(k);
             let mut diag = 0.0;
-            let mut lower: [(usize, f64); 2] = [(usize::MAX, 0.0); 2];
+            // The entries below the diagonal: towards the next cell along each axis.
+            let mut lower: [(usize, f64); D] = [(usize::MAX, 0.0); D];
             if !self.wet[k] {
                 // Identity row, with explicit zeros towards later pattern neighbours.
                 self.rhs.push(0.0);
                 diag = 1.0;
-                if i + 1 < nx && self.in_pattern[k + 1] {
-                    lower[0] = (self.unknown[k + 1] as usize, 0.0);
-                }
-                if j + 1 < nz && self.in_pattern[k + nx] {
-                    lower[1] = (self.unknown[k + nx] as usize, 0.0);
+                for a in 0..D {
+                    if idx[a] + 1 < cells[a] && self.in_pattern[k + cs[a]] {
+                        lower[a] = (self.unknown[k + cs[a]] as usize, 0.0);
+                    }
                 }
             } else {
-                let fx_l = i + (nx + 1) * j;
-                let fx_r = fx_l + 1;
-                let fz_b = i + nx * j;
-                let fz_t = fz_b + nx;
-                let div =
-                    (self.ux[fx_r] - self.ux[fx_l]) / dx + (self.uz[fz_t] - self.uz[fz_b]) / dz;
+                let lo: [usize; D] = std::array::from_fn(|a| g.face_index(a, idx));
+                let step: [usize; D] = std::array::from_fn(|a| strides(g.face_shape(a))[a]);
+                let mut div = (self.u[0][lo[0] + step[0]] - self.u[0][lo[0]]) / g.spacing[0];
+                for a in 1..D {
+                    div += (self.u[a][lo[a] + step[a]] - self.u[a][lo[a]]) / g.spacing[a];
+                }
                 self.rhs.push(-rho / h * div);
-                // (face kind, neighbour cell, coefficient without the interface distance)
-                let faces = [
-                    (
-                        self.xface[fx_l],
-                        i.checked_sub(1).map(|q| q + nx * j),
-                        self.beta_x[fx_l] * self.face_porosity_x(i, j) * ix2,
-                    ),
-                    (
-                        self.xface[fx_r],
-                        (i + 1 < nx).then(|| k + 1),
-                        self.beta_x[fx_r] * self.face_porosity_x(i + 1, j) * ix2,
-                    ),
-                    (
-                        self.zface[fz_b],
-                        j.checked_sub(1).map(|q| i + nx * q),
-                        self.beta_z[fz_b] * self.face_porosity_z(i, j) * iz2,
-                    ),
-                    (
-                        self.zface[fz_t],
-                        (j + 1 < nz).then(|| k + nx),
-                        self.beta_z[fz_t] * self.face_porosity_z(i, j + 1) * iz2,
-                    ),
-                ];
-                for (side, (kind, nb, w)) in faces.into_iter().enumerate() {
-                    let slot = if side == 1 { 0 } else { 1 };
-                    match kind {
-                        Face::Wall(_) | Face::Inlet(_) => {}
-                        Face::Outflow => diag += w / 0.5,
-                        Face::Interior => {
-                            let Some(nb) = nb else { continue };
-                            let later = nb > k && self.in_pattern[nb];
-                            if self.wet[nb] {
-                                diag += w;
-                                if later {
-                                    lower[slot] = (self.unknown[nb] as usize, -w);
-                                }
-                            } else {
-                                diag += w / self.interface_distance(k, nb);
-                                if later {
-                                    lower[slot] = (self.unknown[nb] as usize, 0.0);
+                for a in 0..D {
+                    let mut up = idx;
+                    up[a] += 1;
+                    // (face, neighbour cell, coefficient without the interface distance)
+                    let sides = [
+                        (
+                            lo[a],
+                            (idx[a] > 0).then(|| k - cs[a]),
+                            self.beta[a][lo[a]] * self.face_porosity(a, idx) * inverse_square[a],
+                            false,
+                        ),
+                        (
+                            lo[a] + step[a],
+                            (idx[a] + 1 < cells[a]).then(|| k + cs[a]),
+                            self.beta[a][lo[a] + step[a]]
+                                * self.face_porosity(a, up)
+                                * inverse_square[a],
+                            true,
+                        ),
+                    ];
+                    for (f, nb, w, upper) in sides {
+                        match self.faces[a][f] {
+                            Face::Wall(_) | Face::Inlet(_) | Face::Inflow(_) => {}
+                            Face::Outflow => diag += w / 0.5,
+                            Face::Interior => {
+                                let Some(nb) = nb else { continue };
+                                let later = upper && self.in_pattern[nb];
+                                if self.wet[nb] {
+                                    diag += w;
+                                    if later {
+                                        lower[a] = (self.unknown[nb] as usize, -w);
+                                    }
+                                } else {
+                                    diag += w / self.interface_distance(k, nb);
+                                    if later {
+                                        lower[a] = (self.unknown[nb] as usize, 0.0);
+                                    }
                                 }
                             }
                         }
@@ -147,7 +149,7 @@ impl FluidSolver {
                 0.0
             }
         }));
-        self.pressure[..nx * self.active_rows]
+        self.pressure[..layer * self.active_rows]
             .iter_mut()
             .for_each(|p| *p = 0.0);
         let rhs = std::mem::take(&mut self.rhs);
@@ -160,8 +162,7 @@ impl FluidSolver {
             return Err(FluidError::PressureSolve {
                 t,
                 wet_cells: wet_count,
-                i: k % nx,
-                j: k / nx,
+                cell: self.cell_place(k).0,
                 reason: reason.to_string(),
             });
         }
@@ -175,49 +176,29 @@ impl FluidSolver {
         }
         self.rhs = rhs;
         // Velocity correction on every face touching a wet cell.
-        let p = &self.pressure;
         let c = h / rho;
-        let rows = self.active_rows;
-        for j in 0..rows {
-            for i in 0..=nx {
-                let f = i + (nx + 1) * j;
-                let l = (i > 0).then(|| i - 1 + nx * j);
-                let r = (i < nx).then(|| i + nx * j);
+        for a in 0..D {
+            let shape = g.face_shape(a);
+            let d = g.spacing[a];
+            for f in 0..self.active_faces(a) {
+                let idx = multi_index(shape, f);
+                let (l, r) = self.face_cells(a, idx);
+                let p = &self.pressure;
                 let wl = l.is_some_and(|q| self.wet[q]);
                 let wr = r.is_some_and(|q| self.wet[q]);
-                let grad = match (self.xface[f], l, r) {
+                let grad = match (self.faces[a][f], l, r) {
                     (Face::Interior, Some(l), Some(r)) => match (wl, wr) {
-                        (true, true) => (p[r] - p[l]) / dx,
-                        (true, false) => -p[l] / (self.interface_distance(l, r) * dx),
-                        (false, true) => p[r] / (self.interface_distance(r, l) * dx),
+                        (true, true) => (p[r] - p[l]) / d,
+                        (true, false) => -p[l] / (self.interface_distance(l, r) * d),
+                        (false, true) => p[r] / (self.interface_distance(r, l) * d),
                         (false, false) => continue,
                     },
-                    (Face::Outflow, Some(l), None) if wl => -p[l] / (0.5 * dx),
-                    (Face::Outflow, None, Some(r)) if wr => p[r] / (0.5 * dx),
+                    (Face::Outflow, Some(l), None) if wl => -p[l] / (0.5 * d),
+                    (Face::Outflow, None, Some(r)) if wr => p[r] / (0.5 * d),
                     _ => continue,
                 };
-                self.ux[f] -= c * self.beta_x[f] * self.face_porosity_x(i, j) * grad;
-            }
-        }
-        for j in 0..=rows {
-            for i in 0..nx {
-                let f = i + nx * j;
-                let b = (j > 0).then(|| i + nx * (j - 1));
-                let a = (j < nz).then(|| i + nx * j);
-                let wb = b.is_some_and(|q| self.wet[q]);
-                let wa = a.is_some_and(|q| self.wet[q]);
-                let grad = match (self.zface[f], b, a) {
-                    (Face::Interior, Some(b), Some(a)) => match (wb, wa) {
-                        (true, true) => (p[a] - p[b]) / dz,
-                        (true, false) => -p[b] / (self.interface_distance(b, a) * dz),
-                        (false, true) => p[a] / (self.interface_distance(a, b) * dz),
-                        (false, false) => continue,
-                    },
-                    (Face::Outflow, Some(b), None) if wb => -p[b] / (0.5 * dz),
-                    (Face::Outflow, None, Some(a)) if wa => p[a] / (0.5 * dz),
-                    _ => continue,
-                };
-                self.uz[f] -= c * self.beta_z[f] * self.face_porosity_z(i, j) * grad;
+                let du = c * self.beta[a][f] * self.face_porosity(a, idx) * grad;
+                self.u[a][f] -= du;
             }
         }
         Ok(())
@@ -240,7 +221,8 @@ mod tests {
                 let k = i + nx * j;
                 if s.wet[k] {
                     let fx = i + (nx + 1) * j;
-                    let div = (s.ux[fx + 1] - s.ux[fx]) / dx + (s.uz[k + nx] - s.uz[k]) / dz;
+                    let div =
+                        (s.u[0][fx + 1] - s.u[0][fx]) / dx + (s.u[1][k + nx] - s.u[1][k]) / dz;
                     worst = worst.max(div.abs());
                 }
             }
@@ -274,10 +256,12 @@ mod tests {
             }
         }
         mark_wet(&mut s);
-        for u in s.ux.iter_mut().chain(s.uz.iter_mut()) {
+        let [ux, uz] = &mut s.u;
+        for u in ux.iter_mut().chain(uz.iter_mut()) {
             *u = rng.between(-0.05, 0.05);
         }
-        for b in s.beta_x.iter_mut().chain(s.beta_z.iter_mut()) {
+        let [bx, bz] = &mut s.beta;
+        for b in bx.iter_mut().chain(bz.iter_mut()) {
             *b = rng.between(0.2, 1.0);
         }
         s.set_boundary_velocities(0.0);
@@ -324,7 +308,7 @@ mod tests {
         let g = physics.gravity[1];
         for j in 1..=4 {
             for i in 0..nx {
-                s.uz[i + nx * j] = h * s.face_porosity_z(i, j) * g;
+                s.u[1][i + nx * j] = h * s.face_porosity(1, [i, j]) * g;
             }
         }
         s.project(0.0, h).expect("pressure solve");
@@ -339,7 +323,10 @@ mod tests {
                 );
             }
         }
-        let speed = s.ux.iter().chain(&s.uz).fold(0.0f64, |m, u| m.max(u.abs()));
+        let speed = s.u[0]
+            .iter()
+            .chain(&s.u[1])
+            .fold(0.0f64, |m, u| m.max(u.abs()));
         assert!(speed < 1e-14, "water not at rest: {speed:e} m/s");
     }
 }

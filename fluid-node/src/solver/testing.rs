@@ -58,6 +58,8 @@ pub fn box_solver(
             right: slip,
             bottom: slip,
             top,
+            front: slip,
+            back: slip,
             inlet: None,
             left_outflow_above: None,
         },

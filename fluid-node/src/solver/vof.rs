@@ -2,48 +2,80 @@
 //! split donor-acceptor fluxes, Weymouth-Yue divergence correction), conserving
 //! `sum n f V` to round-off; what clipping f into [0, 1] adds or removes is measured.
 
-use super::{Face, FluidSolver, WET_THRESHOLD};
+use super::{multi_index, strides, Face, FluidSolver, WET_THRESHOLD};
 use rayon::prelude::*;
 
-impl FluidSolver {
-    /// Interface normal in a cell from the Youngs (3 x 3) gradient of f: true when it points
-    /// mostly along x.
-    fn normal_is_along_x(&self, i: usize, j: usize) -> bool {
-        let [nx, nz] = self.cfg.grid.cells;
-        let [dx, dz] = self.cfg.grid.spacing;
-        let fc = self.fraction[i + nx * j];
-        let f = |ii: isize, jj: isize| -> f64 {
-            if ii < 0 || jj < 0 || ii >= nx as isize || jj >= nz as isize {
-                return fc;
+impl<const D: usize> FluidSolver<D> {
+    /// The axis the interface normal points most along in cell `idx`, from the Youngs
+    /// gradient of f (weights 1, 2, 1 across each transverse axis: 3 x 3 in 2D, 3 x 3 x 3
+    /// in 3D); ties go to the later axis (z).
+    fn normal_axis(&self, idx: [usize; D]) -> usize {
+        let g = &self.cfg.grid;
+        let fc = self.fraction[g.cell_index(idx)];
+        // f at an offset, the cell's own beyond the box and in obstacles.
+        let f = |off: [isize; D]| -> f64 {
+            let mut c = [0usize; D];
+            for a in 0..D {
+                let v = idx[a] as isize + off[a];
+                if v < 0 || v >= g.cells[a] as isize {
+                    return fc;
+                }
+                c[a] = v as usize;
             }
-            let k = ii as usize + nx * jj as usize;
+            let k = g.cell_index(c);
             if self.solid[k] {
                 fc
             } else {
                 self.fraction[k]
             }
         };
-        let (ii, jj) = (i as isize, j as isize);
-        let gx = (f(ii + 1, jj - 1) + 2.0 * f(ii + 1, jj) + f(ii + 1, jj + 1)
-            - f(ii - 1, jj - 1)
-            - 2.0 * f(ii - 1, jj)
-            - f(ii - 1, jj + 1))
-            / dx;
-        let gz = (f(ii - 1, jj + 1) + 2.0 * f(ii, jj + 1) + f(ii + 1, jj + 1)
-            - f(ii - 1, jj - 1)
-            - 2.0 * f(ii, jj - 1)
-            - f(ii + 1, jj - 1))
-            / dz;
-        gx.abs() > gz.abs()
+        let transverse = 3usize.pow(D as u32 - 1);
+        let mut best = 0;
+        let mut best_gradient = 0.0f64;
+        for a in 0..D {
+            // The offsets across a, the lowest transverse axis fastest, -1 first.
+            let offset = |t: usize, side: isize| -> ([isize; D], f64) {
+                let mut off = [0isize; D];
+                let mut weight = 1.0;
+                let mut rest = t;
+                for b in 0..D {
+                    if b == a {
+                        off[b] = side;
+                    } else {
+                        off[b] = (rest % 3) as isize - 1;
+                        rest /= 3;
+                        if off[b] == 0 {
+                            weight *= 2.0;
+                        }
+                    }
+                }
+                (off, weight)
+            };
+            let mut gradient = 0.0;
+            for t in 0..transverse {
+                let (off, w) = offset(t, 1);
+                gradient += w * f(off);
+            }
+            for t in 0..transverse {
+                let (off, w) = offset(t, -1);
+                gradient -= w * f(off);
+            }
+            let gradient = (gradient / g.spacing[a]).abs();
+            if a == 0 || gradient >= best_gradient {
+                best = a;
+                best_gradient = gradient;
+            }
+        }
+        best
     }
 
-    /// Donor-acceptor water flux [m^3/m] from donor d to acceptor a through a face carrying
-    /// the volume `v` (|u| h A) in a sweep along x (`along_x`) or z.
+    /// Donor-acceptor water flux [m^3 per metre of width in 2D, m^3 in 3D] from donor d
+    /// to acceptor a through a face carrying the volume `v` (|u| h A) in a sweep along
+    /// `axis`.
     #[inline]
-    fn donor_acceptor(&self, d: usize, a: usize, v: f64, along_x: bool, vol: f64) -> f64 {
-        let nx = self.cfg.grid.cells[0];
+    fn donor_acceptor(&self, d: usize, a: usize, v: f64, axis: usize, vol: f64) -> f64 {
         let (fd, fa) = (self.fraction[d], self.fraction[a]);
-        let normal_along_sweep = self.normal_is_along_x(d % nx, d / nx) == along_x;
+        let normal_along_sweep = self.normal_axis(self.cfg.grid.cell_multi_index(d)) == axis;
         // Interface across the flux: take the acceptor's fraction, so the donor fills up
         // before passing water on (Hirt and Nichols 1981); otherwise the donor's.
         let f_ad = if normal_along_sweep { fa } else { fd };
@@ -54,150 +86,105 @@ impl FluidSolver {
         (f_ad * v + extra).min(water).max(0.0)
     }
 
-    /// Advect f with the Darcy flux, x then z (alternating), conserving sum n f V.
+    /// Advect f with the Darcy flux, one sweep per axis (x first on even sub-steps, z
+    /// first on odd ones), conserving sum n f V.
     pub(super) fn advect_fraction(&mut self, h: f64) {
         let g = self.cfg.grid;
-        let [nx, nz] = g.cells;
-        // Active rows only (see `active_rows`); the cell updates reach one row further so
-        // that no flux across the top active face can be dropped.
+        let nz = g.cells[D - 1];
+        // Active layers only (see `active_rows`); the cell updates reach one layer further
+        // so that no flux across the top active face can be dropped.
         let rows = self.active_rows;
-        let ncell = nx * (rows + 1).min(nz);
-        let [dx, dz] = g.spacing;
+        let layer = self.layer();
+        let ncell = layer * (rows + 1).min(nz);
         let vol = g.cell_volume();
-        // Weymouth-Yue: the cell indicator is frozen over both sweeps so the divergence terms
-        // sum to the (zero) full divergence.
+        // Face areas: the product of the other spacings (dz and dx in 2D).
+        let area: [f64; D] = std::array::from_fn(|a| {
+            let mut product: Option<f64> = None;
+            for b in 0..D {
+                if b != a {
+                    product = Some(product.map_or(g.spacing[b], |p| p * g.spacing[b]));
+                }
+            }
+            product.unwrap_or(1.0)
+        });
+        // Weymouth-Yue: the cell indicator is frozen over all sweeps so the divergence
+        // terms sum to the (zero) full divergence.
         let indicator: Vec<f64> = self
             .fraction
             .iter()
             .map(|&f| if f >= WET_THRESHOLD { 1.0 } else { 0.0 })
             .collect();
-        let x_first = self.substeps.is_multiple_of(2);
-        for pass in 0..2 {
-            let along_x = (pass == 0) == x_first;
-            let mut change = vec![0.0; nx * nz];
-            if along_x {
-                let mut flux = vec![0.0; self.ux.len()];
-                flux.par_chunks_mut(nx + 1)
-                    .take(rows)
-                    .enumerate()
-                    .for_each(|(j, row)| {
-                        for (i, out) in row.iter_mut().enumerate() {
-                            let f = i + (nx + 1) * j;
-                            let u = self.ux[f];
-                            let v = u.abs() * h * dz;
-                            *out = match self.xface[f] {
-                                Face::Wall(_) => 0.0,
-                                Face::Inlet(_) => u * h * dz,
-                                Face::Outflow => {
-                                    if i == nx && u > 0.0 {
-                                        let d = nx - 1 + nx * j;
-                                        (self.fraction[d] * v)
-                                            .min(self.porosity[d] * self.fraction[d] * vol)
-                                    } else if i == 0 && u < 0.0 {
-                                        let d = nx * j;
-                                        -(self.fraction[d] * v)
-                                            .min(self.porosity[d] * self.fraction[d] * vol)
-                                    } else {
-                                        0.0
-                                    }
+        let forward = self.substeps.is_multiple_of(2);
+        for pass in 0..D {
+            let axis = if forward { pass } else { D - 1 - pass };
+            let na = g.cells[axis];
+            let shape = g.face_shape(axis);
+            let step = strides(shape)[axis];
+            let nf = self.active_faces(axis);
+            let mut change = vec![0.0; g.cell_count()];
+            let mut flux = vec![0.0; self.u[axis].len()];
+            let this = &*self;
+            let line = shape[0];
+            flux.par_chunks_mut(line)
+                .take(nf / line)
+                .enumerate()
+                .for_each(|(l, row)| {
+                    let mut idx = multi_index(shape, l * line);
+                    for (i, out) in row.iter_mut().enumerate() {
+                        idx[0] = i;
+                        let f = l * line + i;
+                        let u = this.u[axis][f];
+                        let v = u.abs() * h * area[axis];
+                        *out = match this.faces[axis][f] {
+                            Face::Wall(_) => 0.0,
+                            Face::Inlet(_) | Face::Inflow(_) => u * h * area[axis],
+                            Face::Outflow => {
+                                let (below, above) = this.face_cells(axis, idx);
+                                match (below, above) {
+                                    (Some(d), None) if u > 0.0 => (this.fraction[d] * v)
+                                        .min(this.porosity[d] * this.fraction[d] * vol),
+                                    (None, Some(d)) if u < 0.0 => -(this.fraction[d] * v)
+                                        .min(this.porosity[d] * this.fraction[d] * vol),
+                                    _ => 0.0,
                                 }
-                                Face::Interior => {
-                                    let (l, r) = (i - 1 + nx * j, i + nx * j);
-                                    if u > 0.0 {
-                                        self.donor_acceptor(l, r, v, true, vol)
-                                    } else if u < 0.0 {
-                                        -self.donor_acceptor(r, l, v, true, vol)
-                                    } else {
-                                        0.0
-                                    }
+                            }
+                            Face::Interior => match this.face_cells(axis, idx) {
+                                (Some(l), Some(r)) if u > 0.0 => {
+                                    this.donor_acceptor(l, r, v, axis, vol)
                                 }
-                            };
-                        }
-                    });
-                for j in 0..rows {
-                    for i in 0..=nx {
-                        let f = i + (nx + 1) * j;
-                        let q = flux[f];
-                        match self.xface[f] {
-                            Face::Inlet(_) => self.balance.inflow += q,
-                            Face::Outflow => self.balance.outflow += if i == nx { q } else { -q },
-                            _ => {}
-                        }
-                        if i > 0 {
-                            change[i - 1 + nx * j] -= q;
-                        }
-                        if i < nx {
-                            change[i + nx * j] += q;
-                        }
+                                (Some(l), Some(r)) if u < 0.0 => {
+                                    -this.donor_acceptor(r, l, v, axis, vol)
+                                }
+                                _ => 0.0,
+                            },
+                        };
                     }
-                }
-                for j in 0..rows {
-                    for i in 0..nx {
-                        let k = i + nx * j;
-                        let div = (self.ux[k + j + 1] - self.ux[k + j]) * h * dz;
-                        change[k] += indicator[k] * div;
+                });
+            for f in 0..nf {
+                let idx = multi_index(shape, f);
+                let q = flux[f];
+                let upper_side = idx[axis] == na;
+                match self.faces[axis][f] {
+                    Face::Inlet(_) | Face::Inflow(_) => {
+                        self.balance.inflow += if upper_side { -q } else { q }
                     }
+                    Face::Outflow => self.balance.outflow += if upper_side { q } else { -q },
+                    _ => {}
                 }
-            } else {
-                let mut flux = vec![0.0; self.uz.len()];
-                flux.par_chunks_mut(nx)
-                    .take(rows + 1)
-                    .enumerate()
-                    .for_each(|(j, row)| {
-                        for (i, out) in row.iter_mut().enumerate() {
-                            let f = i + nx * j;
-                            let u = self.uz[f];
-                            let v = u.abs() * h * dx;
-                            *out = match self.zface[f] {
-                                Face::Wall(_) => 0.0,
-                                Face::Inlet(_) => u * h * dx,
-                                Face::Outflow => {
-                                    if j == nz && u > 0.0 {
-                                        let d = i + nx * (nz - 1);
-                                        (self.fraction[d] * v)
-                                            .min(self.porosity[d] * self.fraction[d] * vol)
-                                    } else if j == 0 && u < 0.0 {
-                                        let d = i;
-                                        -(self.fraction[d] * v)
-                                            .min(self.porosity[d] * self.fraction[d] * vol)
-                                    } else {
-                                        0.0
-                                    }
-                                }
-                                Face::Interior => {
-                                    let (b, a) = (i + nx * (j - 1), i + nx * j);
-                                    if u > 0.0 {
-                                        self.donor_acceptor(b, a, v, false, vol)
-                                    } else if u < 0.0 {
-                                        -self.donor_acceptor(a, b, v, false, vol)
-                                    } else {
-                                        0.0
-                                    }
-                                }
-                            };
-                        }
-                    });
-                for j in 0..=rows {
-                    for i in 0..nx {
-                        let f = i + nx * j;
-                        let q = flux[f];
-                        match self.zface[f] {
-                            Face::Inlet(_) => self.balance.inflow += q,
-                            Face::Outflow => self.balance.outflow += if j == nz { q } else { -q },
-                            _ => {}
-                        }
-                        if j > 0 {
-                            change[i + nx * (j - 1)] -= q;
-                        }
-                        if j < nz {
-                            change[i + nx * j] += q;
-                        }
-                    }
+                let (below, above) = self.face_cells(axis, idx);
+                if let Some(c) = below {
+                    change[c] -= q;
                 }
-                for k in 0..ncell {
-                    let div = (self.uz[k + nx] - self.uz[k]) * h * dx;
-                    change[k] += indicator[k] * div;
+                if let Some(c) = above {
+                    change[c] += q;
                 }
+            }
+            // The divergence terms over the active cells (one layer more along z).
+            let divergence_cells = if axis == D - 1 { ncell } else { layer * rows };
+            for k in 0..divergence_cells {
+                let lo = g.face_index(axis, g.cell_multi_index(k));
+                let div = (self.u[axis][lo + step] - self.u[axis][lo]) * h * area[axis];
+                change[k] += indicator[k] * div;
             }
             for k in 0..ncell {
                 if self.solid[k] {
@@ -247,12 +234,12 @@ mod tests {
         }
         for j in 0..nz {
             for i in 0..=nx {
-                s.ux[i + (nx + 1) * j] = (psi[node(i, j + 1)] - psi[node(i, j)]) / dz;
+                s.u[0][i + (nx + 1) * j] = (psi[node(i, j + 1)] - psi[node(i, j)]) / dz;
             }
         }
         for j in 0..=nz {
             for i in 0..nx {
-                s.uz[i + nx * j] = -(psi[node(i + 1, j)] - psi[node(i, j)]) / dx;
+                s.u[1][i + nx * j] = -(psi[node(i + 1, j)] - psi[node(i, j)]) / dx;
             }
         }
     }
@@ -329,7 +316,7 @@ mod tests {
             s.fraction[5 + nx * j] = 1.0;
         }
         for j in 0..=nz {
-            s.uz[5 + nx * j] = 0.01;
+            s.u[1][5 + nx * j] = 0.01;
         }
         s.restart_balance();
         let stored0 = s.stored_volume();
