@@ -1,7 +1,7 @@
 //! What the solver reports: the divergence check of a step, cell-centred velocity and drag,
 //! bottom pressure heads at the sensors, the largest pore speed.
 
-use super::{multi_index, strides, FluidError, FluidSolver, WET_THRESHOLD};
+use super::{step_index, FluidError, FluidSolver, WET_THRESHOLD};
 
 /// What a diverging face velocity is called in an error, per axis.
 fn face_quantity(axis: usize, dimensions: usize) -> &'static str {
@@ -32,22 +32,22 @@ impl<const D: usize> FluidSolver<D> {
         };
         for a in 0..D {
             let shape = g.face_shape(a);
+            let mut idx = [0; D];
             for f in 0..self.active_faces(a) {
                 let u = self.u[a][f];
-                let idx = multi_index(shape, f);
                 let n_f = self.face_porosity(a, idx);
                 if !u.is_finite() || (u / n_f).abs() > vmax {
                     return fail(idx, face_quantity(a, D), u / n_f);
                 }
+                step_index(&mut idx, &shape);
             }
         }
         for k in 0..self.layer() * self.active_rows {
-            let idx = g.cell_multi_index(k);
             if !self.pressure[k].is_finite() {
-                return fail(idx, "pressure [Pa]", self.pressure[k]);
+                return fail(g.cell_multi_index(k), "pressure [Pa]", self.pressure[k]);
             }
             if !self.fraction[k].is_finite() {
-                return fail(idx, "wet fraction", self.fraction[k]);
+                return fail(g.cell_multi_index(k), "wet fraction", self.fraction[k]);
             }
         }
         Ok(())
@@ -59,13 +59,14 @@ impl<const D: usize> FluidSolver<D> {
         let g = &self.cfg.grid;
         let ncell = g.cell_count();
         let mut out = vec![0.0; D * ncell];
+        let mut idx = [0; D];
         for k in 0..ncell {
-            let idx = g.cell_multi_index(k);
             for a in 0..D {
-                let lo = g.face_index(a, idx);
-                let hi = lo + strides(g.face_shape(a))[a];
+                let lo = self.face_at(a, idx);
+                let hi = lo + self.face_strides[a][a];
                 out[D * k + a] = 0.5 * (self.u[a][lo] + self.u[a][hi]);
             }
+            step_index(&mut idx, &g.cells);
         }
         out
     }
@@ -134,8 +135,10 @@ impl<const D: usize> FluidSolver<D> {
         let mut m: f64 = 0.0;
         for a in 0..D {
             let shape = g.face_shape(a);
-            for (f, &u) in self.u[a].iter().enumerate() {
-                m = m.max((u / self.face_porosity(a, multi_index(shape, f))).abs());
+            let mut idx = [0; D];
+            for &u in &self.u[a] {
+                m = m.max((u / self.face_porosity(a, idx)).abs());
+                step_index(&mut idx, &shape);
             }
         }
         m

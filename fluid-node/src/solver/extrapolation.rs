@@ -1,7 +1,7 @@
 //! Step 4 of a sub-step: the velocity extrapolated from the faces of wet cells into the
 //! air, a few face layers deep, so that the VOF fluxes near the surface have a velocity.
 
-use super::{multi_index, strides, Face, FluidSolver, EXTRAPOLATION_LAYERS};
+use super::{multi_index, step_index, strides, Face, FluidSolver, EXTRAPOLATION_LAYERS};
 
 impl<const D: usize> FluidSolver<D> {
     /// Fill the faces that touch no wet cell with the average of their known neighbours,
@@ -24,9 +24,11 @@ impl<const D: usize> FluidSolver<D> {
         let nf: [usize; D] = std::array::from_fn(|a| self.active_faces(a));
         // Known: fixed faces and faces next to a wet cell.
         let mut known: [Vec<bool>; D] = std::array::from_fn(|a| {
+            let mut next = [0; D];
             (0..nf[a])
                 .map(|f| {
-                    let idx = multi_index(shapes[a], f);
+                    let idx = next;
+                    step_index(&mut next, &shapes[a]);
                     let (l, r) = self.face_cells(a, idx);
                     self.faces[a][f].is_fixed()
                         || l.is_some_and(|q| wet[q])
@@ -39,8 +41,8 @@ impl<const D: usize> FluidSolver<D> {
         let mut band: Vec<bool> = (0..ncell).map(|k| self.fraction[k] > 0.0).collect();
         for _ in 0..2 {
             let prev = band.clone();
+            let mut idx = [0; D];
             for k in 0..ncell {
-                let idx = multi_index(active_cells, k);
                 let mut near = prev[k];
                 for a in 0..D {
                     near = near
@@ -48,12 +50,15 @@ impl<const D: usize> FluidSolver<D> {
                         || (idx[a] + 1 < active_cells[a] && prev[k + cs[a]]);
                 }
                 band[k] = near;
+                step_index(&mut idx, &active_cells);
             }
         }
         let candidates: [Vec<usize>; D] = std::array::from_fn(|a| {
+            let mut next = [0; D];
             (0..nf[a])
                 .filter(|&f| {
-                    let idx = multi_index(shapes[a], f);
+                    let idx = next;
+                    step_index(&mut next, &shapes[a]);
                     let lower = idx[a] > 0 && {
                         let mut c = idx;
                         c[a] -= 1;

@@ -88,6 +88,19 @@ fn multi_index<const D: usize>(shape: [usize; D], mut k: usize) -> [usize; D] {
     idx
 }
 
+/// The next multi-index of an array of shape `shape` in storage order (axis 0 fastest):
+/// loops over an array carry the index along instead of dividing for it.
+#[inline]
+fn step_index<const D: usize>(idx: &mut [usize; D], shape: &[usize; D]) {
+    for a in 0..D {
+        idx[a] += 1;
+        if idx[a] < shape[a] {
+            return;
+        }
+        idx[a] = 0;
+    }
+}
+
 /// Strides of an array of shape `shape` (axis 0 fastest).
 #[inline]
 fn strides<const D: usize>(shape: [usize; D]) -> [usize; D] {
@@ -104,6 +117,8 @@ pub struct FluidSolver<const D: usize = 2> {
     solid: Vec<bool>,
     /// The kind of every face, per axis.
     faces: [Vec<Face>; D],
+    /// Strides of the face arrays: `face_strides[a][b]` along axis b in the faces of axis a.
+    face_strides: [[usize; D]; D],
     /// Porosity per cell \[1\].
     pub porosity: Vec<f64>,
     /// Volume fraction of the pore space filled with water, per cell \[1\].
@@ -222,6 +237,7 @@ impl<const D: usize> FluidSolver<D> {
             rhs: Vec::new(),
             guess: Vec::new(),
             pressure_solver: PressureSolver::new(cfg.numerics.pressure_solver, g.cells),
+            face_strides: std::array::from_fn(|a| strides(g.face_shape(a))),
             solid,
             faces,
             cfg,
@@ -313,6 +329,18 @@ impl<const D: usize> FluidSolver<D> {
         self.face_layer(axis) * layers
     }
 
+    /// Index of the face normal to `axis` at multi-index `idx` (the lower face of cell
+    /// `idx`), from the cached strides.
+    #[inline]
+    fn face_at(&self, axis: usize, idx: [usize; D]) -> usize {
+        let s = &self.face_strides[axis];
+        let mut f = idx[0] * s[0];
+        for b in 1..D {
+            f += idx[b] * s[b];
+        }
+        f
+    }
+
     /// The cells below (lower along `axis`) and above a face, where they exist.
     #[inline]
     fn face_cells(&self, axis: usize, idx: [usize; D]) -> (Option<usize>, Option<usize>) {
@@ -357,12 +385,14 @@ impl<const D: usize> FluidSolver<D> {
         for a in 0..D {
             let shape = g.face_shape(a);
             let ua = &self.u[a];
+            let mut idx = [0; D];
             for f in 0..self.active_faces(a) {
                 let u = ua[f];
                 if u != 0.0 {
-                    let n_f = self.face_porosity(a, multi_index(shape, f));
+                    let n_f = self.face_porosity(a, idx);
                     rate = rate.max(u.abs() / (n_f * g.spacing[a]));
                 }
+                step_index(&mut idx, &shape);
             }
         }
         let mut h = g.spacing[0];

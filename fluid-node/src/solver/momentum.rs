@@ -1,7 +1,7 @@
 //! Steps 1 and 2 of a sub-step: the explicit momentum predictor (advection with the pore
 //! velocity u/n, viscous diffusion, gravity n g) and the point-implicit resistance.
 
-use super::{multi_index, strides, Face, FluidSolver, SideCondition, WallKind};
+use super::{multi_index, Face, FluidSolver, SideCondition, WallKind};
 use rayon::prelude::*;
 
 /// Upwind derivative of u along one direction with a minmod-limited linear reconstruction
@@ -140,8 +140,7 @@ impl<const D: usize> FluidSolver<D> {
         let g = &self.cfg.grid;
         let ph = &self.cfg.physics;
         let nu = ph.viscosity / ph.density;
-        let shape = g.face_shape(axis);
-        let stride = strides(shape);
+        let stride = self.face_strides[axis];
         let na = g.cells[axis];
         let u = ua[k];
         let n_f = self.face_porosity(axis, idx);
@@ -202,14 +201,14 @@ impl<const D: usize> FluidSolver<D> {
                 };
                 stencil[b] = [below2, below, u, above, above2];
                 // Transverse velocity: the four (2D) b-faces of the cells beside this face.
-                let step_b = strides(g.face_shape(b))[b];
+                let step_b = self.face_strides[b][b];
                 let mut w = 0.0;
                 let mut cnt = 0.0;
                 for c in [idx[axis].wrapping_sub(1), idx[axis]] {
                     if c < na {
                         let mut cell = idx;
                         cell[axis] = c;
-                        let lo = g.face_index(b, cell);
+                        let lo = self.face_at(b, cell);
                         w += self.u[b][lo] + self.u[b][lo + step_b];
                         cnt += 2.0;
                     }

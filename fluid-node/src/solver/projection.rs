@@ -2,7 +2,7 @@
 //! div(u*)` over the wet cells (ghost-fluid p = 0 at the free surface, p = 0 on outflow
 //! boundaries) and the velocity correction that makes the wet cells divergence-free.
 
-use super::{multi_index, strides, Face, FluidError, FluidSolver};
+use super::{step_index, strides, Face, FluidError, FluidSolver};
 use crate::pressure::PressureMethod;
 
 impl<const D: usize> FluidSolver<D> {
@@ -37,8 +37,8 @@ impl<const D: usize> FluidSolver<D> {
         // The slack: four layers of cells across each axis (4 (nx + nz) in 2D).
         let slack: usize = 4 * (0..D).map(|a| ncell / cells[a]).sum::<usize>();
         if escaped || self.wet_list.len() > 2 * wet_count + slack {
+            let mut idx = [0; D];
             for k in 0..ncell {
-                let idx = g.cell_multi_index(k);
                 let mut near = self.wet[k];
                 for a in 0..D {
                     near = near
@@ -46,6 +46,7 @@ impl<const D: usize> FluidSolver<D> {
                         || (idx[a] + 1 < cells[a] && self.wet[k + cs[a]]);
                 }
                 self.in_pattern[k] = near && !self.solid[k];
+                step_index(&mut idx, &cells);
             }
             self.wet_list.clear();
             for k in 0..ncell {
@@ -77,8 +78,8 @@ impl<const D: usize> FluidSolver<D> {
                     }
                 }
             } else {
-                let lo: [usize; D] = std::array::from_fn(|a| g.face_index(a, idx));
-                let step: [usize; D] = std::array::from_fn(|a| strides(g.face_shape(a))[a]);
+                let lo: [usize; D] = std::array::from_fn(|a| self.face_at(a, idx));
+                let step: [usize; D] = std::array::from_fn(|a| self.face_strides[a][a]);
                 let mut div = (self.u[0][lo[0] + step[0]] - self.u[0][lo[0]]) / g.spacing[0];
                 for a in 1..D {
                     div += (self.u[a][lo[a] + step[a]] - self.u[a][lo[a]]) / g.spacing[a];
@@ -180,8 +181,11 @@ impl<const D: usize> FluidSolver<D> {
         for a in 0..D {
             let shape = g.face_shape(a);
             let d = g.spacing[a];
+            let mut idx = [0; D];
             for f in 0..self.active_faces(a) {
-                let idx = multi_index(shape, f);
+                let face_idx = idx;
+                step_index(&mut idx, &shape);
+                let idx = face_idx;
                 let (l, r) = self.face_cells(a, idx);
                 let p = &self.pressure;
                 let wl = l.is_some_and(|q| self.wet[q]);

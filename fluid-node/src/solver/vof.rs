@@ -2,25 +2,29 @@
 //! split donor-acceptor fluxes, Weymouth-Yue divergence correction), conserving
 //! `sum n f V` to round-off; what clipping f into [0, 1] adds or removes is measured.
 
-use super::{multi_index, strides, Face, FluidSolver, WET_THRESHOLD};
+use super::{multi_index, step_index, Face, FluidSolver, WET_THRESHOLD};
 use rayon::prelude::*;
 
 impl<const D: usize> FluidSolver<D> {
     /// The axis the interface normal points most along in cell `idx`, from the Youngs
-    /// gradient of f (weights 1, 2, 1 across each transverse axis: 3 x 3 in 2D, 3 x 3 x 3
-    /// in 3D); ties go to the later axis (z).
+    /// gradient of f (weights 1, 2, 1 across each transverse axis); ties go to z.
     fn normal_axis(&self, idx: [usize; D]) -> usize {
         let g = &self.cfg.grid;
+        let cells = g.cells;
         let fc = self.fraction[g.cell_index(idx)];
-        // f at an offset, the cell's own beyond the box and in obstacles.
-        let f = |off: [isize; D]| -> f64 {
-            let mut c = [0usize; D];
-            for a in 0..D {
-                let v = idx[a] as isize + off[a];
-                if v < 0 || v >= g.cells[a] as isize {
-                    return fc;
-                }
-                c[a] = v as usize;
+        // f at an offset (x, z, y): in the section the cell's own beyond the box and in
+        // obstacles (the 2D rule); across the width the side walls mirror it.
+        let at = |ox: isize, oz: isize, oy: isize| -> f64 {
+            let x = idx[0] as isize + ox;
+            let z = idx[D - 1] as isize + oz;
+            if x < 0 || z < 0 || x >= cells[0] as isize || z >= cells[D - 1] as isize {
+                return fc;
+            }
+            let mut c = idx;
+            c[0] = x as usize;
+            c[D - 1] = z as usize;
+            if D == 3 {
+                c[1] = (idx[1] as isize + oy).clamp(0, cells[1] as isize - 1) as usize;
             }
             let k = g.cell_index(c);
             if self.solid[k] {
@@ -29,53 +33,54 @@ impl<const D: usize> FluidSolver<D> {
                 self.fraction[k]
             }
         };
-        let transverse = 3usize.pow(D as u32 - 1);
-        let mut best = 0;
-        let mut best_gradient = 0.0f64;
-        for a in 0..D {
-            // The offsets across a, the lowest transverse axis fastest, -1 first.
-            let offset = |t: usize, side: isize| -> ([isize; D], f64) {
-                let mut off = [0isize; D];
-                let mut weight = 1.0;
-                let mut rest = t;
-                for b in 0..D {
-                    if b == a {
-                        off[b] = side;
-                    } else {
-                        off[b] = (rest % 3) as isize - 1;
-                        rest /= 3;
-                        if off[b] == 0 {
-                            weight *= 2.0;
-                        }
-                    }
+        // Across the width the three values combine as (f_-1 + f_+1) + 2 f_0: exactly
+        // 4 f for a flow uniform in y, so an extruded 2D flow takes the 2D decisions.
+        let v = |ox: isize, oz: isize| -> f64 {
+            if D == 3 {
+                (at(ox, oz, -1) + at(ox, oz, 1)) + 2.0 * at(ox, oz, 0)
+            } else {
+                at(ox, oz, 0)
+            }
+        };
+        let gx = (v(1, -1) + 2.0 * v(1, 0) + v(1, 1) - v(-1, -1) - 2.0 * v(-1, 0) - v(-1, 1))
+            / g.spacing[0];
+        let gz = (v(-1, 1) + 2.0 * v(0, 1) + v(1, 1) - v(-1, -1) - 2.0 * v(0, -1) - v(1, -1))
+            / g.spacing[D - 1];
+        let mut best = (0, gx.abs());
+        if D == 3 {
+            let mut gy = 0.0;
+            for oz in -1..=1isize {
+                for ox in -1..=1isize {
+                    let w = if ox == 0 { 2.0 } else { 1.0 } * if oz == 0 { 2.0 } else { 1.0 };
+                    gy += w * (at(ox, oz, 1) - at(ox, oz, -1));
                 }
-                (off, weight)
-            };
-            let mut gradient = 0.0;
-            for t in 0..transverse {
-                let (off, w) = offset(t, 1);
-                gradient += w * f(off);
             }
-            for t in 0..transverse {
-                let (off, w) = offset(t, -1);
-                gradient -= w * f(off);
-            }
-            let gradient = (gradient / g.spacing[a]).abs();
-            if a == 0 || gradient >= best_gradient {
-                best = a;
-                best_gradient = gradient;
+            let gy = (gy / g.spacing[1]).abs();
+            if gy >= best.1 {
+                best = (1, gy);
             }
         }
-        best
+        if gz.abs() >= best.1 {
+            D - 1
+        } else {
+            best.0
+        }
     }
 
     /// Donor-acceptor water flux [m^3 per metre of width in 2D, m^3 in 3D] from donor d
     /// to acceptor a through a face carrying the volume `v` (|u| h A) in a sweep along
     /// `axis`.
     #[inline]
-    fn donor_acceptor(&self, d: usize, a: usize, v: f64, axis: usize, vol: f64) -> f64 {
+    fn donor_acceptor(
+        &self,
+        (d, donor): (usize, [usize; D]),
+        a: usize,
+        v: f64,
+        axis: usize,
+        vol: f64,
+    ) -> f64 {
         let (fd, fa) = (self.fraction[d], self.fraction[a]);
-        let normal_along_sweep = self.normal_axis(self.cfg.grid.cell_multi_index(d)) == axis;
+        let normal_along_sweep = self.normal_axis(donor) == axis;
         // Interface across the flux: take the acceptor's fraction, so the donor fills up
         // before passing water on (Hirt and Nichols 1981); otherwise the donor's.
         let f_ad = if normal_along_sweep { fa } else { fd };
@@ -119,7 +124,7 @@ impl<const D: usize> FluidSolver<D> {
             let axis = if forward { pass } else { D - 1 - pass };
             let na = g.cells[axis];
             let shape = g.face_shape(axis);
-            let step = strides(shape)[axis];
+            let step = self.face_strides[axis][axis];
             let nf = self.active_faces(axis);
             let mut change = vec![0.0; g.cell_count()];
             let mut flux = vec![0.0; self.u[axis].len()];
@@ -150,18 +155,22 @@ impl<const D: usize> FluidSolver<D> {
                             }
                             Face::Interior => match this.face_cells(axis, idx) {
                                 (Some(l), Some(r)) if u > 0.0 => {
-                                    this.donor_acceptor(l, r, v, axis, vol)
+                                    let mut below = idx;
+                                    below[axis] -= 1;
+                                    this.donor_acceptor((l, below), r, v, axis, vol)
                                 }
                                 (Some(l), Some(r)) if u < 0.0 => {
-                                    -this.donor_acceptor(r, l, v, axis, vol)
+                                    -this.donor_acceptor((r, idx), l, v, axis, vol)
                                 }
                                 _ => 0.0,
                             },
                         };
                     }
                 });
+            let mut next = [0; D];
             for f in 0..nf {
-                let idx = multi_index(shape, f);
+                let idx = next;
+                step_index(&mut next, &shape);
                 let q = flux[f];
                 let upper_side = idx[axis] == na;
                 match self.faces[axis][f] {
@@ -181,8 +190,10 @@ impl<const D: usize> FluidSolver<D> {
             }
             // The divergence terms over the active cells (one layer more along z).
             let divergence_cells = if axis == D - 1 { ncell } else { layer * rows };
+            let mut cell = [0; D];
             for k in 0..divergence_cells {
-                let lo = g.face_index(axis, g.cell_multi_index(k));
+                let lo = self.face_at(axis, cell);
+                step_index(&mut cell, &g.cells);
                 let div = (self.u[axis][lo + step] - self.u[axis][lo]) * h * area[axis];
                 change[k] += indicator[k] * div;
             }
