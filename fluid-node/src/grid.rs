@@ -1,6 +1,6 @@
 //! The uniform Cartesian grid: the one description of `schemas::grid`, shared with the
 //! mapper, written for any dimension `D` so that a 3D solver is an instantiation of the same
-//! indexing, not a rewrite. The solver uses `D = 2` today.
+//! indexing, not a rewrite. The solver uses it for `D = 2` and `D = 3`.
 //!
 //! Convention (docs/VARIABLES.md): cell `(i, j)` spans
 //! `[x_min + i dx, x_min + (i + 1) dx] x [z_min + j dz, z_min + (j + 1) dz]`, and the
