@@ -59,12 +59,9 @@ impl<const D: usize> FluidSolver<D> {
                 .filter(|&f| {
                     let idx = next;
                     step_index(&mut next, &shapes[a]);
-                    let lower = idx[a] > 0 && {
-                        let mut c = idx;
-                        c[a] -= 1;
-                        band[g.cell_index(c)]
-                    };
-                    let upper = idx[a] < active_cells[a] && band[g.cell_index(idx)];
+                    let (below, above) = self.face_cells(a, idx);
+                    let lower = below.is_some_and(|c| band[c]);
+                    let upper = idx[a] < active_cells[a] && above.is_some_and(|c| band[c]);
                     !known[a][f] && (lower || upper)
                 })
                 .collect()

@@ -119,6 +119,8 @@ pub struct FluidSolver<const D: usize = 2> {
     faces: [Vec<Face>; D],
     /// Strides of the face arrays: `face_strides[a][b]` along axis b in the faces of axis a.
     face_strides: [[usize; D]; D],
+    /// Strides of the cell arrays.
+    cell_strides: [usize; D],
     /// Porosity per cell \[1\].
     pub porosity: Vec<f64>,
     /// Volume fraction of the pore space filled with water, per cell \[1\].
@@ -238,6 +240,7 @@ impl<const D: usize> FluidSolver<D> {
             guess: Vec::new(),
             pressure_solver: PressureSolver::new(cfg.numerics.pressure_solver, g.cells),
             face_strides: std::array::from_fn(|a| strides(g.face_shape(a))),
+            cell_strides: strides(g.cells),
             solid,
             faces,
             cfg,
@@ -341,16 +344,25 @@ impl<const D: usize> FluidSolver<D> {
         f
     }
 
+    /// Index of the cell at multi-index `idx`, from the cached strides.
+    #[inline]
+    fn cell_at(&self, idx: [usize; D]) -> usize {
+        let s = &self.cell_strides;
+        let mut k = idx[0];
+        for a in 1..D {
+            k += idx[a] * s[a];
+        }
+        k
+    }
+
     /// The cells below (lower along `axis`) and above a face, where they exist.
     #[inline]
     fn face_cells(&self, axis: usize, idx: [usize; D]) -> (Option<usize>, Option<usize>) {
-        let g = &self.cfg.grid;
-        let lower = (idx[axis] > 0).then(|| {
-            let mut c = idx;
-            c[axis] -= 1;
-            g.cell_index(c)
-        });
-        let upper = (idx[axis] < g.cells[axis]).then(|| g.cell_index(idx));
+        // The cell the face's multi-index names (one past the box on the upper side), and
+        // the one below it along the axis.
+        let k = self.cell_at(idx);
+        let lower = (idx[axis] > 0).then(|| k - self.cell_strides[axis]);
+        let upper = (idx[axis] < self.cfg.grid.cells[axis]).then_some(k);
         (lower, upper)
     }
 

@@ -11,7 +11,7 @@ impl<const D: usize> FluidSolver<D> {
     fn normal_axis(&self, idx: [usize; D]) -> usize {
         let g = &self.cfg.grid;
         let cells = g.cells;
-        let fc = self.fraction[g.cell_index(idx)];
+        let fc = self.fraction[self.cell_at(idx)];
         // f at an offset (x, z, y): in the section the cell's own beyond the box and in
         // obstacles (the 2D rule); across the width the side walls mirror it.
         let at = |ox: isize, oz: isize, oy: isize| -> f64 {
@@ -26,7 +26,7 @@ impl<const D: usize> FluidSolver<D> {
             if D == 3 {
                 c[1] = (idx[1] as isize + oy).clamp(0, cells[1] as isize - 1) as usize;
             }
-            let k = g.cell_index(c);
+            let k = self.cell_at(c);
             if self.solid[k] {
                 fc
             } else {
