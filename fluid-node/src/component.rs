@@ -352,6 +352,18 @@ impl Model for FluidModel {
     }
 
     fn instantiate(&mut self, params: &Params) -> Result<(), ModelError> {
+        // The solver runs in 3D (`FluidSolver<3>`), but the shared grid parameter has no y
+        // yet: a 3D grid is refused for what it is, not as an unknown key.
+        if let Some(grid) = params.get("grid").and_then(|g| g.as_object()) {
+            if let Some(key) = ["y_min", "y_max", "ny"]
+                .into_iter()
+                .find(|k| grid.contains_key(*k))
+            {
+                return Err(ModelError::BadParameter(format!(
+                    "grid: `{key}` given, but the fluid component serves the 2D solver only (the shared grid parameter has no y yet); a 3D grid runs through the library's FluidSolver<3>"
+                )));
+            }
+        }
         let p: FluidParams = params_into(params)?;
         let cfg = p.config()?;
         let mut solver =

@@ -131,6 +131,18 @@ fn bad_parameters_name_the_key() {
         .call(Call::Instantiate { params: p })
         .expect_err("negative d50");
     assert!(e.to_string().contains("d50"), "{e}");
+    // A 3D grid is refused as such (the component serves the 2D solver).
+    let mut p = params();
+    p["grid"]["y_min"] = serde_json::json!(0.0);
+    p["grid"]["y_max"] = serde_json::json!(2.46);
+    p["grid"]["ny"] = serde_json::json!(8);
+    let e = c
+        .call(Call::Instantiate { params: p })
+        .expect_err("a 3D grid");
+    assert!(
+        e.to_string().contains("`y_min`") && e.to_string().contains("2D solver only"),
+        "{e}"
+    );
 }
 
 #[test]
