@@ -459,3 +459,91 @@ fn the_3d_fields_are_written_as_a_vtk_volume() {
         "{vectors:?}"
     );
 }
+
+/// A water column collapsing in a closed box onto a porous block, everything symmetric
+/// about the box's mid-width: the state after `t_end` on a pool of `threads` threads.
+fn collapsing_column(threads: usize, t_end: f64) -> FluidSolver<3> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("pool");
+    pool.install(|| {
+        let g = grid3([0.0, 0.0, 0.0], [0.6, 0.3, 0.3], [24, 12, 12]);
+        let mut s = solver3(
+            g,
+            Physics::default(),
+            boxed(SideCondition::Outflow, None),
+            &[[0.0, 0.0]],
+            vec![],
+            PressureMethod::Multigrid,
+        );
+        porous_box(&mut s, [0.3, 0.075, 0.0], [0.45, 0.225, 0.1], 0.41);
+        // The column: x < 0.2 m, the middle half of the width, 0.2 m high.
+        let mut f = s.fraction.clone();
+        for (k, v) in f.iter_mut().enumerate() {
+            let c = g.cell_centre(g.cell_multi_index(k));
+            if c[0] < 0.2 && c[1] > 0.075 && c[1] < 0.225 && c[2] < 0.2 {
+                *v = 1.0;
+            }
+        }
+        s.fraction = f;
+        s.restart_balance();
+        s.advance(0.0, t_end).expect("collapse");
+        s
+    })
+}
+
+#[test]
+fn a_3d_flow_is_mirror_symmetric_across_y_and_the_same_on_one_and_two_threads() {
+    // A genuinely 3D flow (the column spreads across y as well as along x, into and
+    // around a block): the y code paths must treat both directions alike, and the
+    // parallel loops must not change a bit.
+    let s = collapsing_column(2, 0.3);
+    let one = collapsing_column(1, 0.3);
+    assert!(
+        s.fraction == one.fraction && s.pressure == one.pressure && s.u == one.u,
+        "the result depends on the thread count"
+    );
+    let g = *s.grid();
+    let [nx, ny, nz] = g.cells;
+    let (mut worst_f, mut worst_p, mut spread) = (0.0f64, 0.0f64, 0.0f64);
+    for l in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                let k = g.cell_index([i, j, l]);
+                let m = g.cell_index([i, ny - 1 - j, l]);
+                worst_f = worst_f.max((s.fraction[k] - s.fraction[m]).abs());
+                worst_p = worst_p.max((s.pressure[k] - s.pressure[m]).abs());
+                if j == 0 && s.fraction[k] > 0.0 {
+                    spread = spread.max(g.cell_centre([i, j, l])[0]);
+                }
+            }
+        }
+    }
+    // The flow reached the side walls (the water spread across y, not only along x).
+    let wall_water: f64 = (0..nx * nz)
+        .map(|c| s.fraction[g.cell_index([c % nx, 0, c / nx])])
+        .sum();
+    println!(
+        "3D collapse, {} sub-steps: mirror differences f {worst_f:.1e}, p {worst_p:.1e} Pa; water at the y wall {wall_water:.3} cells, out to x = {spread:.3} m; clipping {:.1e} m3",
+        s.substeps,
+        s.balance.clipping
+    );
+    assert!(
+        wall_water > 1.0,
+        "a vacuous test: no water reached the side wall"
+    );
+    // Round-off of sums taken in mirrored order (measured 6e-16 in f, 6e-13 Pa in p of
+    // some 2e3 Pa): 1e-13 and 1e-9 Pa; a y stencil off by a face or a sign breaks the
+    // mirror by 1e-2 or more.
+    assert!(worst_f < 1e-13, "f not symmetric across y: {worst_f}");
+    assert!(worst_p < 1e-9, "p not symmetric across y: {worst_p} Pa");
+    // The fluxes conserve the water; only the clipping changes it (booked).
+    let b = s.balance;
+    let closure = b.inflow - b.outflow + b.clipping - (s.stored_volume() - b.stored_initial);
+    assert!(
+        closure.abs() < 1e-14 * b.stored_initial,
+        "closure {closure:e} m3 of {} m3",
+        b.stored_initial
+    );
+}
