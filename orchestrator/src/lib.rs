@@ -4,6 +4,7 @@
 pub mod access;
 pub mod case;
 pub mod checkpoint;
+pub mod csv_text;
 pub mod export;
 pub mod failure_map;
 pub mod fonts;

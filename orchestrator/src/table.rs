@@ -425,20 +425,13 @@ pub fn render_markdown(t: &Table) -> String {
 
 /// RFC 4180: a field with a comma, quote or line break is quoted, quotes doubled.
 pub fn render_csv(t: &Table) -> String {
-    let field = |s: &str| {
-        if s.contains([',', '"', '\n', '\r']) {
-            format!("\"{}\"", s.replace('"', "\"\""))
-        } else {
-            s.to_string()
-        }
-    };
     let mut out = String::new();
-    let header: Vec<String> = t.columns.iter().map(|c| field(&c.csv)).collect();
-    out.push_str(&header.join(","));
+    let header: Vec<&str> = t.columns.iter().map(|c| c.csv.as_str()).collect();
+    out.push_str(&crate::csv_text::record(&header));
     out.push('\n');
     for r in &t.rows {
-        let cells: Vec<String> = r.iter().map(|c| field(&c.csv)).collect();
-        out.push_str(&cells.join(","));
+        let cells: Vec<&str> = r.iter().map(|c| c.csv.as_str()).collect();
+        out.push_str(&crate::csv_text::record(&cells));
         out.push('\n');
     }
     out

@@ -7,7 +7,7 @@ pub fn csv_header(report: &Report) -> String {
     let mut header = vec!["time_s".to_string()];
     header.extend(report.sensor_names.iter().map(|n| format!("head_{n}_m")));
     header.extend(SERIES_QUANTITIES.map(String::from));
-    header.join(",")
+    crate::csv_text::record(&header)
 }
 
 pub fn csv_line(report: &Report, r: &Row) -> String {
@@ -31,5 +31,5 @@ pub fn csv_line(report: &Report, r: &Row) -> String {
     ] {
         cells.push(fmt(v));
     }
-    cells.join(",")
+    crate::csv_text::record(&cells)
 }
