@@ -21,19 +21,28 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "tools"))
 from validation import commit, machine  # noqa: E402
 
+# Built once before the benchmarks, with the workspace's features (a `cargo run -p X` of one
+# package would resolve features differently and build zenoh again).
+BUILD = "cargo build --release --workspace --bins --examples"
+
 # (name, what it measures, command)
 BENCHES = [
     ("solid_step", "the solid's step at rest and failing (Case A, Case B bodies)",
-     "cargo run --release -p solid-node --example bench_step -- 30"),
+     "target/release/examples/bench_step 30"),
     ("fluid_a1", "the fluid's speed on A1: cell-updates per second, the split of its time",
-     "cargo run --release -p fluid-node --example bench_a1"),
+     "target/release/examples/bench_a1"),
     ("fluid_dambreak", "interFoam's damBreak tutorial run by the fluid (speed per cell-step)",
-     "cargo run --release -p fluid-node --example bench_dambreak"),
+     "target/release/examples/bench_dambreak"),
+    ("pressure", "the pressure solvers, Cholesky and multigrid, in 2D and 3D",
+     "target/release/examples/bench_pressure"),
     ("mapper_transfer", "the mapper's transfers at the A2 sizes and at 100,000 cells",
-     "cargo bench -p mapper-node --bench transfer"),
+     "cargo bench --workspace --bench transfer"),
+    ("mapper_transfer3d", "the mapper's 3D porosity and load transfers at A1 size (4 cm cells)",
+     "target/release/examples/transfer3d"),
+    ("cbor", "the crate's CBOR reader against ciborium alone, on a coupled run's messages",
+     "target/release/examples/bench_cbor"),
     ("bus", "the bus: small-call round trip, 8 MB set/get, loopback TCP, MCAP writing",
-     "cargo build --release -p tests --bin ode-component && "
-     "cargo run --release -p tests --example bench_bus"),
+     "target/release/examples/bench_bus"),
     ("a2_1_end_to_end", "the default run end to end, and where its time went",
      "target/release/orchestrator run cases/a2_1.toml --out runs/benchmarks/a2_1 --quiet; "
      "target/release/orchestrator inspect runs/benchmarks/a2_1/run.mcap"),
@@ -42,6 +51,9 @@ BENCHES = [
 
 def run(root, only, dry_run):
     root.mkdir(parents=True, exist_ok=True)
+    print(f"benchmarks: {BUILD}", file=sys.stderr)
+    if not dry_run and subprocess.run(BUILD, shell=True, cwd=REPO).returncode != 0:
+        sys.exit("benchmarks: the build failed")
     for name, _, cmd in BENCHES:
         if only and name not in only:
             continue
