@@ -19,44 +19,70 @@ use crate::mesh::SolidMesh;
 /// fixed on the flume bottom may carry round-off).
 pub const OUTSIDE_TOLERANCE: f64 = 1e-9;
 
-/// The four cells and weights of every node.
-#[derive(Debug, Clone, Default)]
-pub struct NodeWeights {
+/// The cells and weights of every node's stencil: N = 4 (bilinear, 2D) or 8 (trilinear,
+/// 3D, [`crate::interp3`]); one table and one interpolation for both.
+#[derive(Debug, Clone)]
+pub struct Stencils<const N: usize> {
     /// Cells of the grid the stencils were built on.
     grid_cells: usize,
-    cells: Vec<[u32; 4]>,
-    weights: Vec<[f64; 4]>,
+    cells: Vec<[u32; N]>,
+    weights: Vec<[f64; N]>,
     /// Nodes outside the grid (they receive 0).
     pub outside_nodes: usize,
-    /// Nodes whose four cells are all in obstacles (they receive 0).
+    /// Nodes whose cells are all in obstacles (they receive 0).
     pub blocked_nodes: usize,
 }
 
-impl NodeWeights {
-    /// Weights of each node of the mesh; `blocked[c]` marks cells left out (obstacles).
-    pub fn build(grid: &Grid, mesh: &SolidMesh, blocked: &[bool]) -> Self {
-        let mut w = NodeWeights::default();
-        w.rebuild(grid, mesh, blocked);
-        w
+impl<const N: usize> Default for Stencils<N> {
+    fn default() -> Self {
+        Stencils {
+            grid_cells: 0,
+            cells: Vec::new(),
+            weights: Vec::new(),
+            outside_nodes: 0,
+            blocked_nodes: 0,
+        }
     }
+}
 
-    /// [`NodeWeights::build`] into the buffers of a previous build.
-    pub fn rebuild(&mut self, grid: &Grid, mesh: &SolidMesh, blocked: &[bool]) {
-        self.grid_cells = grid.cell_count();
+/// Where a node falls.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Placed<const N: usize> {
+    /// The cells around the node (axis 0 fastest: bit a of the corner index is axis a's upper
+    /// cell) and their weights, which sum to 1.
+    Inside([u32; N], [f64; N]),
+    Outside,
+    Blocked,
+}
+
+/// The four cells and weights of every node of a triangle mesh.
+pub type NodeWeights = Stencils<4>;
+/// Where a node falls on a 2D grid: the four cells (i0 j0, i1 j0, i0 j1, i1 j1).
+pub type Placement = Placed<4>;
+
+impl<const N: usize> Stencils<N> {
+    /// The stencils of `nodes` nodes on a grid of `grid_cells` cells, `place(k)` node k's.
+    pub(crate) fn fill(
+        &mut self,
+        grid_cells: usize,
+        nodes: usize,
+        place: impl Fn(usize) -> Placed<N>,
+    ) {
+        self.grid_cells = grid_cells;
         self.cells.clear();
         self.weights.clear();
         self.outside_nodes = 0;
         self.blocked_nodes = 0;
-        for k in 0..mesh.node_count() {
-            let (cells, weights) = match node_weights(grid, mesh.node(k), blocked) {
-                Placement::Inside(c, wt) => (c, wt),
-                Placement::Outside => {
+        for k in 0..nodes {
+            let (cells, weights) = match place(k) {
+                Placed::Inside(c, wt) => (c, wt),
+                Placed::Outside => {
                     self.outside_nodes += 1;
-                    ([0; 4], [0.0; 4])
+                    ([0; N], [0.0; N])
                 }
-                Placement::Blocked => {
+                Placed::Blocked => {
                     self.blocked_nodes += 1;
-                    ([0; 4], [0.0; 4])
+                    ([0; N], [0.0; N])
                 }
             };
             self.cells.push(cells);
@@ -91,13 +117,20 @@ impl NodeWeights {
     }
 }
 
-/// Where a node falls.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Placement {
-    /// The four cells (i0 j0, i1 j0, i0 j1, i1 j1) and their weights (which sum to 1).
-    Inside([u32; 4], [f64; 4]),
-    Outside,
-    Blocked,
+impl Stencils<4> {
+    /// Weights of each node of the mesh; `blocked[c]` marks cells left out (obstacles).
+    pub fn build(grid: &Grid, mesh: &SolidMesh, blocked: &[bool]) -> Self {
+        let mut w = NodeWeights::default();
+        w.rebuild(grid, mesh, blocked);
+        w
+    }
+
+    /// [`NodeWeights::build`] into the buffers of a previous build.
+    pub fn rebuild(&mut self, grid: &Grid, mesh: &SolidMesh, blocked: &[bool]) {
+        self.fill(grid.cell_count(), mesh.node_count(), |k| {
+            node_weights(grid, mesh.node(k), blocked)
+        });
+    }
 }
 
 /// Lower cell-centre index and the local coordinate along one axis: `s` is the position in

@@ -8,34 +8,17 @@
 // iterators would hide that.
 #![allow(clippy::needless_range_loop)]
 
-use crate::error::MapError;
-use crate::interp::{axis, OUTSIDE_TOLERANCE};
+use crate::interp::{axis, Placed, Stencils, OUTSIDE_TOLERANCE};
 use crate::tet_mesh::TetMesh;
 use schemas::grid::Grid3;
 
-/// The eight cells and weights of every node.
-#[derive(Debug, Clone, Default)]
-pub struct NodeWeights3 {
-    grid_cells: usize,
-    cells: Vec<[u32; 8]>,
-    weights: Vec<[f64; 8]>,
-    /// Nodes outside the grid (they receive 0).
-    pub outside_nodes: usize,
-    /// Nodes whose eight cells are all in obstacles (they receive 0).
-    pub blocked_nodes: usize,
-}
+/// The eight cells and weights of every node of a tetrahedral mesh.
+pub type NodeWeights3 = Stencils<8>;
+/// Where a node falls on a 3D grid: the eight cells (bit 0 of the corner index is x, bit 1 y,
+/// bit 2 z).
+pub type Placement3 = Placed<8>;
 
-/// Where a node falls.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Placement3 {
-    /// The eight cells (axis 0 fastest: bit 0 of the corner index is x, bit 1 y, bit 2 z)
-    /// and their weights, which sum to 1.
-    Inside([u32; 8], [f64; 8]),
-    Outside,
-    Blocked,
-}
-
-impl NodeWeights3 {
+impl Stencils<8> {
     /// Weights of each node of the mesh; `blocked[c]` marks cells left out (obstacles).
     pub fn build(grid: &Grid3, mesh: &TetMesh, blocked: &[bool]) -> Self {
         let mut w = NodeWeights3::default();
@@ -45,52 +28,9 @@ impl NodeWeights3 {
 
     /// [`NodeWeights3::build`] into the buffers of a previous build.
     pub fn rebuild(&mut self, grid: &Grid3, mesh: &TetMesh, blocked: &[bool]) {
-        self.grid_cells = grid.cell_count();
-        self.cells.clear();
-        self.weights.clear();
-        self.outside_nodes = 0;
-        self.blocked_nodes = 0;
-        for k in 0..mesh.node_count() {
-            let (cells, weights) = match node_weights3(grid, mesh.node(k), blocked) {
-                Placement3::Inside(c, w) => (c, w),
-                Placement3::Outside => {
-                    self.outside_nodes += 1;
-                    ([0; 8], [0.0; 8])
-                }
-                Placement3::Blocked => {
-                    self.blocked_nodes += 1;
-                    ([0; 8], [0.0; 8])
-                }
-            };
-            self.cells.push(cells);
-            self.weights.push(weights);
-        }
-    }
-
-    pub fn nodes(&self) -> usize {
-        self.cells.len()
-    }
-
-    /// Interpolate a cell field with `components` values per cell at every node.
-    pub fn interpolate(&self, field: &[f64], components: usize) -> Result<Vec<f64>, MapError> {
-        if components == 0 || field.len() != self.grid_cells * components {
-            return Err(MapError::BadField(format!(
-                "a cell field of {} values on a grid of {} cells x {components} components",
-                field.len(),
-                self.grid_cells
-            )));
-        }
-        let mut out = vec![0.0; self.cells.len() * components];
-        for (k, (cells, weights)) in self.cells.iter().zip(&self.weights).enumerate() {
-            for m in 0..components {
-                out[k * components + m] = cells
-                    .iter()
-                    .zip(weights)
-                    .map(|(&c, &w)| w * field[c as usize * components + m])
-                    .sum();
-            }
-        }
-        Ok(out)
+        self.fill(grid.cell_count(), mesh.node_count(), |k| {
+            node_weights3(grid, mesh.node(k), blocked)
+        });
     }
 }
 
