@@ -1,7 +1,7 @@
 //! Step 4 of a sub-step: the velocity extrapolated from the faces of wet cells into the
 //! air, a few face layers deep, so that the VOF fluxes near the surface have a velocity.
 
-use super::{multi_index, step_index, strides, Face, FluidSolver, EXTRAPOLATION_LAYERS};
+use super::{lines, multi_index, strides, Face, FluidSolver, EXTRAPOLATION_LAYERS};
 
 impl<const D: usize> FluidSolver<D> {
     /// Fill the faces that touch no wet cell with the average of their known neighbours,
@@ -24,63 +24,85 @@ impl<const D: usize> FluidSolver<D> {
         let nf: [usize; D] = std::array::from_fn(|a| self.active_faces(a));
         // Known: fixed faces and faces next to a wet cell.
         let mut known: [Vec<bool>; D] = std::array::from_fn(|a| {
-            let mut next = [0; D];
-            (0..nf[a])
-                .map(|f| {
-                    let idx = next;
-                    step_index(&mut next, &shapes[a]);
-                    let (l, r) = self.face_cells(a, idx);
-                    self.faces[a][f].is_fixed()
-                        || l.is_some_and(|q| wet[q])
-                        || r.is_some_and(|q| wet[q])
-                })
-                .collect()
+            // The axis's face kinds borrowed once, each line along x walked with a counter.
+            // The cells beside a face follow from the line's first cell (k0 + i, and one
+            // stride down along the axis), not from the multi-index per face.
+            let fa = &self.faces[a][..nf[a]];
+            let (sa, na) = (cs[a], g.cells[a]);
+            let mut out = Vec::with_capacity(nf[a]);
+            for (start, mut idx) in lines(shapes[a], nf[a]) {
+                let k0 = self.cell_at(idx);
+                for (i, face) in fa[start..start + shapes[a][0]].iter().enumerate() {
+                    idx[0] = i;
+                    let k = k0 + i;
+                    out.push(
+                        face.is_fixed() || (idx[a] > 0 && wet[k - sa]) || (idx[a] < na && wet[k]),
+                    );
+                }
+            }
+            out
         });
         // Only faces within two cells of water can carry it or enter a stencil that does:
         // the extrapolation visits those alone (most of the flume is air).
         let mut band: Vec<bool> = (0..ncell).map(|k| self.fraction[k] > 0.0).collect();
         for _ in 0..2 {
             let prev = band.clone();
-            let mut idx = [0; D];
-            for k in 0..ncell {
-                let mut near = prev[k];
-                for a in 0..D {
-                    near = near
-                        || (idx[a] > 0 && prev[k - cs[a]])
-                        || (idx[a] + 1 < active_cells[a] && prev[k + cs[a]]);
+            for (start, mut idx) in lines(active_cells, ncell) {
+                for i in 0..active_cells[0] {
+                    idx[0] = i;
+                    let k = start + i;
+                    let mut near = prev[k];
+                    for a in 0..D {
+                        near = near
+                            || (idx[a] > 0 && prev[k - cs[a]])
+                            || (idx[a] + 1 < active_cells[a] && prev[k + cs[a]]);
+                    }
+                    band[k] = near;
                 }
-                band[k] = near;
-                step_index(&mut idx, &active_cells);
             }
         }
         let candidates: [Vec<usize>; D] = std::array::from_fn(|a| {
-            let mut next = [0; D];
-            (0..nf[a])
-                .filter(|&f| {
-                    let idx = next;
-                    step_index(&mut next, &shapes[a]);
-                    let (below, above) = self.face_cells(a, idx);
-                    let lower = below.is_some_and(|c| band[c]);
-                    let upper = idx[a] < active_cells[a] && above.is_some_and(|c| band[c]);
-                    !known[a][f] && (lower || upper)
-                })
-                .collect()
+            let ka = &known[a];
+            let sa = cs[a];
+            let mut out = Vec::new();
+            for (start, mut idx) in lines(shapes[a], nf[a]) {
+                let k0 = self.cell_at(idx);
+                for i in 0..shapes[a][0] {
+                    idx[0] = i;
+                    let f = start + i;
+                    if ka[f] {
+                        continue;
+                    }
+                    let k = k0 + i;
+                    let lower = idx[a] > 0 && band[k - sa];
+                    let upper = idx[a] < active_cells[a] && band[k];
+                    if lower || upper {
+                        out.push(f);
+                    }
+                }
+            }
+            out
         });
         let mut new: [Vec<(usize, f64)>; D] = std::array::from_fn(|_| Vec::new());
         for _ in 0..EXTRAPOLATION_LAYERS {
             for a in 0..D {
-                new[a].clear();
-                let fs = strides(shapes[a]);
+                // The axis's arrays borrowed once: the inner stencil then indexes plain
+                // slices, not `[Vec; D]` through `self` (which the compiler reloads).
+                let (ka, fa, ua) = (&known[a], &self.faces[a][..], &self.u[a][..]);
+                let shape = shapes[a];
+                let fs = strides(shape);
+                let out = &mut new[a];
+                out.clear();
                 for &f in &candidates[a] {
-                    if known[a][f] {
+                    if ka[f] {
                         continue;
                     }
-                    let idx = multi_index(shapes[a], f);
+                    let idx = multi_index(shape, f);
                     let mut s = 0.0;
                     let mut c = 0;
                     let mut take = |q: usize| {
-                        if known[a][q] && !matches!(self.faces[a][q], Face::Wall(_)) {
-                            s += self.u[a][q];
+                        if ka[q] && !matches!(fa[q], Face::Wall(_)) {
+                            s += ua[q];
                             c += 1;
                         }
                     };
@@ -88,12 +110,12 @@ impl<const D: usize> FluidSolver<D> {
                         if idx[b] > 0 {
                             take(f - fs[b]);
                         }
-                        if idx[b] + 1 < shapes[a][b] {
+                        if idx[b] + 1 < shape[b] {
                             take(f + fs[b]);
                         }
                     }
                     if c > 0 {
-                        new[a].push((f, s / c as f64));
+                        out.push((f, s / c as f64));
                     }
                 }
             }

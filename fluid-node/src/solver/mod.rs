@@ -101,6 +101,50 @@ fn step_index<const D: usize>(idx: &mut [usize; D], shape: &[usize; D]) {
     }
 }
 
+/// The lines along axis 0 of the first `count` entries of an array of shape `shape`
+/// (`count` a multiple of `shape[0]`): each as the index of its first entry and its
+/// multi-index (axis 0 at 0). Hot loops walk a line with a plain counter, as the 2D-only
+/// solver's `for j { for i }` did: stepping the whole multi-index per entry costs a chain
+/// of compares and branches that kept the generic loops about a third slower.
+#[inline]
+fn lines<const D: usize>(shape: [usize; D], count: usize) -> Lines<D> {
+    Lines {
+        shape,
+        idx: [0; D],
+        start: 0,
+        end: count,
+    }
+}
+
+/// The iterator of [`lines`].
+struct Lines<const D: usize> {
+    shape: [usize; D],
+    idx: [usize; D],
+    start: usize,
+    end: usize,
+}
+
+impl<const D: usize> Iterator for Lines<D> {
+    type Item = (usize, [usize; D]);
+
+    #[inline]
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.start >= self.end {
+            return None;
+        }
+        let out = (self.start, self.idx);
+        self.start += self.shape[0];
+        for a in 1..D {
+            self.idx[a] += 1;
+            if self.idx[a] < self.shape[a] {
+                break;
+            }
+            self.idx[a] = 0;
+        }
+        Some(out)
+    }
+}
+
 /// Strides of an array of shape `shape` (axis 0 fastest).
 #[inline]
 fn strides<const D: usize>(shape: [usize; D]) -> [usize; D] {
@@ -369,8 +413,14 @@ impl<const D: usize> FluidSolver<D> {
     /// Porosity of a face: the mean of its two cells, or its one cell on the box sides.
     #[inline]
     fn face_porosity(&self, axis: usize, idx: [usize; D]) -> f64 {
+        self.porosity_between(self.face_cells(axis, idx))
+    }
+
+    /// [`Self::face_porosity`] from the face's cells, for loops that know them already.
+    #[inline]
+    fn porosity_between(&self, cells: (Option<usize>, Option<usize>)) -> f64 {
         let n = &self.porosity;
-        match self.face_cells(axis, idx) {
+        match cells {
             (Some(l), Some(r)) => 0.5 * (n[l] + n[r]),
             (None, Some(c)) | (Some(c), None) => n[c],
             (None, None) => 1.0,

@@ -2,7 +2,7 @@
 //! div(u*)` over the wet cells (ghost-fluid p = 0 at the free surface, p = 0 on outflow
 //! boundaries) and the velocity correction that makes the wet cells divergence-free.
 
-use super::{step_index, strides, Face, FluidError, FluidSolver};
+use super::{lines, step_index, strides, Face, FluidError, FluidSolver};
 use crate::pressure::PressureMethod;
 
 impl<const D: usize> FluidSolver<D> {
@@ -181,28 +181,32 @@ impl<const D: usize> FluidSolver<D> {
         for a in 0..D {
             let shape = g.face_shape(a);
             let d = g.spacing[a];
-            let mut idx = [0; D];
-            for f in 0..self.active_faces(a) {
-                let face_idx = idx;
-                step_index(&mut idx, &shape);
-                let idx = face_idx;
-                let (l, r) = self.face_cells(a, idx);
-                let p = &self.pressure;
-                let wl = l.is_some_and(|q| self.wet[q]);
-                let wr = r.is_some_and(|q| self.wet[q]);
-                let grad = match (self.faces[a][f], l, r) {
-                    (Face::Interior, Some(l), Some(r)) => match (wl, wr) {
-                        (true, true) => (p[r] - p[l]) / d,
-                        (true, false) => -p[l] / (self.interface_distance(l, r) * d),
-                        (false, true) => p[r] / (self.interface_distance(r, l) * d),
-                        (false, false) => continue,
-                    },
-                    (Face::Outflow, Some(l), None) if wl => -p[l] / (0.5 * d),
-                    (Face::Outflow, None, Some(r)) if wr => p[r] / (0.5 * d),
-                    _ => continue,
-                };
-                let du = c * self.beta[a][f] * self.face_porosity(a, idx) * grad;
-                self.u[a][f] -= du;
+            let (sa, na) = (self.cell_strides[a], g.cells[a]);
+            // Line by line, the cells beside a face from the line's first cell (see
+            // `lines`): the same faces in the same order as a flat loop.
+            for (start, mut idx) in lines(shape, self.active_faces(a)) {
+                let k0 = self.cell_at(idx);
+                for i in 0..shape[0] {
+                    idx[0] = i;
+                    let (f, k) = (start + i, k0 + i);
+                    let (l, r) = ((idx[a] > 0).then(|| k - sa), (idx[a] < na).then_some(k));
+                    let p = &self.pressure;
+                    let wl = l.is_some_and(|q| self.wet[q]);
+                    let wr = r.is_some_and(|q| self.wet[q]);
+                    let grad = match (self.faces[a][f], l, r) {
+                        (Face::Interior, Some(l), Some(r)) => match (wl, wr) {
+                            (true, true) => (p[r] - p[l]) / d,
+                            (true, false) => -p[l] / (self.interface_distance(l, r) * d),
+                            (false, true) => p[r] / (self.interface_distance(r, l) * d),
+                            (false, false) => continue,
+                        },
+                        (Face::Outflow, Some(l), None) if wl => -p[l] / (0.5 * d),
+                        (Face::Outflow, None, Some(r)) if wr => p[r] / (0.5 * d),
+                        _ => continue,
+                    };
+                    let du = c * self.beta[a][f] * self.porosity_between((l, r)) * grad;
+                    self.u[a][f] -= du;
+                }
             }
         }
         Ok(())

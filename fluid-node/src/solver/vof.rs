@@ -2,7 +2,7 @@
 //! split donor-acceptor fluxes, Weymouth-Yue divergence correction), conserving
 //! `sum n f V` to round-off; what clipping f into [0, 1] adds or removes is measured.
 
-use super::{multi_index, step_index, Face, FluidSolver, WET_THRESHOLD};
+use super::{lines, multi_index, Face, FluidSolver, WET_THRESHOLD};
 use rayon::prelude::*;
 
 impl<const D: usize> FluidSolver<D> {
@@ -167,35 +167,40 @@ impl<const D: usize> FluidSolver<D> {
                         };
                     }
                 });
-            let mut next = [0; D];
-            for f in 0..nf {
-                let idx = next;
-                step_index(&mut next, &shape);
-                let q = flux[f];
-                let upper_side = idx[axis] == na;
-                match self.faces[axis][f] {
-                    Face::Inlet(_) | Face::Inflow(_) => {
-                        self.balance.inflow += if upper_side { -q } else { q }
+            let (sa, line) = (self.cell_strides[axis], shape[0]);
+            for (start, mut idx) in lines(shape, nf) {
+                let k0 = self.cell_at(idx);
+                for i in 0..line {
+                    idx[0] = i;
+                    let (f, k) = (start + i, k0 + i);
+                    let q = flux[f];
+                    let upper_side = idx[axis] == na;
+                    match self.faces[axis][f] {
+                        Face::Inlet(_) | Face::Inflow(_) => {
+                            self.balance.inflow += if upper_side { -q } else { q }
+                        }
+                        Face::Outflow => self.balance.outflow += if upper_side { q } else { -q },
+                        _ => {}
                     }
-                    Face::Outflow => self.balance.outflow += if upper_side { q } else { -q },
-                    _ => {}
-                }
-                let (below, above) = self.face_cells(axis, idx);
-                if let Some(c) = below {
-                    change[c] -= q;
-                }
-                if let Some(c) = above {
-                    change[c] += q;
+                    if idx[axis] > 0 {
+                        change[k - sa] -= q;
+                    }
+                    if idx[axis] < na {
+                        change[k] += q;
+                    }
                 }
             }
             // The divergence terms over the active cells (one layer more along z).
             let divergence_cells = if axis == D - 1 { ncell } else { layer * rows };
-            let mut cell = [0; D];
-            for k in 0..divergence_cells {
-                let lo = self.face_at(axis, cell);
-                step_index(&mut cell, &g.cells);
-                let div = (self.u[axis][lo + step] - self.u[axis][lo]) * h * area[axis];
-                change[k] += indicator[k] * div;
+            // A line of cells has its lower faces consecutive (stride 1 along x).
+            let ua = &self.u[axis];
+            for (start, cell) in lines(g.cells, divergence_cells) {
+                let lo0 = self.face_at(axis, cell);
+                for i in 0..g.cells[0] {
+                    let (k, lo) = (start + i, lo0 + i);
+                    let div = (ua[lo + step] - ua[lo]) * h * area[axis];
+                    change[k] += indicator[k] * div;
+                }
             }
             for k in 0..ncell {
                 if self.solid[k] {
