@@ -1,7 +1,7 @@
 //! What the solver reports: the divergence check of a step, cell-centred velocity and drag,
 //! bottom pressure heads at the sensors, the largest pore speed.
 
-use super::{step_index, FluidError, FluidSolver, WET_THRESHOLD};
+use super::{lines, step_index, FluidError, FluidSolver, WET_THRESHOLD};
 
 /// What a diverging face velocity is called in an error, per axis.
 fn face_quantity(axis: usize, dimensions: usize) -> &'static str {
@@ -32,14 +32,16 @@ impl<const D: usize> FluidSolver<D> {
         };
         for a in 0..D {
             let shape = g.face_shape(a);
-            let mut idx = [0; D];
-            for f in 0..self.active_faces(a) {
-                let u = self.u[a][f];
-                let n_f = self.face_porosity(a, idx);
-                if !u.is_finite() || (u / n_f).abs() > vmax {
-                    return fail(idx, face_quantity(a, D), u / n_f);
+            let ua = &self.u[a];
+            for (start, mut idx) in lines(shape, self.active_faces(a)) {
+                let k0 = self.cell_at(idx);
+                for (i, &u) in ua[start..start + shape[0]].iter().enumerate() {
+                    idx[0] = i;
+                    let n_f = self.porosity_between(self.cells_beside(a, idx, k0 + i));
+                    if !u.is_finite() || (u / n_f).abs() > vmax {
+                        return fail(idx, face_quantity(a, D), u / n_f);
+                    }
                 }
-                step_index(&mut idx, &shape);
             }
         }
         for k in 0..self.layer() * self.active_rows {

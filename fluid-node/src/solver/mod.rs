@@ -404,7 +404,18 @@ impl<const D: usize> FluidSolver<D> {
     fn face_cells(&self, axis: usize, idx: [usize; D]) -> (Option<usize>, Option<usize>) {
         // The cell the face's multi-index names (one past the box on the upper side), and
         // the one below it along the axis.
-        let k = self.cell_at(idx);
+        self.cells_beside(axis, idx, self.cell_at(idx))
+    }
+
+    /// [`Self::face_cells`] given `k = cell_at(idx)`, which a loop along a line of faces
+    /// has as its first cell plus the offset along x.
+    #[inline]
+    fn cells_beside(
+        &self,
+        axis: usize,
+        idx: [usize; D],
+        k: usize,
+    ) -> (Option<usize>, Option<usize>) {
         let lower = (idx[axis] > 0).then(|| k - self.cell_strides[axis]);
         let upper = (idx[axis] < self.cfg.grid.cells[axis]).then_some(k);
         (lower, upper)
@@ -447,14 +458,15 @@ impl<const D: usize> FluidSolver<D> {
         for a in 0..D {
             let shape = g.face_shape(a);
             let ua = &self.u[a];
-            let mut idx = [0; D];
-            for f in 0..self.active_faces(a) {
-                let u = ua[f];
-                if u != 0.0 {
-                    let n_f = self.face_porosity(a, idx);
-                    rate = rate.max(u.abs() / (n_f * g.spacing[a]));
+            for (start, mut idx) in lines(shape, self.active_faces(a)) {
+                let k0 = self.cell_at(idx);
+                for (i, &u) in ua[start..start + shape[0]].iter().enumerate() {
+                    if u != 0.0 {
+                        idx[0] = i;
+                        let n_f = self.porosity_between(self.cells_beside(a, idx, k0 + i));
+                        rate = rate.max(u.abs() / (n_f * g.spacing[a]));
+                    }
                 }
-                step_index(&mut idx, &shape);
             }
         }
         let mut h = g.spacing[0];

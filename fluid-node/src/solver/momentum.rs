@@ -131,7 +131,8 @@ impl<const D: usize> FluidSolver<D> {
         if self.faces[axis][k].is_fixed() {
             return (ua[k], 1.0);
         }
-        let (below_cell, above_cell) = self.face_cells(axis, idx);
+        let cells = self.face_cells(axis, idx);
+        let (below_cell, above_cell) = cells;
         let water = below_cell.is_some_and(|c| self.cell_has_water(c))
             || above_cell.is_some_and(|c| self.cell_has_water(c));
         if !water {
@@ -143,7 +144,7 @@ impl<const D: usize> FluidSolver<D> {
         let stride = self.face_strides[axis];
         let na = g.cells[axis];
         let u = ua[k];
-        let n_f = self.face_porosity(axis, idx);
+        let n_f = self.porosity_between(cells);
         // Across an obstacle's wall face the tangential neighbour is this face's own value.
         let interior = idx[axis] > 0 && idx[axis] < na;
         let neighbour = |q: usize| match self.faces[axis][q] {
