@@ -110,12 +110,16 @@ impl<const D: usize> FluidSolver<D> {
                 .take(lines)
                 .enumerate()
                 .for_each(|(l, (row, brow))| {
-                    let mut idx = multi_index(shape, l * line);
-                    for i in 0..line {
-                        idx[0] = i;
-                        let (v, b) = this.predict_face(a, idx, l * line + i, h);
-                        row[i] = v;
-                        brow[i] = b;
+                    // x and z are constants (0 and D - 1): each gets its own inlined copy
+                    // of the line with the axis folded in, so the stencil's `b == axis`
+                    // and side tests are decided at compile time, as the 2D-only solver's
+                    // separate x and z loops were (only y, in 3D, stays a variable).
+                    if a == 0 {
+                        this.predict_line(0, shape, l, row, brow, h);
+                    } else if a == D - 1 {
+                        this.predict_line(D - 1, shape, l, row, brow, h);
+                    } else {
+                        this.predict_line(a, shape, l, row, brow, h);
                     }
                 });
         }
@@ -123,9 +127,29 @@ impl<const D: usize> FluidSolver<D> {
         u_new
     }
 
+    /// The predicted velocities and resistance factors of line `l` (along x) of the faces
+    /// normal to `axis` (face shape `shape`), into `row` and `brow`.
+    #[inline(always)]
+    fn predict_line(
+        &self,
+        axis: usize,
+        shape: [usize; D],
+        l: usize,
+        row: &mut [f64],
+        brow: &mut [f64],
+        h: f64,
+    ) {
+        let line = shape[0];
+        let mut idx = multi_index(shape, l * line);
+        for (i, (v, b)) in row.iter_mut().zip(brow.iter_mut()).enumerate() {
+            idx[0] = i;
+            (*v, *b) = self.predict_face(axis, idx, l * line + i, h);
+        }
+    }
+
     /// The predicted velocity and the resistance factor beta of face `k` (multi-index
     /// `idx`) normal to `axis`.
-    #[inline]
+    #[inline(always)]
     fn predict_face(&self, axis: usize, idx: [usize; D], k: usize, h: f64) -> (f64, f64) {
         let ua = &self.u[axis];
         if self.faces[axis][k].is_fixed() {
