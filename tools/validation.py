@@ -15,6 +15,8 @@ Groups:
   convergence  B of A2.1 and B2a.1 (and A1 with the PFEM rockfill) against m, the solid mesh,
                the coupling step and the failure threshold (`orchestrator study`)
   formulation  (drag exchange) x (yield slope) for A2.1-A2.3 and B2a.1-B2a.3
+  laws         A2.1 and B2a.1 with the optional rockfill laws (Barton-Kjaernsli, mu(I), both),
+               illustrative parameters (solid-node README, "The optional laws")
 
 Only the Python standard library; the numbers come from each run's summary.json and the
 tables `orchestrator table` and `study` write.
@@ -41,6 +43,19 @@ CONVERGENCE_CASES = [
 FORMULATION_CASES = ["a2_1", "a2_2", "a2_3", "b2a_1", "b2a_2", "b2a_3"]
 EXCHANGES = ["momentum_consistent", "source"]
 YIELD_SLOPES = ["tan_phi", "sin_phi"]
+LAW_CASES = ["a2_1", "b2a_1"]
+# Illustrative, not measured limestone: the envelope passes through the cases' 41 degrees at
+# p' = 5 kPa (phi_b 30, R 8 degrees a decade: S = 5 kPa x 10^(11/8)), capped at Leps' 55; the
+# mu(I) rise and I_0 are the glass beads' of Jop et al. (2006). solid-node README has why.
+BARTON_KJAERNSLI = ("solid.material.barton_kjaernsli={basic_angle_deg=30.0, roughness_deg=8.0, "
+                    "strength=1.186e5, max_angle_deg=55.0}")
+MU_I = "solid.material.mu_i={friction_rise=0.261, inertial_number_scale=0.279}"
+LAWS = [
+    ("default", [], "the default law (constant phi' = 41 degrees)"),
+    ("bk", [BARTON_KJAERNSLI], "the Barton-Kjaernsli envelope (41 degrees at 5 kPa)"),
+    ("mui", [MU_I], "mu(I) flow"),
+    ("both", [BARTON_KJAERNSLI, MU_I], "the envelope and mu(I)"),
+]
 
 
 def jobs():
@@ -80,6 +95,14 @@ def jobs():
                  "--values", values, "--out", "{dir}", "--quiet",
                  "--set", f'solid.material.yield_slope="{slope}"'],
                 f"{case}: the drag exchanges with yield_slope = {slope}",
+            ))
+    for case in LAW_CASES:
+        for short, sets, what in LAWS:
+            extra = [a for s in sets for a in ("--set", s)]
+            out.append((
+                "laws", f"{case} {short}", f"laws/{case}_{short}",
+                ["table", f"cases/{case}.toml", "--out", "{dir}", "--quiet"] + extra,
+                f"{case} with {what}",
             ))
     return out
 
@@ -197,6 +220,7 @@ def write(root, output):
         "pfem": "The uncoupled discharges with the PFEM rockfill",
         "convergence": "Convergence of B",
         "formulation": "Drag exchange x yield slope",
+        "laws": "The optional rockfill laws",
     }
     current = None
     for group, name, sub, args, what in jobs():
@@ -223,7 +247,7 @@ def main():
     ap.add_argument("action", choices=["run", "write"])
     ap.add_argument("--root", default="runs/validation", type=Path)
     ap.add_argument("--only", nargs="*", default=[],
-                    choices=["defaults", "pfem", "convergence", "formulation"])
+                    choices=["defaults", "pfem", "convergence", "formulation", "laws"])
     ap.add_argument("--dry-run", action="store_true", help="print the commands only")
     ap.add_argument("--output", default=str(REPO / "docs" / "VALIDATION.md"))
     a = ap.parse_args()
