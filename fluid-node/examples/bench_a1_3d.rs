@@ -44,8 +44,7 @@ fn main() -> anyhow::Result<()> {
         nz,
     }
     .to_grid()?;
-    let dam = [[0.0, 0.0], [3.4, 0.0], [1.9, 1.0], [1.5, 1.0]];
-    let n2 = porosity_from_polygon(&section, &dam, 0.41, 8);
+    let n2 = porosity_from_polygon(&section, &fluid_node::cases::CASE_A_DAM, 0.41, 8);
     let n3: Vec<f64> = (0..grid.cell_count())
         .map(|k| {
             let [i, _, l] = grid.cell_multi_index(k);

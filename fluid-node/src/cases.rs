@@ -4,6 +4,10 @@
 use crate::component::{FluidParams, InitialWater, InletParams, RigidDam, Sensor};
 use crate::grid::GridParams;
 
+/// The Case A dam section (docs/CASES.md): upstream toe, downstream toe, downstream and
+/// upstream crest corners [m].
+pub const CASE_A_DAM: [[f64; 2]; 4] = [[0.0, 0.0], [3.4, 0.0], [1.9, 1.0], [1.5, 1.0]];
+
 /// Case A with the rockfill held rigid, cells of about `dx` metres, discharge `q_total`
 /// [m^3/s] for the whole flume (A1: 0.02546), and still water up to `initial_level` \[m\]
 /// upstream of the dam's upstream toe to shorten the filling.
@@ -48,7 +52,7 @@ pub fn case_a(
         z_max: 0.30,
     };
     p.rigid_dam = Some(RigidDam {
-        polygon: vec![[0.0, 0.0], [3.4, 0.0], [1.9, 1.0], [1.5, 1.0]],
+        polygon: CASE_A_DAM.to_vec(),
         porosity: 0.41,
         samples: 8,
     });

@@ -324,6 +324,27 @@ mod tests {
         assert!(partial > 1e-3, "partial tangent misfit {partial:.3e}");
     }
 
+    /// The mu(I) law of the tangent tests: the glass beads' rise and I_0 (Jop et al.).
+    fn test_mu_i() -> MuI {
+        MuI {
+            friction_rise: 32.76f64.to_radians().tan() - 20.9f64.to_radians().tan(),
+            inertial_number_scale: 0.279,
+            grain_diameter: 0.035,
+            grain_density: 2650.0,
+        }
+    }
+
+    /// The Barton-Kjaernsli envelope of the tangent tests (phi_b 30, R 8, S 100 kPa, cap 60).
+    fn test_barton_kjaernsli() -> BartonKjaernsli {
+        BartonKjaernsli {
+            basic_angle: 30f64.to_radians(),
+            roughness: 8f64.to_radians(),
+            strength: 1.0e5,
+            max_angle: 60f64.to_radians(),
+            slope: AngleToSlope::Tan,
+        }
+    }
+
     /// The laws of docs/decisions/0013 in the same check: mu(I) (Jop et al.'s glass-bead
     /// constants, d = 35 mm) added to the Bingham law, and the Barton-Kjaernsli angle (phi_b
     /// = 30, R = 8 degrees, S = 100 kPa: on the envelope at these p' of about 600 Pa, phi' =
@@ -335,19 +356,7 @@ mod tests {
     /// above 1e-2 and 1e-3): the test sees each law's derivative.
     #[test]
     fn the_exact_tangent_holds_with_the_mu_i_and_barton_kjaernsli_laws() {
-        let mu_i = MuI {
-            friction_rise: 32.76f64.to_radians().tan() - 20.9f64.to_radians().tan(),
-            inertial_number_scale: 0.279,
-            grain_diameter: 0.035,
-            grain_density: 2650.0,
-        };
-        let bk = BartonKjaernsli {
-            basic_angle: 30f64.to_radians(),
-            roughness: 8f64.to_radians(),
-            strength: 1.0e5,
-            max_angle: 60f64.to_radians(),
-            slope: AngleToSlope::Tan,
-        };
+        let (mu_i, bk) = (test_mu_i(), test_barton_kjaernsli());
         let with = |friction, flow| Rheology {
             laws: Laws { friction, flow },
             ..bingham()
@@ -394,19 +403,7 @@ mod tests {
         let nodes = [[0.0, 0.0], [0.03, 0.004], [0.011, 0.027]];
         let tri = [0, 1, 2];
         let el = element(&nodes, tri).unwrap();
-        let mu_i = MuI {
-            friction_rise: 32.76f64.to_radians().tan() - 20.9f64.to_radians().tan(),
-            inertial_number_scale: 0.279,
-            grain_diameter: 0.035,
-            grain_density: 2650.0,
-        };
-        let bk = BartonKjaernsli {
-            basic_angle: 30f64.to_radians(),
-            roughness: 8f64.to_radians(),
-            strength: 1.0e5,
-            max_angle: 60f64.to_radians(),
-            slope: AngleToSlope::Tan,
-        };
+        let (mu_i, bk) = (test_mu_i(), test_barton_kjaernsli());
         let both = Rheology {
             laws: Laws {
                 friction: Some(bk),
