@@ -5,7 +5,7 @@ use crate::component::{FluidParams, InitialWater, InletParams, RigidDam, Sensor}
 use crate::grid::GridParams;
 
 /// The Case A dam section (docs/CASES.md): upstream toe, downstream toe, downstream and
-/// upstream crest corners [m].
+/// upstream crest corners \[m\].
 pub const CASE_A_DAM: [[f64; 2]; 4] = [[0.0, 0.0], [3.4, 0.0], [1.9, 1.0], [1.5, 1.0]];
 
 /// Case A with the rockfill held rigid, cells of about `dx` metres, discharge `q_total`
