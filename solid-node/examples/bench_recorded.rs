@@ -1,7 +1,7 @@
 //! Wall time, iterations and the converging attempt of recorded solid steps, each re-run from
 //! its recorded state with the loads the fluid gave it, under the solver of today ("after",
-//! the defaults) and the one before the exact attempt's line search ("before",
-//! `numerics.exact_line_search = false`).
+//! the defaults) and the one before the residual continuation ("before",
+//! `numerics.residual_continuation = false`).
 //!
 //!     cargo run --release -p solid-node --no-default-features --example bench_recorded \
 //!         [-- A2.1|B2a.3] [numerics.key=value ...]
@@ -202,7 +202,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     for set in &sets {
         let mut before = overrides.clone();
-        before.push("numerics.exact_line_search=false".into());
+        before.push("numerics.residual_continuation=false".into());
         run(set, "before", &before)?;
         run(set, "after", &overrides)?;
     }

@@ -217,6 +217,8 @@ fn the_convergence_forecast_ends_a_hopeless_picard_attempt_and_keeps_the_solutio
                 ("convergence_forecast", forecast.into()),
                 ("line_search", false.into()),
                 ("velocity_floor", 1e-6.into()),
+                // The residual continuation converges this step whole.
+                ("residual_continuation", false.into()),
             ],
         );
         let last = model.body().unwrap().last;
@@ -508,7 +510,11 @@ fn the_line_search_on_the_exact_attempt_converges_a_step_implicitly() {
         step_from(
             "a2_1_exact_diverges_t80.5.bin",
             80.5,
-            &[("exact_line_search", search.into())],
+            // Without the continuation, which converges this step with either.
+            &[
+                ("exact_line_search", search.into()),
+                ("residual_continuation", false.into()),
+            ],
         )
     };
     let (searched, default) = (run(true), run(false));

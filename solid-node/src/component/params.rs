@@ -164,6 +164,9 @@ pub struct NumericsParams {
     /// `"primal"` (default) or `"stress_velocity"`: the tangent of the implicit Newton
     /// attempts (see `fem::NewtonLinearisation`).
     pub newton_linearisation: crate::fem::NewtonLinearisation,
+    /// Solve a step whose implicit attempts fail by continuation in the residual before the
+    /// lagged yield stress is tried (see `fem::Numerics::residual_continuation`).
+    pub residual_continuation: bool,
 }
 
 impl Default for NumericsParams {
@@ -191,6 +194,7 @@ impl Default for NumericsParams {
             pspg_tangent: n.pspg_tangent,
             exact_line_search: n.exact_line_search,
             newton_linearisation: n.newton_linearisation,
+            residual_continuation: n.residual_continuation,
         }
     }
 }
@@ -568,6 +572,7 @@ pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
             pspg_tangent: p.numerics.pspg_tangent,
             exact_line_search: p.numerics.exact_line_search,
             newton_linearisation: p.numerics.newton_linearisation,
+            residual_continuation: p.numerics.residual_continuation,
             ..Numerics::default()
         },
         max_step_halvings: p.numerics.max_step_halvings,

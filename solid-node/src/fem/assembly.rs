@@ -207,6 +207,9 @@ pub(super) struct StepGeometry<'a> {
     pub c_mass: f64,
     pub c_acc: f64,
     pub dt: f64,
+    /// The residual shift s of a continuation stage (`fem::continuation`): the stage solves
+    /// R(x) = s, 3 rows per node, unscaled. None: the step's own equations R(x) = 0.
+    pub shift: Option<Vec<f64>>,
 }
 
 impl<'a> StepGeometry<'a> {
@@ -240,6 +243,7 @@ impl<'a> StepGeometry<'a> {
             c_mass: (1.0 - alpha) / (gamma * dt),
             c_acc: (1.0 - alpha) * (1.0 - gamma) / gamma - alpha,
             dt,
+            shift: None,
         })
     }
 
@@ -366,6 +370,15 @@ pub(super) fn assemble(
         entry += 1;
     }
     let matrix = SparseColMat::new(pat.symbolic.clone(), values);
+    // A continuation stage solves R(x) = s: its Newton system is the step's, with s added to
+    // the right-hand side (J x_new = J x - R(x) + s).
+    if let Some(shift) = &geo.shift {
+        for (d, s) in shift.iter().enumerate() {
+            if !geo.is_fixed(d) {
+                rhs[d] += s;
+            }
+        }
+    }
     // The scaled right-hand side.
     let rhs: Vec<f64> = (0..3 * n_nodes).map(|i| rhs[i] * scale[i]).collect();
     System { matrix, rhs, scale }
@@ -392,7 +405,7 @@ pub(super) fn residual_norm(
 }
 
 /// The residual K(x) x - f(x) of the discrete equations at the iterate x, 3 rows per node
-/// (see [`residual_norm`]).
+/// (see [`residual_norm`]), less the continuation stage's shift when there is one.
 pub(super) fn residual_vector(
     geo: &StepGeometry,
     velocity: &[[f64; 2]],
@@ -441,6 +454,11 @@ pub(super) fn residual_vector(
             for c in 0..3 {
                 residual[dof(i, c)] += r[3 * li + c];
             }
+        }
+    }
+    if let Some(shift) = &geo.shift {
+        for (r, s) in residual.iter_mut().zip(shift) {
+            *r -= s;
         }
     }
     residual

@@ -8,8 +8,10 @@
 //! backtracking line search on the scaled residual, which converges sliding and failing
 //! steps; (1) Newton with the partial tangent and damping, which converges the steps near
 //! rest and near yield where the exact tangent's linearisation holds only over strain rates
-//! of 1/m; then, as safety, counted in `fallbacks` when they give the solution: (2) adaptive
-//! Newton weight, (3) the yield stress lagged to the start of the step, (4) lagged Picard.
+//! of 1/m; (2) adaptive Newton weight; (2c) the residual continuation
+//! (`super::continuation`), whose answer is implicit too; then, as safety, counted in
+//! `fallbacks` when they give the solution: (3) the yield stress lagged to the start of the
+//! step, (4) lagged Picard.
 //! The body halves a step that all fail (`Body::advance`), counted in `substeps`.
 
 use super::nonlinear::solve_attempt;
@@ -40,10 +42,14 @@ pub enum AttemptKind {
     /// Implicit Newton with the exact tangent ([`Numerics::pspg_tangent`]), tried before
     /// (1); last in the numbering so that the older kinds keep theirs.
     ExactNewton,
+    /// The exact-tangent Newton along a continuation in the residual
+    /// ([`Numerics::residual_continuation`]), after the implicit attempts and before the
+    /// lagged ones.
+    Continuation,
 }
 
 /// The number of [`AttemptKind`]s.
-pub const ATTEMPT_KINDS: usize = 6;
+pub const ATTEMPT_KINDS: usize = 7;
 
 impl AttemptKind {
     fn of(numerics: &Numerics, cheap: bool) -> Self {
@@ -75,6 +81,9 @@ impl AttemptKind {
 ///    tau_0, which overestimates the creep of near-yield material);
 /// 4. lagged plain Picard (globally convergent, slow) with `picard_fallback_factor` times
 ///    the cap.
+///
+/// With [`Numerics::residual_continuation`], before the first lagged attempt (2c): the
+/// exact attempt along a continuation in the residual (`super::continuation`).
 ///
 /// With [`LinearSolver::Auto`] the lagged attempts 3 and 4 run on LDLT (the lagged system
 /// has no d mu_app / d p' term), and on LU if LDLT breaks down. The LU attempts reuse their
@@ -229,7 +238,43 @@ fn solve_step_attempts(
     let mut last_error = None;
     let mut records = Vec::with_capacity(attempts.len());
     let mut cost = Cost::default();
+    // The continuation runs once, where the first lagged attempt would start; its stages are
+    // the exact attempt's, so not without it.
+    let mut continuation =
+        numerics.residual_continuation && numerics.pspg_tangent && !numerics.lag_yield_pressure;
     for (k, attempt) in attempts.iter().enumerate() {
+        if continuation && attempt.lag_yield_pressure && !(cheap && k == 0) {
+            continuation = false;
+            match super::continuation::solve_continuation(
+                problem, prev, &exact, dt, cache, &mut cost,
+            ) {
+                Ok(mut s) => {
+                    records.push(AttemptRecord {
+                        kind: AttemptKind::Continuation,
+                        iterations: s.iterations,
+                        converged: true,
+                    });
+                    s.iterations += spent;
+                    s.attempts = records;
+                    s.assembly_seconds = cost.assembly_seconds;
+                    s.solve_seconds = cost.solve_seconds;
+                    s.krylov_iterations = cost.krylov_iterations;
+                    s.factorisations = cost.factorisations;
+                    return Ok(s);
+                }
+                Err(FemError::NotConverged { iterations, .. }) => {
+                    records.push(AttemptRecord {
+                        kind: AttemptKind::Continuation,
+                        iterations,
+                        converged: false,
+                    });
+                    spent += iterations;
+                }
+                // A breakdown of the continuation's LU leaves the lagged attempts to try.
+                Err(FemError::Linear(_) | FemError::NonFinite { .. }) => {}
+                Err(e) => return Err(e),
+            }
+        }
         let kind = AttemptKind::of(attempt, cheap && k == 0);
         let picard = attempt.picard_before_newton == u32::MAX;
         let extension = if cheap && k == 0 {
@@ -249,7 +294,9 @@ fn solve_step_attempts(
         } else {
             None
         };
-        let mut result = solve_attempt(problem, prev, attempt, dt, extension, cache, &mut cost);
+        let mut result = solve_attempt(
+            problem, prev, attempt, dt, extension, cache, &mut cost, None,
+        );
         if auto
             && !(cheap && k == 0)
             && attempt.linear_solver == LinearSolver::Ldlt
@@ -262,7 +309,7 @@ fn solve_step_attempts(
                 linear_solver: LinearSolver::Lu,
                 ..*attempt
             };
-            result = solve_attempt(problem, prev, &on_lu, dt, extension, cache, &mut cost);
+            result = solve_attempt(problem, prev, &on_lu, dt, extension, cache, &mut cost, None);
         }
         match result {
             Ok(mut s) => {
@@ -352,8 +399,15 @@ pub fn skips_ldlt_next(attempts: &[AttemptRecord]) -> bool {
 /// The iterations of a step by kind of attempt, for the step notes:
 /// "ldlt 4, newton 11, adaptive 29, lagged 6" (kinds with no iteration left out).
 pub fn attempt_summary(attempt_iterations: &[u32; ATTEMPT_KINDS]) -> String {
-    const NAMES: [&str; ATTEMPT_KINDS] =
-        ["ldlt", "newton", "adaptive", "lagged", "picard", "exact"];
+    const NAMES: [&str; ATTEMPT_KINDS] = [
+        "ldlt",
+        "newton",
+        "adaptive",
+        "lagged",
+        "picard",
+        "exact",
+        "continuation",
+    ];
     let parts: Vec<String> = NAMES
         .iter()
         .zip(attempt_iterations.iter().copied())
@@ -415,7 +469,7 @@ mod tests {
     #[test]
     fn the_step_note_names_the_iterations_of_each_attempt() {
         assert_eq!(
-            super::attempt_summary(&[4, 11, 0, 6, 0, 0]),
+            super::attempt_summary(&[4, 11, 0, 6, 0, 0, 0]),
             "ldlt 4, newton 11, lagged 6"
         );
         assert_eq!(super::attempt_summary(&[0; super::ATTEMPT_KINDS]), "");

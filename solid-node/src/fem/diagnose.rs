@@ -2,7 +2,9 @@
 //! the rows whose scaled residual grew most over the shortest step, and, for the elements
 //! of their nodes, the shear rate at the iterate, at the shortest step, at the full Newton
 //! step and its least value between (a strain rate the step sends through zero), with
-//! p'_s. This is what located the B2a.3 impact step's failure (docs/nonlinear-solver.md).
+//! p'_s; and the rate of the scaled residual along the direction at steps 1e-8 to 1e-2
+//! (-1 where the Jacobian is exact and the linearisation holds). This is what located the
+//! B2a.3 impact step's failure (docs/nonlinear-solver.md).
 
 use super::assembly::StepGeometry;
 
@@ -48,6 +50,20 @@ pub(super) fn line_search_failure(
         .map(|d| (r0[d] * merit[d]).powi(2))
         .sum();
     eprintln!("   merit^2 at 0 {tot0:.3e}; largest increases:");
+    // The rate of the merit along the direction, by one-sided differences: -1 for the
+    // exact Jacobian (d/ds |D R| = -|D R|); another value is a missing tangent term.
+    for s in [1e-8, 1e-6, 1e-4, 1e-2] {
+        let (vs, ps) = at(s);
+        let rs = residual_vector(geo, &vs, &ps, true);
+        let tot: f64 = (0..3 * n)
+            .filter(|&d| !geo.is_fixed(d))
+            .map(|d| (rs[d] * merit[d]).powi(2))
+            .sum();
+        eprintln!(
+            "   rate at s = {s:.0e}: {:.4}",
+            (tot.sqrt() - tot0.sqrt()) / (s * tot0.sqrt())
+        );
+    }
     for &(x, d) in inc.iter().take(8) {
         let node = d / 3;
         eprintln!(

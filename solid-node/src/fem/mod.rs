@@ -12,11 +12,13 @@
 //! - `globalisation`: the line search and the damping;
 //! - `nonlinear`: the iterations of one attempt;
 //! - `attempts`: the attempt strategy of a step;
+//! - `continuation`: the residual continuation of a step the implicit attempts failed;
 //! - `diagnose`: where an exact line search found no decrease (a debugging aid);
 //! - `rest`: the rest-state pressure.
 
 mod assembly;
 mod attempts;
+mod continuation;
 mod diagnose;
 mod element;
 mod globalisation;

@@ -178,8 +178,18 @@ fn split(x: &[f64]) -> Result<(Vec<[f64; 2]>, Vec<f64>), FemError> {
     }
 }
 
+/// A continuation stage's equations and start (`fem::continuation`): solve R(x) = `shift`
+/// from the iterate (`velocity`, `pressure`) instead of from the start of the step.
+pub(super) struct Stage<'a> {
+    pub shift: Option<Vec<f64>>,
+    pub velocity: &'a [[f64; 2]],
+    pub pressure: &'a [f64],
+}
+
 /// Iterate one attempt (its tangent, solver and globalisation given by `numerics`) from the
-/// start of the step to convergence, or fail with `NotConverged`.
+/// start of the step (or of the continuation `stage`) to convergence, or fail with
+/// `NotConverged`.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn solve_attempt(
     problem: &Problem,
     prev: &Previous,
@@ -188,8 +198,9 @@ pub(super) fn solve_attempt(
     extension: Option<Extension>,
     cache: &mut PatternCache,
     cost: &mut Cost,
+    stage: Option<Stage>,
 ) -> Result<Solution, FemError> {
-    let geo = StepGeometry::new(problem, prev, numerics, dt)?;
+    let mut geo = StepGeometry::new(problem, prev, numerics, dt)?;
     let t0 = Instant::now();
     let entry = cached_pattern(problem, numerics.linear_solver, cache)?;
     let pat = &entry.pattern;
@@ -201,8 +212,13 @@ pub(super) fn solve_attempt(
     let exact_search = exact && numerics.exact_line_search;
     let line_searched = numerics.line_search && (numerics.lag_yield_pressure || exact_search);
     let mut search = LineSearch::new(exact_search, !numerics.lag_yield_pressure);
-    let mut velocity = prev.velocity.to_vec();
-    let mut pressure = prev.pressure.to_vec();
+    let (mut velocity, mut pressure) = match stage {
+        Some(stage) => {
+            geo.shift = stage.shift;
+            (stage.velocity.to_vec(), stage.pressure.to_vec())
+        }
+        None => (prev.velocity.to_vec(), prev.pressure.to_vec()),
+    };
     // The stress-velocity Newton's S, from the start of the attempt's velocity (so that its
     // first iteration is the primal Newton's); the lagged attempts keep the primal tangent.
     let mut dual = (numerics.newton_linearisation == NewtonLinearisation::StressVelocity

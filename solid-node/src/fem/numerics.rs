@@ -162,6 +162,12 @@ pub struct Numerics {
     pub exact_line_search: bool,
     /// The tangent of the implicit Newton attempts ([`NewtonLinearisation`]).
     pub newton_linearisation: NewtonLinearisation,
+    /// A step whose implicit attempts all fail is solved by continuation in the residual
+    /// (`fem/continuation.rs`) before the lagged yield stress is tried: stages
+    /// R(x) = (1 - lambda) R(x_0) from the start of the step x_0 to lambda = 1, the step's
+    /// own equations, each by the exact-tangent Newton (so only with
+    /// [`Numerics::pspg_tangent`]). Its solution is implicit (not a fallback).
+    pub residual_continuation: bool,
 }
 
 /// The shortest step of [`Numerics::line_search`] on the lagged attempt.
@@ -204,6 +210,7 @@ impl Default for Numerics {
             linear_solver: LinearSolver::Auto,
             lag_yield_pressure: false,
             newton_linearisation: NewtonLinearisation::Primal,
+            residual_continuation: true,
         }
     }
 }
