@@ -52,18 +52,19 @@ fn reported(what: &str, model: &SolidModel) -> StepStats {
     last
 }
 
-/// With the continuation (the default) the step converges implicitly and whole: no lagged
-/// fallback, no halving, converged by the continuation. Without it, the lagged yield stress
-/// gives the answer. The implicit answer's largest speed is under half the lagged one's
+/// With the continuation (`residual_continuation = true`; off by default) the step converges
+/// implicitly and whole: no lagged fallback, no halving, converged by the continuation.
+/// Without it (the default), the lagged yield stress gives the answer. The implicit answer's largest speed is under half the lagged one's
 /// (measured 1.925e-2 against 8.557e-2 m/s; the step taken as two implicit halves gave
 /// 2.07e-2 m/s at the crest). At a tolerance of 1e-6 it converges the same way, and the
 /// default-tolerance solution is within 1e-5 of it at every node, relative to the largest
 /// speed (measured 8.2e-8).
 #[test]
 fn the_impact_step_converges_implicitly_by_continuation() {
-    let continued = impact_step(&[]);
-    let lagged = impact_step(&[("residual_continuation", false.into())]);
-    let tight = impact_step(&[("picard_tolerance", 1e-6.into())]);
+    let on = ("residual_continuation", true.into());
+    let continued = impact_step(&[on.clone()]);
+    let lagged = impact_step(&[]);
+    let tight = impact_step(&[on, ("picard_tolerance", 1e-6.into())]);
     let (c, l, t) = (
         reported("continuation", &continued),
         reported("without", &lagged),

@@ -217,7 +217,7 @@ fn the_convergence_forecast_ends_a_hopeless_picard_attempt_and_keeps_the_solutio
                 ("convergence_forecast", forecast.into()),
                 ("line_search", false.into()),
                 ("velocity_floor", 1e-6.into()),
-                // The residual continuation converges this step whole.
+                // The residual continuation (off by default) converges this step whole.
                 ("residual_continuation", false.into()),
             ],
         );
@@ -510,7 +510,7 @@ fn the_line_search_on_the_exact_attempt_converges_a_step_implicitly() {
         step_from(
             "a2_1_exact_diverges_t80.5.bin",
             80.5,
-            // Without the continuation, which converges this step with either.
+            // Without the continuation (off by default), which converges this step with either.
             &[
                 ("exact_line_search", search.into()),
                 ("residual_continuation", false.into()),

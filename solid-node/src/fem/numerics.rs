@@ -166,7 +166,10 @@ pub struct Numerics {
     /// (`fem/continuation.rs`) before the lagged yield stress is tried: stages
     /// R(x) = (1 - lambda) R(x_0) from the start of the step x_0 to lambda = 1, the step's
     /// own equations, each by the exact-tangent Newton (so only with
-    /// [`Numerics::pspg_tangent`]). Its solution is implicit (not a fallback).
+    /// [`Numerics::pspg_tangent`]). Its solution is implicit (not a fallback). Off by
+    /// default: it converges the B2a.3 impact step, but not the creep and slide steps that
+    /// fall back, where its failed stages cost (a coupled B2a.1: solid work 783 s against 438
+    /// s, 57 fallbacks against 39, `docs/nonlinear-solver.md`).
     pub residual_continuation: bool,
 }
 
@@ -210,7 +213,7 @@ impl Default for Numerics {
             linear_solver: LinearSolver::Auto,
             lag_yield_pressure: false,
             newton_linearisation: NewtonLinearisation::Primal,
-            residual_continuation: true,
+            residual_continuation: false,
         }
     }
 }
