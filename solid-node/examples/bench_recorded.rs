@@ -1,11 +1,11 @@
 //! Wall time, iterations and the converging attempt of recorded solid steps, each re-run from
-//! its recorded state with the loads the fluid gave it, under the solver of today ("after",
-//! the defaults) and the one before the residual continuation ("before",
-//! `numerics.residual_continuation = false`).
+//! its recorded state with the loads the fluid gave it, under the default solver ("default")
+//! and with the optional residual continuation ("continuation",
+//! `numerics.residual_continuation = true`).
 //!
 //!     cargo run --release -p solid-node --no-default-features --example bench_recorded \
-//!         [-- A2.1|B2a.3] [numerics.key=value ...]
-//!         # the recorded steps stored in tests/data (A2.1 and B2a.3), or one set of them
+//!         [-- A2.1|A2.1m|B2a.3] [numerics.key=value ...]
+//!         # the recorded steps stored in tests/data (A2.1, A2.1m and B2a.3), or one set of them
 //!     cargo run --release -p solid-node --no-default-features --example bench_recorded -- \
 //!         /tmp/dump [EVERY] [numerics.key=value ...]
 //!         # every EVERY-th state (1 by default) of a dump (`SOLID_DUMP_DIR`, README), with
@@ -49,6 +49,10 @@ fn stored_sets() -> Result<Vec<Set>, Box<dyn std::error::Error>> {
     let mut sets = Vec::new();
     for (name, prefix, params) in [
         ("A2.1", "a2_1_", "a1_near_yield_params.json"),
+        // A2.1 with today's case defaults (the momentum-consistent drag exchange): a creep
+        // step before the slide and a slide step, both falling back with and without the
+        // residual continuation (docs/nonlinear-solver.md).
+        ("A2.1m", "a2_1m_", "a2_1m_params.json"),
         ("B2a.3", "b2a_3_", "b2a_3_params.json"),
     ] {
         let params_path = Path::new(DATA).join(params);
@@ -153,7 +157,7 @@ fn run(set: &Set, label: &str, overrides: &[String]) -> Result<(), Box<dyn std::
         fallbacks += u32::from(b.last.fallbacks > 0);
         halved += u32::from(b.last.substeps > 1);
         println!(
-            "  t = {t:7.2} s  {:8.1} ms  iterations {:3}  [ldlt newton adaptive lagged picard exact] {:?}  by {:?}  substeps {}  fallbacks {}  state {hash:016x}  {outcome}",
+            "  t = {t:7.2} s  {:8.1} ms  iterations {:3}  [ldlt newton adaptive lagged picard exact continuation] {:?}  by {:?}  substeps {}  fallbacks {}  state {hash:016x}  {outcome}",
             1e3 * seconds,
             b.last.picard_iterations,
             b.last.attempt_iterations,
@@ -182,7 +186,7 @@ fn run(set: &Set, label: &str, overrides: &[String]) -> Result<(), Box<dyn std::
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let stored = ["A2.1", "B2a.3"];
+    let stored = ["A2.1", "A2.1m", "B2a.3"];
     let (sets, overrides) = match args.first() {
         Some(name) if stored.contains(&name.as_str()) => {
             let sets = stored_sets()?
@@ -201,10 +205,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         _ => (stored_sets()?, args.clone()),
     };
     for set in &sets {
-        let mut before = overrides.clone();
-        before.push("numerics.residual_continuation=false".into());
-        run(set, "before", &before)?;
-        run(set, "after", &overrides)?;
+        let mut continuation = overrides.clone();
+        continuation.push("numerics.residual_continuation=true".into());
+        run(set, "default", &overrides)?;
+        run(set, "continuation", &continuation)?;
     }
     Ok(())
 }

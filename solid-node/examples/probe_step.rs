@@ -72,7 +72,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             b.advance_of_failure()
         );
         println!(
-            "  iterations by attempt [ldlt newton adaptive lagged picard exact] {:?}, converged by {:?}; factorisations {}, GMRES iterations {}; assembly {:.3} s, solve {:.3} s",
+            "  iterations by attempt [ldlt newton adaptive lagged picard exact continuation] {:?}, converged by {:?}; factorisations {}, GMRES iterations {}; assembly {:.3} s, solve {:.3} s",
             b.last.attempt_iterations, b.last.converged_by, b.last.factorisations, b.last.krylov_iterations,
             b.last.assembly_seconds, b.last.solve_seconds
         );
