@@ -386,6 +386,16 @@ impl Case {
                 .collect();
             table.insert("sensors".into(), toml::Value::Array(sensors));
         }
+        // One fluid call per coupling step (`coupling.fluid_steps_per_call`, schemas/WIRE.md):
+        // the fluid takes the ratio's steps inside; a parameter, so that a restore
+        // instantiates it alike.
+        let c = &self.coupling;
+        if role == FLUID && c.fluid_steps_per_call > 1 && c.ratio > 1 {
+            table.insert(
+                "steps_per_call".into(),
+                toml::Value::Integer(i64::from(c.ratio)),
+            );
+        }
         serde_json::to_value(&table).unwrap_or(serde_json::Value::Null)
     }
 
@@ -422,6 +432,12 @@ impl Case {
                     "{} must be 1 (one fluid do_step per fluid step) or coupling.ratio = {} (one per coupling step)",
                     c.fluid_steps_per_call, c.ratio
                 ),
+            );
+        }
+        if let Some(v) = self.fluid.as_ref().and_then(|f| f.get("steps_per_call")) {
+            return bad(
+                "fluid.steps_per_call",
+                format!("{v}: the orchestrator sets it from `coupling.fluid_steps_per_call`; remove it from [fluid]"),
             );
         }
         for (key, v) in [

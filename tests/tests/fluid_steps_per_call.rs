@@ -157,22 +157,28 @@ fn a_fluid_without_the_step_count_is_refused() {
     assert!(o.status.success(), "{}", text(&o));
 }
 
-/// A run with the option cannot be resumed yet (the restore would instantiate the fluid
-/// without `steps_per_call`): `run --resume` of its checkpoint says so, naming the key,
-/// instead of failing at the first step.
+/// A run with the option resumes: its fluid is instantiated from the case's parameters
+/// (`steps_per_call` among them) as at the start. A2.1 to 6 s with a checkpoint every
+/// 0.2 s, killed (SIGKILL) after its first checkpoint and resumed, gives the
+/// `timeseries.csv` of the same run made whole, byte for byte.
 #[test]
-fn a_run_with_the_option_is_not_resumed() {
+fn a_run_with_the_option_resumes_to_the_same_series() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("cut");
+    let (cut, whole) = (dir.path().join("cut"), dir.path().join("whole"));
     let case = workspace_root().join("cases/a2_1.toml");
     let sets = [
-        "case.end_time=30.0",
+        "case.end_time=6.0",
         "output.checkpoint_every_s=0.2",
         "coupling.fluid_steps_per_call=10",
     ];
+    let o = a2_1(
+        &whole,
+        &["case.end_time=6.0", "coupling.fluid_steps_per_call=10"],
+    );
+    assert!(o.status.success(), "{}", text(&o));
     let mut child = std::process::Command::new(orchestrator_bin())
         .args(["run", &case.display().to_string(), "--quiet", "--out"])
-        .arg(&out)
+        .arg(&cut)
         .args(sets.iter().flat_map(|s| ["--set", s]))
         .stderr(std::process::Stdio::null())
         .spawn()
@@ -183,7 +189,7 @@ fn a_run_with_the_option_is_not_resumed() {
             started.elapsed() < std::time::Duration::from_secs(300),
             "no checkpoint in time"
         );
-        if orchestrator::checkpoint::Checkpoint::load(&out).is_ok() {
+        if orchestrator::checkpoint::Checkpoint::load(&cut).is_ok() {
             break;
         }
         if let Ok(Some(_)) = child.try_wait() {
@@ -195,15 +201,11 @@ fn a_run_with_the_option_is_not_resumed() {
     child.wait().unwrap();
     let o = std::process::Command::new(orchestrator_bin())
         .args(["run", "--quiet", "--resume"])
-        .arg(&out)
+        .arg(&cut)
         .output()
         .unwrap();
-    assert!(!o.status.success(), "{}", text(&o));
-    let s = summary(&out);
-    let e = s["error"].as_str().unwrap_or_default();
-    assert!(
-        e.contains("cannot be resumed") && e.contains("coupling.fluid_steps_per_call"),
-        "{e} {}",
-        text(&o)
-    );
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(summary(&cut)["status"], "completed");
+    let csv = |d: &Path| std::fs::read(d.join("timeseries.csv")).expect("timeseries.csv");
+    assert!(csv(&whole) == csv(&cut), "timeseries.csv differs");
 }

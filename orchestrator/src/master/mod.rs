@@ -371,12 +371,7 @@ impl<'c> Master<'c> {
         let resume = opts.resume.as_deref();
         let batched = self.check_fluid_steps_per_call()?;
         for role in roles.iter().filter(|_| resume.is_none()) {
-            let mut params = case.params(role);
-            if *role == FLUID && batched {
-                if let Some(table) = params.as_object_mut() {
-                    table.insert(STEPS_PER_CALL.into(), case.coupling.ratio.into());
-                }
-            }
+            let params = case.params(role);
             self.call(role, Call::Instantiate { params })?;
         }
         for role in roles.iter().filter(|_| resume.is_none()) {
@@ -543,24 +538,12 @@ impl<'c> Master<'c> {
 
     /// Whether the fluid takes the R steps of a coupling step in one call
     /// (`coupling.fluid_steps_per_call = R > 1`), refused where that cannot be kept: a
-    /// fluid that does not report its steps, a case that sets the fluid's `steps_per_call`
-    /// itself, or a resumed run (the restore instantiates the fluid with the case's
-    /// parameters, which lack it).
+    /// fluid that does not report its steps (`Case::params` gives the fluid its
+    /// `steps_per_call`; a case that sets it itself is refused by the case's validation).
     fn check_fluid_steps_per_call(&self) -> Result<bool, RunError> {
         let c = &self.case.coupling;
-        if let Some(v) = self.case.fluid.as_ref().and_then(|f| f.get(STEPS_PER_CALL)) {
-            return Err(RunError::Setup(format!(
-                "case key `fluid.{STEPS_PER_CALL}` = {v}: the orchestrator sets it from `coupling.fluid_steps_per_call`; remove it from [fluid]"
-            )));
-        }
         if c.fluid_steps_per_call == 1 || c.ratio == 1 {
             return Ok(false);
-        }
-        if self.opts.resume.is_some() {
-            return Err(RunError::Setup(format!(
-                "`coupling.fluid_steps_per_call` = {}: a run with it cannot be resumed yet (the restore instantiates the fluid without `{STEPS_PER_CALL}`); run it from the start, or with `--set coupling.fluid_steps_per_call=1` from the start",
-                c.fluid_steps_per_call
-            )));
         }
         let reports = self.has(FLUID, LAST_CALL_STEPS);
         if !reports {
