@@ -281,6 +281,8 @@ fn the_last_halving_gives_every_attempt_its_whole_cap() {
         &[
             ("line_search", false.into()),
             ("velocity_floor", 1e-6.into()),
+            // The early exit of that time (with no window the step converges whole).
+            ("stagnation_window", 8.into()),
         ],
     );
     let last = reported(&model);
@@ -425,14 +427,14 @@ fn reusing_the_lu_solves_the_same_step_with_fewer_factorisations() {
 }
 
 /// After a step that the cheap LDLT attempt did not converge and Newton needed many
-/// iterations for (the recorded near-yield A1 step: 4 LDLT, then 26 Newton), the next step
+/// iterations for (the recorded near-yield A1 step: 4 LDLT, then 22 exact), the next step
 /// leaves the LDLT attempt out; the flag is in the state, so a restored model takes the
 /// next step identically.
 #[test]
 fn a_flowing_body_leaves_out_the_ldlt_attempt_and_a_restored_one_too() {
     let mut model = recorded_step(&[]);
     let first = reported(&model);
-    assert_eq!(first.converged_by, Some(AttemptKind::Newton));
+    assert_eq!(first.converged_by, Some(AttemptKind::ExactNewton));
     assert_eq!(first.attempt_iterations[AttemptKind::Ldlt as usize], 4);
     assert!(model.body().unwrap().skip_ldlt_attempt);
     let saved = model.get_state().unwrap();
@@ -540,12 +542,14 @@ fn the_line_search_on_the_exact_attempt_converges_a_step_implicitly() {
 /// implicit, whole (no fallback, no halving), converged by the exact attempt or the
 /// partial-tangent Newton after it. Before the exact attempt's line search (numerics
 /// `exact_line_search = false`) four of the seven fell back to the lagged yield stress.
-/// The sliding steps end in the exact attempt (measured: 4-19 iterations of it); the
-/// near-rest and near-yield ones in the partial one, within the 60-iteration cap.
+/// The sliding steps and the near-yield A1 step end in the exact attempt (measured: 4-22
+/// iterations of it; the A1 step ended in the partial one, after 12 exact and 20 partial,
+/// while the stagnation window of 8 cut the exact attempt); the near-rest one in the
+/// partial one, within the 60-iteration cap.
 #[test]
 fn every_recorded_step_converges_implicitly() {
     let steps = [
-        ("a1_near_yield_t52.0.bin", 52.0, AttemptKind::Newton),
+        ("a1_near_yield_t52.0.bin", 52.0, AttemptKind::ExactNewton),
         ("a2_1_failing_t48.4.bin", 48.4, AttemptKind::ExactNewton),
         ("a2_1_failing_t57.0.bin", 57.0, AttemptKind::ExactNewton),
         ("a2_1_halving_t60.7.bin", 60.7, AttemptKind::ExactNewton),

@@ -113,6 +113,11 @@ pub struct Numerics {
     /// attempt sits at a change near 1 for its whole cap; 8 ends it after about 11
     /// iterations (t = 57.0 s: 98 iterations in all become 49, same solution); the zig-zag
     /// of a damped tail makes a new low every second iteration, so it is not cut.
+    /// 0 by default: with the exact attempt's line search the attempts it cut are mostly
+    /// ones that converge late (the partial Newton's damped walk: 45 iterations moving away,
+    /// then full steps to convergence), and with 8 those steps fell back to the lagged yield
+    /// stress. Coupled A2.1: 9 fallbacks against 73 and the solid's work 152 s against 164
+    /// s; B2a.1: 13 against 39, no halving against 1 (`docs/nonlinear-solver.md`).
     pub stagnation_window: u32,
     /// Reuse the LU factorisation over the iterations of an attempt: each iteration solves
     /// its own matrix by GMRES preconditioned with the last LU, and factorises anew only
@@ -203,7 +208,7 @@ impl Default for Numerics {
             auto_ldlt_contraction: 0.7,
             lagged_steps_after_failure: 0,
             adaptive_newton_weight: false,
-            stagnation_window: 8,
+            stagnation_window: 0,
             convergence_forecast: true,
             line_search: true,
             reuse_factorisation: true,
