@@ -50,8 +50,9 @@ fn stored_sets() -> Result<Vec<Set>, Box<dyn std::error::Error>> {
     for (name, prefix, params) in [
         ("A2.1", "a2_1_", "a1_near_yield_params.json"),
         // A2.1 with today's case defaults (the momentum-consistent drag exchange): a creep
-        // step before the slide and a slide step, both falling back with and without the
-        // residual continuation (docs/nonlinear-solver.md).
+        // step before the slide and a slide step, which fell back (with and without the
+        // residual continuation) while the stagnation window was 8, and converge
+        // implicitly without it (docs/nonlinear-solver.md).
         ("A2.1m", "a2_1m_", "a2_1m_params.json"),
         ("B2a.3", "b2a_3_", "b2a_3_params.json"),
     ] {

@@ -173,8 +173,10 @@ pub struct Numerics {
     /// own equations, each by the exact-tangent Newton (so only with
     /// [`Numerics::pspg_tangent`]). Its solution is implicit (not a fallback). Off by
     /// default: it converges the B2a.3 impact step, but not the creep and slide steps that
-    /// fall back, where its failed stages cost (a coupled B2a.1: solid work 783 s against 438
-    /// s, 57 fallbacks against 39, `docs/nonlinear-solver.md`).
+    /// fell back while the stagnation window was 8, where its failed stages cost (a coupled
+    /// B2a.1 then: solid work 783 s against 438 s, 57 fallbacks against 39); with the window
+    /// off, B2a.1 with it: 2 fallbacks against 13, solid work 415 s against 323 s
+    /// (`docs/nonlinear-solver.md`).
     pub residual_continuation: bool,
 }
 
