@@ -62,7 +62,7 @@ fn reported(what: &str, model: &SolidModel) -> StepStats {
 #[test]
 fn the_impact_step_converges_implicitly_by_continuation() {
     let on = ("residual_continuation", true.into());
-    let continued = impact_step(&[on.clone()]);
+    let continued = impact_step(std::slice::from_ref(&on));
     let lagged = impact_step(&[]);
     let tight = impact_step(&[on, ("picard_tolerance", 1e-6.into())]);
     let (c, l, t) = (
