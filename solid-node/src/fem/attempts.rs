@@ -248,19 +248,14 @@ fn solve_step_attempts(
             match super::continuation::solve_continuation(
                 problem, prev, &exact, dt, cache, &mut cost,
             ) {
-                Ok(mut s) => {
-                    records.push(AttemptRecord {
-                        kind: AttemptKind::Continuation,
-                        iterations: s.iterations,
-                        converged: true,
-                    });
-                    s.iterations += spent;
-                    s.attempts = records;
-                    s.assembly_seconds = cost.assembly_seconds;
-                    s.solve_seconds = cost.solve_seconds;
-                    s.krylov_iterations = cost.krylov_iterations;
-                    s.factorisations = cost.factorisations;
-                    return Ok(s);
+                Ok(s) => {
+                    return Ok(converged(
+                        s,
+                        AttemptKind::Continuation,
+                        records,
+                        spent,
+                        &cost,
+                    ));
                 }
                 Err(FemError::NotConverged { iterations, .. }) => {
                     records.push(AttemptRecord {
@@ -312,19 +307,9 @@ fn solve_step_attempts(
             result = solve_attempt(problem, prev, &on_lu, dt, extension, cache, &mut cost, None);
         }
         match result {
-            Ok(mut s) => {
-                records.push(AttemptRecord {
-                    kind,
-                    iterations: s.iterations,
-                    converged: true,
-                });
-                s.iterations += spent;
+            Ok(s) => {
+                let mut s = converged(s, kind, records, spent, &cost);
                 s.fallback = u32::from(attempt.lag_yield_pressure && !numerics.lag_yield_pressure);
-                s.attempts = records;
-                s.assembly_seconds = cost.assembly_seconds;
-                s.solve_seconds = cost.solve_seconds;
-                s.krylov_iterations = cost.krylov_iterations;
-                s.factorisations = cost.factorisations;
                 return Ok(s);
             }
             Err(FemError::NotConverged {
@@ -354,6 +339,29 @@ fn solve_step_attempts(
         }
     }
     Err(last_error.unwrap_or(FemError::Linear("no attempt made".into())))
+}
+
+/// The step's solution from the attempt of `kind` that converged: its record after those
+/// before it, the iterations and the work of all of them.
+fn converged(
+    mut s: Solution,
+    kind: AttemptKind,
+    mut records: Vec<AttemptRecord>,
+    spent: u32,
+    cost: &Cost,
+) -> Solution {
+    records.push(AttemptRecord {
+        kind,
+        iterations: s.iterations,
+        converged: true,
+    });
+    s.iterations += spent;
+    s.attempts = records;
+    s.assembly_seconds = cost.assembly_seconds;
+    s.solve_seconds = cost.solve_seconds;
+    s.krylov_iterations = cost.krylov_iterations;
+    s.factorisations = cost.factorisations;
+    s
 }
 
 /// An iteration cap that grows while each iteration shrinks the change by `contraction`, or

@@ -138,12 +138,8 @@ pub(super) fn solve_continuation(
 
 #[cfg(test)]
 mod tests {
-    use crate::body::{Body, BodyConfig, Rect};
-    use crate::fem::assembly::{
-        assemble, cached_pattern, residual_norm, residual_vector, Linearisation, StepGeometry,
-    };
-    use crate::fem::linear::solve_iteration;
-    use crate::fem::{Cost, LinearSolver, Numerics, PatternCache, Previous, Problem};
+    use crate::fem::assembly::{cached_pattern, residual_norm, residual_vector, StepGeometry};
+    use crate::fem::{LinearSolver, Numerics, PatternCache, Previous};
 
     /// What a stage rests on: the shifted equations R(x) = (1 - lambda) R(x_0) are the step's
     /// own Newton system with the shift on the right-hand side, with the same sign in the
@@ -155,38 +151,9 @@ mod tests {
     /// shift gives 2 - lambda of the way, a missing shift 1).
     #[test]
     fn a_stage_moves_lambda_of_the_way_to_the_newton_iterate() {
-        let poly = [[0.0, 0.0], [1.5, 0.0], [0.0, 1.0]];
-        let mesh = crate::mesh::mesh_polygon(&poly, 300).unwrap();
-        let mut config = BodyConfig::reference();
-        config.rheology.tan_friction = 25f64.to_radians().tan();
-        config.obstacles = vec![Rect {
-            x_min: -0.2,
-            x_max: 0.0,
-            z_min: 0.0,
-            z_max: 1.5,
-        }];
-        let mut body = Body::new(mesh, config).unwrap();
-        body.compute_rest_pressure().unwrap();
-        let velocity: Vec<[f64; 2]> = body
-            .nodes
-            .iter()
-            .zip(&body.fixed)
-            .map(|(p, f)| {
-                let u = [1e-4 * p[1] * p[0], -5e-5 * p[1]];
-                [if f[0] { 0.0 } else { u[0] }, if f[1] { 0.0 } else { u[1] }]
-            })
-            .collect();
+        let (body, velocity) = crate::fem::test_support::sliding_slope();
         let (nodal, element) = body.forces();
-        let problem = Problem {
-            nodes: &body.nodes,
-            triangles: &body.triangles,
-            fixed: &body.fixed,
-            pressure_fixed: &body.pressure_fixed,
-            density: body.config.density,
-            rheology: body.config.rheology,
-            nodal_force: &nodal,
-            element_force: &element,
-        };
+        let problem = crate::fem::test_support::problem_of(&body, &nodal, &element);
         let acceleration = vec![[0.0; 2]; body.nodes.len()];
         let prev = Previous {
             velocity: &velocity,
@@ -205,35 +172,14 @@ mod tests {
         // One exact Newton iteration from x_0 with the shift (1 - lambda) R(x_0).
         let mut newton_from_start = |lambda: Option<f64>| {
             geo.shift = lambda.map(|l| start_residual.iter().map(|r| (1.0 - l) * r).collect());
-            let system = assemble(
+            let (x, scale) = crate::fem::test_support::newton_iterate(
                 &geo,
                 &entry.pattern,
                 &velocity,
                 &pressure,
-                &Linearisation {
-                    yield_pressure: &pressure,
-                    newton: true,
-                    weight: 1.0,
-                    symmetric: false,
-                    pressure_coupled: true,
-                    pspg_tangent: true,
-                    dual: None,
-                },
+                true,
             );
-            let scale = system.scale.clone();
             let at_start = residual_norm(&geo, &velocity, &pressure, &scale, true);
-            let x = solve_iteration(
-                &geo,
-                &entry.pattern,
-                system,
-                &velocity,
-                &pressure,
-                false,
-                f64::INFINITY,
-                &mut None,
-                &mut Cost::default(),
-            )
-            .unwrap();
             (x, at_start)
         };
         let (full, unshifted_residual) = newton_from_start(None);

@@ -122,12 +122,8 @@ pub(super) fn damped(relaxation: f64, change: f64, previous_change: f64) -> f64 
 #[cfg(test)]
 mod tests {
     use super::damped;
-    use crate::body::{Body, BodyConfig, Rect};
-    use crate::fem::assembly::{
-        assemble, cached_pattern, residual_norm, Linearisation, StepGeometry,
-    };
-    use crate::fem::linear::solve_iteration;
-    use crate::fem::{Cost, LinearSolver, Numerics, PatternCache, Previous, Problem};
+    use crate::fem::assembly::{cached_pattern, residual_norm, StepGeometry};
+    use crate::fem::{LinearSolver, Numerics, PatternCache, Previous};
 
     /// What the line search rests on: along the Newton direction d of the exact Jacobian J,
     /// |D R(x + s d)| falls at the rate |D R(x)| (d/ds |D R| = (D R . D J d) / |D R| = -|D R|,
@@ -139,40 +135,9 @@ mod tests {
     /// sees a missing term.
     #[test]
     fn the_exact_newton_direction_decreases_the_residual_at_its_rate() {
-        let poly = [[0.0, 0.0], [1.5, 0.0], [0.0, 1.0]];
-        let mesh = crate::mesh::mesh_polygon(&poly, 300).unwrap();
-        let mut config = BodyConfig::reference();
-        config.rheology.tan_friction = 25f64.to_radians().tan();
-        config.obstacles = vec![Rect {
-            x_min: -0.2,
-            x_max: 0.0,
-            z_min: 0.0,
-            z_max: 1.5,
-        }];
-        let mut body = Body::new(mesh, config).unwrap();
-        body.compute_rest_pressure().unwrap();
-        // A small velocity field, so that the strain rates sit in the yield transition
-        // (m gamma_dot of order 1) rather than at the kink of gamma_dot at zero.
-        let velocity: Vec<[f64; 2]> = body
-            .nodes
-            .iter()
-            .zip(&body.fixed)
-            .map(|(p, f)| {
-                let u = [1e-4 * p[1] * p[0], -5e-5 * p[1]];
-                [if f[0] { 0.0 } else { u[0] }, if f[1] { 0.0 } else { u[1] }]
-            })
-            .collect();
+        let (body, velocity) = crate::fem::test_support::sliding_slope();
         let (nodal, element) = body.forces();
-        let problem = Problem {
-            nodes: &body.nodes,
-            triangles: &body.triangles,
-            fixed: &body.fixed,
-            pressure_fixed: &body.pressure_fixed,
-            density: body.config.density,
-            rheology: body.config.rheology,
-            nodal_force: &nodal,
-            element_force: &element,
-        };
+        let problem = crate::fem::test_support::problem_of(&body, &nodal, &element);
         let acceleration = vec![[0.0; 2]; body.nodes.len()];
         let prev = Previous {
             velocity: &velocity,
@@ -188,34 +153,13 @@ mod tests {
             cached_pattern(&problem, LinearSolver::Lu, &mut PatternCache::default()).unwrap();
         let pressure = body.pressure.clone();
         let rate = |pspg_tangent: bool| {
-            let system = assemble(
+            let (x, scale) = crate::fem::test_support::newton_iterate(
                 &geo,
                 &entry.pattern,
                 &velocity,
                 &pressure,
-                &Linearisation {
-                    yield_pressure: &pressure,
-                    newton: true,
-                    weight: 1.0,
-                    symmetric: false,
-                    pressure_coupled: true,
-                    pspg_tangent,
-                    dual: None,
-                },
+                pspg_tangent,
             );
-            let scale = system.scale.clone();
-            let x = solve_iteration(
-                &geo,
-                &entry.pattern,
-                system,
-                &velocity,
-                &pressure,
-                false,
-                f64::INFINITY,
-                &mut None,
-                &mut Cost::default(),
-            )
-            .unwrap();
             let at = |s: f64| {
                 let v: Vec<[f64; 2]> = (0..velocity.len())
                     .map(|i| {

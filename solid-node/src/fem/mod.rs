@@ -29,6 +29,8 @@ mod numerics;
 mod rest;
 mod stress;
 mod tangent;
+#[cfg(test)]
+mod test_support;
 
 pub use assembly::{PatternCache, PatternEntry};
 pub use attempts::{
