@@ -238,10 +238,13 @@ fn solve_step_attempts(
     let mut last_error = None;
     let mut records = Vec::with_capacity(attempts.len());
     let mut cost = Cost::default();
-    // The continuation runs once, where the first lagged attempt would start; its stages are
-    // the exact attempt's, so not without it.
-    let mut continuation =
-        numerics.residual_continuation && numerics.pspg_tangent && !numerics.lag_yield_pressure;
+    // The continuation runs once, where the first lagged attempt would start after the
+    // implicit ones (not on a step that starts lagged); its stages are the exact attempt's,
+    // so not without it.
+    let mut continuation = numerics.residual_continuation
+        && numerics.pspg_tangent
+        && !numerics.lag_yield_pressure
+        && !start.lagged;
     for (k, attempt) in attempts.iter().enumerate() {
         if continuation && attempt.lag_yield_pressure && !(cheap && k == 0) {
             continuation = false;
