@@ -117,8 +117,8 @@ pub struct Numerics {
     /// ones that converge late (the partial Newton's damped walk: 45 iterations moving away,
     /// then full steps to convergence), and with 8 those steps fell back to the lagged yield
     /// stress. Coupled A2.1: 9 fallbacks against 73 and the solid's work 152 s against 164
-    /// s; B2a.1: 13 against 39, no halving against 1; B2a.3: 20 against 41, but twice the
-    /// solid's work (`docs/nonlinear-solver.md`).
+    /// s; B2a.1: 13 against 39, no halving against 1; B2a.3: 20 against 41, for 1.3 times
+    /// the wall time (`docs/nonlinear-solver.md`).
     pub stagnation_window: u32,
     /// Reuse the LU factorisation over the iterations of an attempt: each iteration solves
     /// its own matrix by GMRES preconditioned with the last LU, and factorises anew only
