@@ -41,6 +41,9 @@ use schemas::{Call, Component, Field, IndexField, Location, ModelError, ReplyDat
 use serde_json::json;
 use std::collections::BTreeMap;
 
+mod common;
+use common::{node_field, started};
+
 fn params() -> serde_json::Value {
     json!({
         "grid": { "x_min": -1.0, "x_max": 5.5, "z_min": 0.0, "z_max": 1.6, "nx": 325, "nz": 80 },
@@ -49,24 +52,8 @@ fn params() -> serde_json::Value {
     })
 }
 
-fn started(params: serde_json::Value) -> Component<Mapper> {
-    let mut c = Component::new(Mapper::new());
-    c.call(Call::Instantiate { params }).unwrap();
-    c.call(Call::EnterInitialization {
-        start_time: 0.0,
-        stop_time: 10.0,
-    })
-    .unwrap();
-    c
-}
-
 fn nodes(mesh: &Raw) -> Value {
-    Value::Field(Field::vector(
-        Location::SolidNodes,
-        mesh.version,
-        2,
-        mesh.nodes.clone(),
-    ))
+    node_field(mesh.version, 2, &mesh.nodes)
 }
 
 fn triangles(mesh: &Raw) -> Value {

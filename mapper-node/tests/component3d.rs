@@ -10,6 +10,9 @@ use schemas::{Call, Component, Field, IndexField, Location, ModelError, ReplyDat
 use serde_json::json;
 use std::collections::BTreeMap;
 
+mod common;
+use common::{node_field, started};
+
 /// A tetrahedral mesh as the solid would send it (possibly broken, for the rejection tests).
 #[derive(Debug, Clone)]
 struct Raw {
@@ -69,24 +72,8 @@ fn centre(c: usize) -> [f64; 3] {
     ]
 }
 
-fn started(params: serde_json::Value) -> Component<Mapper> {
-    let mut c = Component::new(Mapper::new());
-    c.call(Call::Instantiate { params }).unwrap();
-    c.call(Call::EnterInitialization {
-        start_time: 0.0,
-        stop_time: 10.0,
-    })
-    .unwrap();
-    c
-}
-
 fn nodes(mesh: &Raw) -> Value {
-    Value::Field(Field::vector(
-        Location::SolidNodes,
-        mesh.version,
-        3,
-        mesh.nodes.clone(),
-    ))
+    node_field(mesh.version, 3, &mesh.nodes)
 }
 
 fn tets(mesh: &Raw) -> Value {

@@ -31,6 +31,9 @@ pub const MAX_TIMEOUT_S: f64 = 86_400.0;
 /// once, the mapper only transfers.
 pub const ROLES: [&str; 3] = schemas::roles::ALL;
 
+/// The fluid's parameter that `coupling.fluid_steps_per_call` sets (schemas/WIRE.md).
+pub const STEPS_PER_CALL: &str = "steps_per_call";
+
 /// A case file. Sections `fluid`, `solid`, `mapper` are passed to the components as their
 /// parameters (with `grid`, `obstacles`, `sensors` added where the case has them); the
 /// components validate them.
@@ -392,7 +395,7 @@ impl Case {
         let c = &self.coupling;
         if role == FLUID && c.fluid_steps_per_call > 1 && c.ratio > 1 {
             table.insert(
-                "steps_per_call".into(),
+                STEPS_PER_CALL.into(),
                 toml::Value::Integer(i64::from(c.ratio)),
             );
         }
@@ -434,9 +437,9 @@ impl Case {
                 ),
             );
         }
-        if let Some(v) = self.fluid.as_ref().and_then(|f| f.get("steps_per_call")) {
+        if let Some(v) = self.fluid.as_ref().and_then(|f| f.get(STEPS_PER_CALL)) {
             return bad(
-                "fluid.steps_per_call",
+                &format!("fluid.{STEPS_PER_CALL}"),
                 format!("{v}: the orchestrator sets it from `coupling.fluid_steps_per_call`; remove it from [fluid]"),
             );
         }

@@ -16,26 +16,6 @@ pub fn vtu_string(body: &Body) -> String {
     }
     let _ = writeln!(s, "</DataArray></Points>");
     cells(&mut s, &body.triangles, 5);
-    let vectors = |s: &mut String, name: &str, v: &[[f64; 2]]| {
-        let _ = writeln!(
-            s,
-            r#"<DataArray type="Float64" Name="{name}" NumberOfComponents="3" format="ascii">"#
-        );
-        for u in v {
-            let _ = writeln!(s, "{:e} {:e} 0", u[0], u[1]);
-        }
-        let _ = writeln!(s, "</DataArray>");
-    };
-    let scalars = |s: &mut String, name: &str, v: &[f64]| {
-        let _ = writeln!(
-            s,
-            r#"<DataArray type="Float64" Name="{name}" format="ascii">"#
-        );
-        for x in v {
-            let _ = write!(s, "{x:e} ");
-        }
-        let _ = writeln!(s, "\n</DataArray>");
-    };
     let _ = writeln!(s, "<PointData>");
     vectors(&mut s, "velocity", &body.velocity);
     vectors(&mut s, "displacement", &body.displacement());
@@ -69,26 +49,6 @@ pub fn vtu_string_tets(body: &Rigid3d) -> String {
     }
     let _ = writeln!(s, "</DataArray></Points>");
     cells(&mut s, &body.mesh.tets, 10);
-    let vectors = |s: &mut String, name: &str, v: &[[f64; 3]]| {
-        let _ = writeln!(
-            s,
-            r#"<DataArray type="Float64" Name="{name}" NumberOfComponents="3" format="ascii">"#
-        );
-        for u in v {
-            let _ = writeln!(s, "{:e} {:e} {:e}", u[0], u[1], u[2]);
-        }
-        let _ = writeln!(s, "</DataArray>");
-    };
-    let scalars = |s: &mut String, name: &str, v: &[f64]| {
-        let _ = writeln!(
-            s,
-            r#"<DataArray type="Float64" Name="{name}" format="ascii">"#
-        );
-        for x in v {
-            let _ = write!(s, "{x:e} ");
-        }
-        let _ = writeln!(s, "\n</DataArray>");
-    };
     let zero = vec![[0.0; 3]; n];
     let _ = writeln!(s, "<PointData>");
     vectors(&mut s, "velocity", &zero);
@@ -152,6 +112,33 @@ fn header(n: usize, nt: usize) -> String {
         r#"<Points><DataArray type="Float64" NumberOfComponents="3" format="ascii">"#
     );
     s
+}
+
+/// A point or cell field of 3-vectors; a 2D vector's third component is written as 0.
+fn vectors<const D: usize>(s: &mut String, name: &str, v: &[[f64; D]]) {
+    let _ = writeln!(
+        s,
+        r#"<DataArray type="Float64" Name="{name}" NumberOfComponents="3" format="ascii">"#
+    );
+    for u in v {
+        for (k, x) in u.iter().enumerate() {
+            let _ = write!(s, "{}{x:e}", if k == 0 { "" } else { " " });
+        }
+        let _ = writeln!(s, "{}", if D == 2 { " 0" } else { "" });
+    }
+    let _ = writeln!(s, "</DataArray>");
+}
+
+/// A point or cell field of scalars.
+fn scalars(s: &mut String, name: &str, v: &[f64]) {
+    let _ = writeln!(
+        s,
+        r#"<DataArray type="Float64" Name="{name}" format="ascii">"#
+    );
+    for x in v {
+        let _ = write!(s, "{x:e} ");
+    }
+    let _ = writeln!(s, "\n</DataArray>");
 }
 
 #[cfg(test)]

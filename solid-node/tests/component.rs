@@ -7,29 +7,8 @@ use serde_json::json;
 use solid_node::SolidModel;
 use std::collections::BTreeMap;
 
-fn case_a(model: &str, triangles: usize) -> serde_json::Value {
-    json!({
-        "model": model,
-        "material": { "density": 1490.0, "porosity": 0.41, "friction_angle_deg": 41.0, "mu_s": 50.0, "m": 1.0e4 },
-        "polygon": [[0.0, 0.0], [3.4, 0.0], [1.9, 1.0], [1.5, 1.0]],
-        "target_triangles": triangles,
-        "bounding_box": { "x_min": -1.0, "x_max": 5.5, "z_min": -0.1, "z_max": 1.6 },
-        "x_toe": 3.4,
-        "obstacles": []
-    })
-}
-
-fn started(params: serde_json::Value) -> Component<SolidModel> {
-    let mut c = Component::new(SolidModel::new());
-    c.call(Call::Instantiate { params }).unwrap();
-    c.call(Call::EnterInitialization {
-        start_time: 0.0,
-        stop_time: 100.0,
-    })
-    .unwrap();
-    c.call(Call::ExitInitialization).unwrap();
-    c
-}
+mod common;
+use common::{case_a, started};
 
 fn get(c: &mut Component<SolidModel>, name: &str) -> Value {
     match c

@@ -4,7 +4,7 @@
 mod checkpoints;
 mod frames;
 
-use crate::case::{Case, Connection, Phase};
+use crate::case::{Case, Connection, Phase, STEPS_PER_CALL};
 use crate::foxglove;
 use crate::recorder::Recorder;
 use crate::report::{EndFields, Report, Row};
@@ -86,9 +86,8 @@ pub struct Master<'c> {
     maps: Option<crate::failure_map::animation::MapWriter>,
 }
 
-/// The fluid parameter that makes one `do_step` R fluid steps, and the output that counts
-/// them (schemas/WIRE.md "Several fluid steps per call").
-const STEPS_PER_CALL: &str = "steps_per_call";
+/// The fluid's output that counts the steps of its last `do_step` (schemas/WIRE.md "Several
+/// fluid steps per call"; the parameter that sets them is `case::STEPS_PER_CALL`).
 const LAST_CALL_STEPS: &str = "last_call_steps";
 
 /// Whether `role.var` is one of the variables a Foxglove frame is built from.
