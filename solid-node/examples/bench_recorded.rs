@@ -10,11 +10,14 @@
 //!         /tmp/dump [EVERY] [numerics.key=value ...]
 //!         # every EVERY-th state (1 by default) of a dump (`SOLID_DUMP_DIR`, README), with
 //!         # the overrides applied to both solvers
+//!     cargo run ... --example bench_recorded -- --default-only ...
+//!         # the default solver only (with the overrides)
 //!
 //! Each step is run twice from its state and the second is timed: in a run the mesh's
 //! sparsity pattern and symbolic factorisation are cached from the step before (unless it
-//! remeshed), which the first call has to build. Prints each step (wall time, iterations,
-//! iterations by attempt, the attempt that converged, substeps, fallbacks, and a hash of the
+//! remeshed), which the first call has to build. Prints each step (wall time and its
+//! assembly, linear-solve and remesh parts in ms, iterations, iterations by attempt, the
+//! attempt that converged, substeps, fallbacks, unrefined damped answers, and a hash of the
 //! state after it), then per solver the median, 90th percentile, largest and total time, the
 //! median iterations and the counts of fallbacks and halved steps.
 
@@ -158,13 +161,17 @@ fn run(set: &Set, label: &str, overrides: &[String]) -> Result<(), Box<dyn std::
         fallbacks += u32::from(b.last.fallbacks > 0);
         halved += u32::from(b.last.substeps > 1);
         println!(
-            "  t = {t:7.2} s  {:8.1} ms  iterations {:3}  [ldlt newton adaptive lagged picard exact continuation] {:?}  by {:?}  substeps {}  fallbacks {}  state {hash:016x}  {outcome}",
+            "  t = {t:7.2} s  {:8.1} ms (assembly {:.1}, solve {:.1}, remesh {:.1})  iterations {:3}  [ldlt newton adaptive lagged picard exact continuation] {:?}  by {:?}  substeps {}  fallbacks {}  unrefined {}  state {hash:016x}  {outcome}",
             1e3 * seconds,
+            1e3 * b.last.assembly_seconds,
+            1e3 * b.last.solve_seconds,
+            1e3 * b.last.remesh_seconds,
             b.last.picard_iterations,
             b.last.attempt_iterations,
             b.last.converged_by,
             b.last.substeps,
             b.last.fallbacks,
+            b.last.unrefined,
         );
         wall.push(seconds);
         iterations.push(f64::from(b.last.picard_iterations));
@@ -186,7 +193,11 @@ fn run(set: &Set, label: &str, overrides: &[String]) -> Result<(), Box<dyn std::
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let default_only = args.first().is_some_and(|a| a == "--default-only");
+    if default_only {
+        args.remove(0);
+    }
     let stored = ["A2.1", "A2.1m", "B2a.3"];
     let (sets, overrides) = match args.first() {
         Some(name) if stored.contains(&name.as_str()) => {
@@ -209,7 +220,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut continuation = overrides.clone();
         continuation.push("numerics.residual_continuation=true".into());
         run(set, "default", &overrides)?;
-        run(set, "continuation", &continuation)?;
+        if !default_only {
+            run(set, "continuation", &continuation)?;
+        }
     }
     Ok(())
 }

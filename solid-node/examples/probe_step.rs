@@ -60,7 +60,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             / b.velocity.len() as f64)
             .sqrt();
         println!(
-            "t = {tk:.2}: {} | iterations {} substeps {} fallbacks {} | wall {wall:.2} s | v max {vmax:.3e} rms {vrms:.3e} | max disp {:.3e} | B {:.3}",
+            "t = {tk:.2}: {} | iterations {} substeps {} fallbacks {} unrefined {} | wall {wall:.2} s | v max {vmax:.3e} rms {vrms:.3e} | max disp {:.3e} | B {:.3}",
             match &r {
                 Ok(_) => "ok".to_string(),
                 Err(e) => format!("ERR {e}"),
@@ -68,6 +68,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             b.last.picard_iterations,
             b.last.substeps,
             b.last.fallbacks,
+            b.last.unrefined,
             b.max_displacement(),
             b.advance_of_failure()
         );

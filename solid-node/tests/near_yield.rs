@@ -14,7 +14,16 @@ const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
 
 /// A solid instance of the recorded case (numerics overridden), restored to `state`.
 fn restored(overrides: &[(&str, serde_json::Value)], state: &[u8]) -> SolidModel {
-    let text = std::fs::read_to_string(format!("{DATA}/a1_near_yield_params.json")).unwrap();
+    restored_with("a1_near_yield_params.json", overrides, state)
+}
+
+/// A solid instance of the case in `params` (numerics overridden), restored to `state`.
+fn restored_with(
+    params: &str,
+    overrides: &[(&str, serde_json::Value)],
+    state: &[u8],
+) -> SolidModel {
+    let text = std::fs::read_to_string(format!("{DATA}/{params}")).unwrap();
     let mut params: serde_json::Value = serde_json::from_str(&text).unwrap();
     for (key, value) in overrides {
         params["numerics"][*key] = value.clone();
@@ -655,5 +664,48 @@ fn the_stress_velocity_newton_converges_the_recorded_steps_implicitly() {
         if sliding {
             assert!(against_primal < 1e-4, "{file}: primal {against_primal:.3e}");
         }
+    }
+}
+
+/// The exact refinement (`numerics.exact_refinement`, off by default) corrects a damped
+/// answer that is not a solution and leaves one that is. Two steps of a coupled A2.1 with
+/// the case defaults (`a2_1m_params.json`), both converged by the partial-tangent Newton
+/// (1) after the exact attempt's line search ended: at t = 97.3 s (the body nearly at rest
+/// after the first slide, largest speed 2e-3 m/s) its answer stopped at a scaled residual
+/// of 3.6e-4, where the exact attempt ends at 1e-6 to 1e-9; refined (3 exact iterations)
+/// the velocity moves by 2.0e-2 of the largest speed at the node that moves most (the
+/// largest speed from 1.928e-3 to 1.961e-3 m/s; the adaptive attempt's answer, 1.745e-3,
+/// refined to the same 1.961e-3 in a trial with the attempts' order swapped). At t = 43.9 s
+/// (sliding, 7.7e-3 m/s) the damped answer is a solution already: refined in one
+/// iteration, it moves by 1.4e-4 of the largest speed. Both stay implicit, converged by (1), refined (not `unrefined`).
+#[test]
+fn the_exact_refinement_corrects_a_damped_answer_that_is_not_a_solution() {
+    let run = |file: &str, t: f64, refine: bool| {
+        let state = std::fs::read(format!("{DATA}/{file}")).unwrap();
+        let mut model = restored_with(
+            "a2_1m_params.json",
+            &[("exact_refinement", refine.into())],
+            &state,
+        );
+        model.do_step(t, 0.1).unwrap();
+        model
+    };
+    for (file, t, moved_at_least, moved_at_most) in [
+        ("a2_1m_rest_t97.3.bin", 97.3, 1e-2, 3e-2),
+        ("a2_1m_slide_t43.9.bin", 43.9, 0.0, 1e-3),
+    ] {
+        let (damped, refined) = (run(file, t, false), run(file, t, true));
+        for model in [&damped, &refined] {
+            let last = reported(model);
+            assert_eq!((last.fallbacks, last.substeps), (0, 1), "{file}");
+            assert_eq!(last.converged_by, Some(AttemptKind::Newton), "{file}");
+        }
+        assert_eq!(reported(&refined).unrefined, 0, "{file}");
+        let moved = velocity_misfit(&damped, &refined) / largest_speed(&refined);
+        eprintln!("{file}: the refinement moved the velocity by {moved:.3e} of the largest speed");
+        assert!(
+            (moved_at_least..=moved_at_most).contains(&moved),
+            "{file}: the refinement moved the answer by {moved:.3e} of the largest speed"
+        );
     }
 }

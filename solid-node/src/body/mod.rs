@@ -99,6 +99,9 @@ pub struct StepStats {
     pub remeshed: bool,
     /// Steps (or substeps) that needed a fallback iteration (see `fem::solve_step`).
     pub fallbacks: u32,
+    /// Steps (or substeps) whose answer came from a damped attempt the exact refinement
+    /// could not refine (`fem::Numerics::exact_refinement`).
+    pub unrefined: u32,
     /// Iterations of tries thrown away before the step succeeded with `substeps` pieces:
     /// the attempts at a longer substep that did not converge (the work `picard_iterations`
     /// does not count).

@@ -27,6 +27,7 @@ impl Body {
                         stats.picard_iterations += s.picard_iterations;
                         stats.remeshed |= s.remeshed;
                         stats.fallbacks += s.fallbacks;
+                        stats.unrefined += s.unrefined;
                         stats.assembly_seconds += s.assembly_seconds;
                         stats.solve_seconds += s.solve_seconds;
                         stats.remesh_seconds += s.remesh_seconds;
@@ -135,6 +136,7 @@ impl Body {
             substeps: 1,
             remeshed: false,
             fallbacks: u32::from(sol.fallback > 0),
+            unrefined: sol.unrefined,
             discarded_iterations: 0,
             assembly_seconds: sol.assembly_seconds,
             solve_seconds: sol.solve_seconds,

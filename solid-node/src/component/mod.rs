@@ -544,6 +544,15 @@ impl Model for SolidModel {
                         "solid step needed halving or the lagged-pressure fallback"
                     );
                 }
+                if stats.unrefined > 0 {
+                    tracing::warn!(
+                        t,
+                        dt,
+                        iterations = stats.picard_iterations,
+                        by_attempt = %crate::fem::attempt_summary(&stats.attempt_iterations),
+                        "solid step's damped answer not refined by the exact Newton"
+                    );
+                }
                 if stats.remeshed {
                     tracing::debug!(
                         t,

@@ -167,6 +167,9 @@ pub struct NumericsParams {
     /// Solve a step whose implicit attempts fail by continuation in the residual before the
     /// lagged yield stress is tried (see `fem::Numerics::residual_continuation`).
     pub residual_continuation: bool,
+    /// Refine the answer of the damped partial-tangent attempts by the exact-tangent
+    /// Newton (see `fem::Numerics::exact_refinement`).
+    pub exact_refinement: bool,
 }
 
 impl Default for NumericsParams {
@@ -195,6 +198,7 @@ impl Default for NumericsParams {
             exact_line_search: n.exact_line_search,
             newton_linearisation: n.newton_linearisation,
             residual_continuation: n.residual_continuation,
+            exact_refinement: n.exact_refinement,
         }
     }
 }
@@ -573,6 +577,7 @@ pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
             exact_line_search: p.numerics.exact_line_search,
             newton_linearisation: p.numerics.newton_linearisation,
             residual_continuation: p.numerics.residual_continuation,
+            exact_refinement: p.numerics.exact_refinement,
             ..Numerics::default()
         },
         max_step_halvings: p.numerics.max_step_halvings,

@@ -14,7 +14,8 @@
 //! step, (4) lagged Picard.
 //! The body halves a step that all fail (`Body::advance`), counted in `substeps`.
 
-use super::nonlinear::solve_attempt;
+use super::nonlinear::{solve_attempt, Stage};
+use super::numerics::REFINEMENT_ITERATIONS;
 use super::{Cost, FemError, LinearSolver, Numerics, PatternCache, Previous, Problem, Solution};
 
 /// One attempt of a step's nonlinear solve (see [`solve_step`]).
@@ -73,8 +74,9 @@ impl AttemptKind {
 /// 0. with [`LinearSolver::Auto`] only: `auto_ldlt_iterations` of the LDLT partial Newton,
 ///    more while each shrinks the change by `auto_ldlt_contraction` (a body far from yield
 ///    converges here in one or two, a lagged failing body in about eight);
-/// 1. Newton with the yield stress from the current iterate of p'_s (fully implicit), with
-///    the configured solver (LU for `Auto`);
+/// 1e. Newton with the exact Jacobian ([`Numerics::pspg_tangent`]) and the line search, the
+///    yield stress from the current iterate of p'_s (fully implicit), on LU for `Auto`;
+/// 1. Newton with the partial tangent and the damping, from the start of the step;
 /// 2. the same with the adaptive Newton weight ([`Numerics::adaptive_newton_weight`]);
 /// 3. the same with the yield stress lagged to p'_s at the start of the step (lagged, the
 ///    velocity problem is that of a Bingham fluid with a given yield stress; O(dt) error in
@@ -309,6 +311,20 @@ fn solve_step_attempts(
             };
             result = solve_attempt(problem, prev, &on_lu, dt, extension, cache, &mut cost, None);
         }
+        // The damped partial-tangent attempts' answers (implicit, on LU), refined by the
+        // exact Newton.
+        let damped =
+            !(picard || attempt.lag_yield_pressure || attempt.pspg_tangent || (cheap && k == 0));
+        let result = match result {
+            Ok(s)
+                if damped
+                    && numerics.exact_refinement
+                    && exact.linear_solver != LinearSolver::Ldlt =>
+            {
+                Ok(refine(problem, prev, &exact, dt, cache, &mut cost, s))
+            }
+            other => other,
+        };
         match result {
             Ok(s) => {
                 let mut s = converged(s, kind, records, spent, &cost);
@@ -342,6 +358,45 @@ fn solve_step_attempts(
         }
     }
     Err(last_error.unwrap_or(FemError::Linear("no attempt made".into())))
+}
+
+/// The answer `damped` of a damped partial-tangent attempt, refined by the exact-tangent
+/// Newton (`exact`) from it, within [`REFINEMENT_ITERATIONS`]
+/// ([`Numerics::exact_refinement`]); kept and marked `unrefined` when the refinement does
+/// not converge (or its LU breaks down). Its iterations count to the damped attempt's.
+fn refine(
+    problem: &Problem,
+    prev: &Previous,
+    exact: &Numerics,
+    dt: f64,
+    cache: &mut PatternCache,
+    cost: &mut Cost,
+    damped: Solution,
+) -> Solution {
+    let capped = Numerics {
+        picard_max_iterations: REFINEMENT_ITERATIONS,
+        ..*exact
+    };
+    let stage = Stage {
+        shift: None,
+        velocity: &damped.velocity,
+        pressure: &damped.pressure,
+    };
+    match solve_attempt(problem, prev, &capped, dt, None, cache, cost, Some(stage)) {
+        Ok(mut refined) => {
+            refined.iterations += damped.iterations;
+            refined
+        }
+        Err(FemError::NotConverged { iterations, .. }) => Solution {
+            iterations: damped.iterations + iterations,
+            unrefined: 1,
+            ..damped
+        },
+        Err(_) => Solution {
+            unrefined: 1,
+            ..damped
+        },
+    }
 }
 
 /// The step's solution from the attempt of `kind` that converged: its record after those

@@ -41,7 +41,7 @@ pub use element::{element, element_viscosities, strain_rate, Element};
 pub use linear::KRYLOV_REFACTOR;
 pub use numerics::{
     LinearSolver, NewtonLinearisation, Numerics, EXACT_MIN_STEP_LENGTH, FORECAST_WINDOW,
-    MIN_STEP_LENGTH, STAGNATION_WARMUP,
+    MIN_STEP_LENGTH, REFINEMENT_ITERATIONS, STAGNATION_WARMUP,
 };
 pub use rest::rest_pressure;
 
@@ -103,6 +103,9 @@ pub struct Solution {
     /// Which attempt converged (see [`solve_step`]): 0 implicit Newton, 1 lagged yield
     /// pressure, 2 lagged Picard.
     pub fallback: u32,
+    /// 1 when the answer came from a damped attempt that the exact refinement could not
+    /// refine ([`Numerics::exact_refinement`]), else 0.
+    pub unrefined: u32,
     /// Last relative change of the Picard iteration.
     pub change: f64,
     /// Time in assembly and in the linear solves, over all the attempts of the step \[s\].

@@ -438,6 +438,7 @@ fn finish(
         shear_rate: rates,
         iterations,
         fallback: 0,
+        unrefined: 0,
         change,
         assembly_seconds: cost.assembly_seconds,
         solve_seconds: cost.solve_seconds,

@@ -179,7 +179,21 @@ pub struct Numerics {
     /// off, B2a.1 with it: 2 fallbacks against 13, solid work 415 s against 323 s
     /// (`docs/nonlinear-solver.md`).
     pub residual_continuation: bool,
+    /// The answer of a damped partial-tangent attempt ((1), (2)) is refined by the
+    /// exact-tangent Newton from it (at most [`REFINEMENT_ITERATIONS`]; only with
+    /// [`Numerics::pspg_tangent`]): those attempts stop when their update is below the
+    /// tolerance, which with a damped, inexact tangent can leave a residual a hundred to a
+    /// thousand times the exact attempt's (recorded A2.1 slide steps: 3.7e-4 against 1e-6 to
+    /// 1e-9, speeds 5-20 % off). Where the refinement converges the answer solves the
+    /// step's equations as the exact attempt's does; where it does not, the damped answer
+    /// is kept, as without it, and counted (`unrefined`).
+    pub exact_refinement: bool,
 }
+
+/// The iteration cap of the exact refinement ([`Numerics::exact_refinement`]): from a damped
+/// answer near the solution it converges in 1-2 iterations (8 at most on the recorded A2.1
+/// slide steps).
+pub const REFINEMENT_ITERATIONS: u32 = 12;
 
 /// The shortest step of [`Numerics::line_search`] on the lagged attempt.
 pub const MIN_STEP_LENGTH: f64 = 1.0 / 16.0;
@@ -222,6 +236,7 @@ impl Default for Numerics {
             lag_yield_pressure: false,
             newton_linearisation: NewtonLinearisation::Primal,
             residual_continuation: false,
+            exact_refinement: false,
         }
     }
 }
