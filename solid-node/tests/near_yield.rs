@@ -709,3 +709,40 @@ fn the_exact_refinement_corrects_a_damped_answer_that_is_not_a_solution() {
         );
     }
 }
+
+/// With the exact refinement a damped attempt that reached its cap is finished by the
+/// exact Newton from its iterate of smallest update: a slide step of a coupled A2.1 with
+/// the case defaults (t = 61.8 s, B = 0.49 m) where (1) and (2) both reached their caps
+/// and the lagged yield stress gave the answer (131 iterations) converges implicitly, by
+/// (1) and 11 exact iterations after it (74 in all). Its answer is the step's solution: at
+/// a hundred times tighter tolerance (1e-6) the same within 1e-3 of the largest speed at
+/// every node (measured 2.8e-8: the exact Newton ends quadratically), both implicit. The
+/// lagged answer it replaces differs from it by more than 1 % of the largest speed
+/// (measured 2.2 %).
+#[test]
+fn the_exact_refinement_finishes_a_damped_attempt_that_reached_its_cap() {
+    let run = |overrides: &[(&str, serde_json::Value)]| {
+        let state = std::fs::read(format!("{DATA}/a2_1m_slide_t61.8.bin")).unwrap();
+        let mut model = restored_with("a2_1m_params.json", overrides, &state);
+        model.do_step(61.8, 0.1).unwrap();
+        model
+    };
+    let lagged = run(&[]);
+    let refined = run(&[("exact_refinement", true.into())]);
+    let tight = run(&[
+        ("exact_refinement", true.into()),
+        ("picard_tolerance", 1e-6.into()),
+    ]);
+    assert_eq!(reported(&lagged).converged_by, Some(AttemptKind::Lagged));
+    for model in [&refined, &tight] {
+        let last = reported(model);
+        assert_eq!((last.fallbacks, last.substeps, last.unrefined), (0, 1, 0));
+        assert_eq!(last.converged_by, Some(AttemptKind::Newton));
+    }
+    let top = largest_speed(&tight);
+    let misfit = velocity_misfit(&refined, &tight) / top;
+    let lag_error = velocity_misfit(&lagged, &tight) / top;
+    eprintln!("against the tight solution: refined {misfit:.3e}, lagged {lag_error:.3e}");
+    assert!(misfit < 1e-3, "{misfit:.3e}");
+    assert!(lag_error > 1e-2, "{lag_error:.3e}");
+}

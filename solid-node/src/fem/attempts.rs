@@ -14,7 +14,7 @@
 //! step, (4) lagged Picard.
 //! The body halves a step that all fail (`Body::advance`), counted in `substeps`.
 
-use super::nonlinear::{solve_attempt, Stage};
+use super::nonlinear::{solve_attempt, solve_attempt_keeping, Iterate, Stage};
 use super::numerics::REFINEMENT_ITERATIONS;
 use super::{Cost, FemError, LinearSolver, Numerics, PatternCache, Previous, Problem, Solution};
 
@@ -294,8 +294,23 @@ fn solve_step_attempts(
         } else {
             None
         };
-        let mut result = solve_attempt(
-            problem, prev, attempt, dt, extension, cache, &mut cost, None,
+        // The damped partial-tangent attempts (implicit, on LU), whose answers the exact
+        // Newton refines, and where it may finish a failed one.
+        let damped =
+            !(picard || attempt.lag_yield_pressure || attempt.pspg_tangent || (cheap && k == 0));
+        let refining =
+            damped && numerics.exact_refinement && exact.linear_solver != LinearSolver::Ldlt;
+        let mut nearest = None;
+        let mut result = solve_attempt_keeping(
+            problem,
+            prev,
+            attempt,
+            dt,
+            extension,
+            cache,
+            &mut cost,
+            None,
+            refining.then_some(&mut nearest),
         );
         if auto
             && !(cheap && k == 0)
@@ -311,17 +326,28 @@ fn solve_step_attempts(
             };
             result = solve_attempt(problem, prev, &on_lu, dt, extension, cache, &mut cost, None);
         }
-        // The damped partial-tangent attempts' answers (implicit, on LU), refined by the
-        // exact Newton.
-        let damped =
-            !(picard || attempt.lag_yield_pressure || attempt.pspg_tangent || (cheap && k == 0));
         let result = match result {
-            Ok(s)
-                if damped
-                    && numerics.exact_refinement
-                    && exact.linear_solver != LinearSolver::Ldlt =>
-            {
-                Ok(refine(problem, prev, &exact, dt, cache, &mut cost, s))
+            Ok(s) if refining => Ok(refine(problem, prev, &exact, dt, cache, &mut cost, s)),
+            // A failed damped attempt finished by the exact Newton from where it came
+            // nearest to converging.
+            Err(FemError::NotConverged {
+                iterations,
+                change,
+                nodes,
+            }) if refining && nearest.is_some() => {
+                let start = nearest.take().expect("checked");
+                match finish_failed(problem, prev, &exact, dt, cache, &mut cost, &start) {
+                    Ok(mut s) => {
+                        s.iterations += iterations;
+                        Ok(s)
+                    }
+                    // The finish's iterations count to the failed attempt's.
+                    Err(spent_finishing) => Err(FemError::NotConverged {
+                        iterations: iterations + spent_finishing,
+                        change,
+                        nodes,
+                    }),
+                }
             }
             other => other,
         };
@@ -397,6 +423,44 @@ fn refine(
             ..damped
         },
     }
+}
+
+/// The exact-tangent Newton (`exact`, within [`REFINEMENT_ITERATIONS`]) from the iterate
+/// where a failed damped attempt came nearest to converging; if it does not converge, the
+/// iterations it spent.
+fn finish_failed(
+    problem: &Problem,
+    prev: &Previous,
+    exact: &Numerics,
+    dt: f64,
+    cache: &mut PatternCache,
+    cost: &mut Cost,
+    start: &Iterate,
+) -> Result<Solution, u32> {
+    let capped = Numerics {
+        picard_max_iterations: REFINEMENT_ITERATIONS,
+        ..*exact
+    };
+    let stage = Stage {
+        shift: None,
+        velocity: &start.velocity,
+        pressure: &start.pressure,
+    };
+    let r = solve_attempt(problem, prev, &capped, dt, None, cache, cost, Some(stage));
+    if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
+        eprintln!(
+            "finish of a failed damped attempt from its change {:.3e}: {}",
+            start.change,
+            match &r {
+                Ok(s) => format!("converged in {}", s.iterations),
+                Err(e) => e.to_string(),
+            }
+        );
+    }
+    r.map_err(|e| match e {
+        FemError::NotConverged { iterations, .. } => iterations,
+        _ => 0,
+    })
 }
 
 /// The step's solution from the attempt of `kind` that converged: its record after those

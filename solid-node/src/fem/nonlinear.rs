@@ -200,6 +200,33 @@ pub(super) fn solve_attempt(
     cost: &mut Cost,
     stage: Option<Stage>,
 ) -> Result<Solution, FemError> {
+    solve_attempt_keeping(
+        problem, prev, numerics, dt, extension, cache, cost, stage, None,
+    )
+}
+
+/// The iterate of an attempt after its smallest update (`change`): where a failed damped
+/// attempt came nearest to converging.
+pub(super) struct Iterate {
+    pub velocity: Vec<[f64; 2]>,
+    pub pressure: Vec<f64>,
+    pub change: f64,
+}
+
+/// [`solve_attempt`], keeping in `nearest` the iterate after the attempt's smallest update
+/// (for the exact refinement of a damped attempt that did not converge).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn solve_attempt_keeping(
+    problem: &Problem,
+    prev: &Previous,
+    numerics: &Numerics,
+    dt: f64,
+    extension: Option<Extension>,
+    cache: &mut PatternCache,
+    cost: &mut Cost,
+    stage: Option<Stage>,
+    mut nearest: Option<&mut Option<Iterate>>,
+) -> Result<Solution, FemError> {
     let mut geo = StepGeometry::new(problem, prev, numerics, dt)?;
     let t0 = Instant::now();
     let entry = cached_pattern(problem, numerics.linear_solver, cache)?;
@@ -339,6 +366,15 @@ pub(super) fn solve_attempt(
             if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
                 let (top, count) = stress::lag(problem, &geo.elements, &velocity, d);
                 eprintln!("  dual: |S - S(eps)| largest {top:.3e}, above 0.1 in {count} elements");
+            }
+        }
+        if let Some(kept) = nearest.as_deref_mut() {
+            if kept.as_ref().is_none_or(|k| p.change < k.change) {
+                *kept = Some(Iterate {
+                    velocity: velocity.clone(),
+                    pressure: pressure.clone(),
+                    change: p.change,
+                });
             }
         }
         if p.change < numerics.picard_tolerance {

@@ -186,7 +186,10 @@ pub struct Numerics {
     /// thousand times the exact attempt's (recorded A2.1 slide steps: 3.7e-4 against 1e-6 to
     /// 1e-9, speeds 5-20 % off). Where the refinement converges the answer solves the
     /// step's equations as the exact attempt's does; where it does not, the damped answer
-    /// is kept, as without it, and counted (`unrefined`).
+    /// is kept, as without it, and counted (`unrefined`). A damped attempt that reaches its
+    /// cap is finished the same way from its iterate of smallest update; if that converges
+    /// it is the step's (implicit) answer (recorded A2.1 slide steps: 19 of 19 implicit,
+    /// where 6 fell back to the lagged yield stress without it).
     pub exact_refinement: bool,
 }
 
