@@ -386,10 +386,34 @@ fn solve_step_attempts(
     Err(last_error.unwrap_or(FemError::Linear("no attempt made".into())))
 }
 
-/// The answer `damped` of a damped partial-tangent attempt, refined by the exact-tangent
-/// Newton (`exact`) from it, within [`REFINEMENT_ITERATIONS`]
-/// ([`Numerics::exact_refinement`]); kept and marked `unrefined` when the refinement does
-/// not converge (or its LU breaks down). Its iterations count to the damped attempt's.
+/// The exact-tangent Newton (`exact`, within [`REFINEMENT_ITERATIONS`]) from the iterate
+/// (`velocity`, `pressure`) of a damped attempt ([`Numerics::exact_refinement`]).
+#[allow(clippy::too_many_arguments)]
+fn exact_from(
+    problem: &Problem,
+    prev: &Previous,
+    exact: &Numerics,
+    dt: f64,
+    cache: &mut PatternCache,
+    cost: &mut Cost,
+    velocity: &[[f64; 2]],
+    pressure: &[f64],
+) -> Result<Solution, FemError> {
+    let capped = Numerics {
+        picard_max_iterations: REFINEMENT_ITERATIONS,
+        ..*exact
+    };
+    let stage = Stage {
+        shift: None,
+        velocity,
+        pressure,
+    };
+    solve_attempt(problem, prev, &capped, dt, None, cache, cost, Some(stage))
+}
+
+/// The answer `damped` of a damped partial-tangent attempt, refined by the exact Newton
+/// from it; kept and marked `unrefined` when the refinement does not converge (or its LU
+/// breaks down). Its iterations count to the damped attempt's.
 fn refine(
     problem: &Problem,
     prev: &Previous,
@@ -399,35 +423,22 @@ fn refine(
     cost: &mut Cost,
     damped: Solution,
 ) -> Solution {
-    let capped = Numerics {
-        picard_max_iterations: REFINEMENT_ITERATIONS,
-        ..*exact
-    };
-    let stage = Stage {
-        shift: None,
-        velocity: &damped.velocity,
-        pressure: &damped.pressure,
-    };
-    match solve_attempt(problem, prev, &capped, dt, None, cache, cost, Some(stage)) {
+    let (v, p) = (&damped.velocity, &damped.pressure);
+    match exact_from(problem, prev, exact, dt, cache, cost, v, p) {
         Ok(mut refined) => {
             refined.iterations += damped.iterations;
             refined
         }
-        Err(FemError::NotConverged { iterations, .. }) => Solution {
-            iterations: damped.iterations + iterations,
-            unrefined: 1,
-            ..damped
-        },
-        Err(_) => Solution {
+        Err(e) => Solution {
+            iterations: damped.iterations + spent_by(&e),
             unrefined: 1,
             ..damped
         },
     }
 }
 
-/// The exact-tangent Newton (`exact`, within [`REFINEMENT_ITERATIONS`]) from the iterate
-/// where a failed damped attempt came nearest to converging; if it does not converge, the
-/// iterations it spent.
+/// The exact Newton from the iterate where a failed damped attempt came nearest to
+/// converging; if it does not converge, the iterations it spent.
 fn finish_failed(
     problem: &Problem,
     prev: &Previous,
@@ -437,16 +448,16 @@ fn finish_failed(
     cost: &mut Cost,
     start: &Iterate,
 ) -> Result<Solution, u32> {
-    let capped = Numerics {
-        picard_max_iterations: REFINEMENT_ITERATIONS,
-        ..*exact
-    };
-    let stage = Stage {
-        shift: None,
-        velocity: &start.velocity,
-        pressure: &start.pressure,
-    };
-    let r = solve_attempt(problem, prev, &capped, dt, None, cache, cost, Some(stage));
+    let r = exact_from(
+        problem,
+        prev,
+        exact,
+        dt,
+        cache,
+        cost,
+        &start.velocity,
+        &start.pressure,
+    );
     if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
         eprintln!(
             "finish of a failed damped attempt from its change {:.3e}: {}",
@@ -457,10 +468,15 @@ fn finish_failed(
             }
         );
     }
-    r.map_err(|e| match e {
-        FemError::NotConverged { iterations, .. } => iterations,
+    r.map_err(|e| spent_by(&e))
+}
+
+/// The iterations an attempt that ended in `e` spent (none counted for a breakdown).
+fn spent_by(e: &FemError) -> u32 {
+    match e {
+        FemError::NotConverged { iterations, .. } => *iterations,
         _ => 0,
-    })
+    }
 }
 
 /// The step's solution from the attempt of `kind` that converged: its record after those
