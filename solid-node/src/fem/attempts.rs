@@ -14,7 +14,7 @@
 //! step, (4) lagged Picard.
 //! The body halves a step that all fail (`Body::advance`), counted in `substeps`.
 
-use super::nonlinear::{solve_attempt, solve_attempt_keeping, Iterate, Stage};
+use super::nonlinear::{solve_attempt, Iterate, Stage};
 use super::numerics::REFINEMENT_ITERATIONS;
 use super::{Cost, FemError, LinearSolver, Numerics, PatternCache, Previous, Problem, Solution};
 
@@ -301,7 +301,7 @@ fn solve_step_attempts(
         let refining =
             damped && numerics.exact_refinement && exact.linear_solver != LinearSolver::Ldlt;
         let mut nearest = None;
-        let mut result = solve_attempt_keeping(
+        let mut result = solve_attempt(
             problem,
             prev,
             attempt,
@@ -324,26 +324,44 @@ fn solve_step_attempts(
                 linear_solver: LinearSolver::Lu,
                 ..*attempt
             };
-            result = solve_attempt(problem, prev, &on_lu, dt, extension, cache, &mut cost, None);
+            result = solve_attempt(
+                problem, prev, &on_lu, dt, extension, cache, &mut cost, None, None,
+            );
         }
+        let mut exact_from_iterate = |velocity: &[[f64; 2]], pressure: &[f64], cost: &mut Cost| {
+            exact_from(problem, prev, &exact, dt, cache, cost, velocity, pressure)
+        };
         let result = match result {
-            Ok(s) if refining => Ok(refine(problem, prev, &exact, dt, cache, &mut cost, s)),
+            // A converged damped answer refined by the exact Newton; kept, and marked
+            // `unrefined`, when that does not converge.
+            Ok(s) if refining => Ok(
+                match exact_from_iterate(&s.velocity, &s.pressure, &mut cost) {
+                    Ok(mut refined) => {
+                        refined.iterations += s.iterations;
+                        refined
+                    }
+                    Err(e) => Solution {
+                        iterations: s.iterations + spent_by(&e),
+                        unrefined: 1,
+                        ..s
+                    },
+                },
+            ),
             // A failed damped attempt finished by the exact Newton from where it came
-            // nearest to converging.
+            // nearest to converging; the finish's iterations count to it when that fails.
             Err(FemError::NotConverged {
                 iterations,
                 change,
                 nodes,
             }) if refining && nearest.is_some() => {
-                let start = nearest.take().expect("checked");
-                match finish_failed(problem, prev, &exact, dt, cache, &mut cost, &start) {
+                let start: Iterate = nearest.take().expect("checked");
+                match exact_from_iterate(&start.velocity, &start.pressure, &mut cost) {
                     Ok(mut s) => {
                         s.iterations += iterations;
                         Ok(s)
                     }
-                    // The finish's iterations count to the failed attempt's.
-                    Err(spent_finishing) => Err(FemError::NotConverged {
-                        iterations: iterations + spent_finishing,
+                    Err(e) => Err(FemError::NotConverged {
+                        iterations: iterations + spent_by(&e),
                         change,
                         nodes,
                     }),
@@ -408,67 +426,17 @@ fn exact_from(
         velocity,
         pressure,
     };
-    solve_attempt(problem, prev, &capped, dt, None, cache, cost, Some(stage))
-}
-
-/// The answer `damped` of a damped partial-tangent attempt, refined by the exact Newton
-/// from it; kept and marked `unrefined` when the refinement does not converge (or its LU
-/// breaks down). Its iterations count to the damped attempt's.
-fn refine(
-    problem: &Problem,
-    prev: &Previous,
-    exact: &Numerics,
-    dt: f64,
-    cache: &mut PatternCache,
-    cost: &mut Cost,
-    damped: Solution,
-) -> Solution {
-    let (v, p) = (&damped.velocity, &damped.pressure);
-    match exact_from(problem, prev, exact, dt, cache, cost, v, p) {
-        Ok(mut refined) => {
-            refined.iterations += damped.iterations;
-            refined
-        }
-        Err(e) => Solution {
-            iterations: damped.iterations + spent_by(&e),
-            unrefined: 1,
-            ..damped
-        },
-    }
-}
-
-/// The exact Newton from the iterate where a failed damped attempt came nearest to
-/// converging; if it does not converge, the iterations it spent.
-fn finish_failed(
-    problem: &Problem,
-    prev: &Previous,
-    exact: &Numerics,
-    dt: f64,
-    cache: &mut PatternCache,
-    cost: &mut Cost,
-    start: &Iterate,
-) -> Result<Solution, u32> {
-    let r = exact_from(
+    solve_attempt(
         problem,
         prev,
-        exact,
+        &capped,
         dt,
+        None,
         cache,
         cost,
-        &start.velocity,
-        &start.pressure,
-    );
-    if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
-        eprintln!(
-            "finish of a failed damped attempt from its change {:.3e}: {}",
-            start.change,
-            match &r {
-                Ok(s) => format!("converged in {}", s.iterations),
-                Err(e) => e.to_string(),
-            }
-        );
-    }
-    r.map_err(|e| spent_by(&e))
+        Some(stage),
+        None,
+    )
 }
 
 /// The iterations an attempt that ended in `e` spent (none counted for a breakdown).

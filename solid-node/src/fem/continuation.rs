@@ -92,6 +92,7 @@ pub(super) fn solve_continuation(
             cache,
             cost,
             Some(stage),
+            None,
         );
         if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
             eprintln!(

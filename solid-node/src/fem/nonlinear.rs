@@ -186,25 +186,6 @@ pub(super) struct Stage<'a> {
     pub pressure: &'a [f64],
 }
 
-/// Iterate one attempt (its tangent, solver and globalisation given by `numerics`) from the
-/// start of the step (or of the continuation `stage`) to convergence, or fail with
-/// `NotConverged`.
-#[allow(clippy::too_many_arguments)]
-pub(super) fn solve_attempt(
-    problem: &Problem,
-    prev: &Previous,
-    numerics: &Numerics,
-    dt: f64,
-    extension: Option<Extension>,
-    cache: &mut PatternCache,
-    cost: &mut Cost,
-    stage: Option<Stage>,
-) -> Result<Solution, FemError> {
-    solve_attempt_keeping(
-        problem, prev, numerics, dt, extension, cache, cost, stage, None,
-    )
-}
-
 /// The iterate of an attempt after its smallest update (`change`): where a failed damped
 /// attempt came nearest to converging.
 pub(super) struct Iterate {
@@ -213,10 +194,12 @@ pub(super) struct Iterate {
     pub change: f64,
 }
 
-/// [`solve_attempt`], keeping in `nearest` the iterate after the attempt's smallest update
-/// (for the exact refinement of a damped attempt that did not converge).
+/// Iterate one attempt (its tangent, solver and globalisation given by `numerics`) from the
+/// start of the step (or of the continuation `stage`) to convergence, or fail with
+/// `NotConverged`; with `nearest`, keep there the iterate after the attempt's smallest
+/// update (for the exact refinement of a damped attempt that did not converge).
 #[allow(clippy::too_many_arguments)]
-pub(super) fn solve_attempt_keeping(
+pub(super) fn solve_attempt(
     problem: &Problem,
     prev: &Previous,
     numerics: &Numerics,
