@@ -2,7 +2,7 @@
 //! remeshing and the area correction; a step whose every attempt fails is halved.
 
 use super::{Body, BodyError, StepStats};
-use crate::fem::{self, FemError, Previous, Problem};
+use crate::fem::{self, Previous, Problem};
 use std::time::Instant;
 
 impl Body {
@@ -56,8 +56,8 @@ impl Body {
                 }
                 Err(e) => {
                     discarded += stats.picard_iterations;
-                    if let BodyError::Fem(FemError::NotConverged { iterations, .. }) = &e {
-                        discarded += iterations;
+                    if let BodyError::Fem(fem) = &e {
+                        discarded += fem.iterations_spent();
                     }
                     let halvings = pieces.trailing_zeros();
                     *self = saved.clone();

@@ -341,7 +341,7 @@ fn solve_step_attempts(
                         refined
                     }
                     Err(e) => Solution {
-                        iterations: s.iterations + spent_by(&e),
+                        iterations: s.iterations + e.iterations_spent(),
                         unrefined: 1,
                         ..s
                     },
@@ -361,7 +361,7 @@ fn solve_step_attempts(
                         Ok(s)
                     }
                     Err(e) => Err(FemError::NotConverged {
-                        iterations: iterations + spent_by(&e),
+                        iterations: iterations + e.iterations_spent(),
                         change,
                         nodes,
                     }),
@@ -437,14 +437,6 @@ fn exact_from(
         Some(stage),
         None,
     )
-}
-
-/// The iterations an attempt that ended in `e` spent (none counted for a breakdown).
-fn spent_by(e: &FemError) -> u32 {
-    match e {
-        FemError::NotConverged { iterations, .. } => *iterations,
-        _ => 0,
-    }
 }
 
 /// The step's solution from the attempt of `kind` that converged: its record after those

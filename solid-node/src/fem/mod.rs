@@ -64,6 +64,16 @@ pub enum FemError {
     Linear(String),
 }
 
+impl FemError {
+    /// The iterations spent before this error (none counted for a breakdown).
+    pub fn iterations_spent(&self) -> u32 {
+        match self {
+            FemError::NotConverged { iterations, .. } => *iterations,
+            _ => 0,
+        }
+    }
+}
+
 /// The discrete problem of one step (geometry and loads frozen at the start of the step).
 pub struct Problem<'a> {
     pub nodes: &'a [[f64; 2]],
