@@ -87,4 +87,20 @@ pub mod solid {
     pub const FAILED_NODES: &str = "failed_nodes";
     /// Output: steps of the last `do_step` that took the lagged-yield-stress fallback.
     pub const FALLBACKS: &str = "fallbacks";
+    /// Output: pieces the last `do_step` was split into (implicit sub-steps; 1: none).
+    pub const SUBSTEPS: &str = "substeps";
+    /// Output: the attempt of the nonlinear solve that answered the last `do_step` (its last
+    /// sub-step), as an index into [`ANSWER_NAMES`]; -1 before the first step or where no
+    /// nonlinear solve is made (the rigid body).
+    pub const ANSWERED_BY: &str = "answered_by";
+    /// The names of the solid's nonlinear attempts, in the order of [`ANSWERED_BY`]'s index.
+    pub const ANSWER_NAMES: [&str; 7] = [
+        "ldlt",
+        "newton",
+        "adaptive",
+        "lagged",
+        "picard",
+        "exact",
+        "continuation",
+    ];
 }

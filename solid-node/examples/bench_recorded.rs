@@ -1,7 +1,7 @@
 //! Wall time, iterations and the converging attempt of recorded solid steps, each re-run from
 //! its recorded state with the loads the fluid gave it, under the default solver ("default")
-//! and with the optional residual continuation ("continuation",
-//! `numerics.residual_continuation = true`).
+//! and with the primal Newton linearisation ("primal",
+//! `numerics.newton_linearisation = "primal"`).
 //!
 //!     cargo run --release -p solid-node --no-default-features --example bench_recorded \
 //!         [-- A2.1|A2.1m|B2a.3] [numerics.key=value ...]
@@ -17,7 +17,7 @@
 //! sparsity pattern and symbolic factorisation are cached from the step before (unless it
 //! remeshed), which the first call has to build. Prints each step (wall time and its
 //! assembly, linear-solve and remesh parts in ms, iterations, iterations by attempt, the
-//! attempt that converged, substeps, fallbacks, unrefined damped answers, and a hash of the
+//! attempt that converged, substeps, fallbacks, the scaled residual of the answer, and a hash of the
 //! state after it), then per solver the median, 90th percentile, largest and total time, the
 //! median iterations and the counts of fallbacks and halved steps.
 
@@ -54,7 +54,7 @@ fn stored_sets() -> Result<Vec<Set>, Box<dyn std::error::Error>> {
         ("A2.1", "a2_1_", "a1_near_yield_params.json"),
         // A2.1 with today's case defaults (the momentum-consistent drag exchange): a creep
         // step before the slide and a slide step, which fell back (with and without the
-        // residual continuation) while the stagnation window was 8, and converge
+        // residual continuation) while an earlier solver's stagnation window was 8, and converge
         // implicitly without it (docs/nonlinear-solver.md).
         ("A2.1m", "a2_1m_", "a2_1m_params.json"),
         ("B2a.3", "b2a_3_", "b2a_3_params.json"),
@@ -133,15 +133,7 @@ fn run(set: &Set, label: &str, overrides: &[String]) -> Result<(), Box<dyn std::
     let (mut failed, mut fallbacks, mut halved) = (0, 0, 0);
     println!("{} ({label}: {})", set.name, overrides.join(" "));
     for (t, path) in &set.states {
-        // Some stored states were recorded with `lagged_steps_after_failure` > 0 and carry a
-        // lagged countdown; cleared, as a run with the default (0) takes the step.
-        let state = {
-            model.set_state(&std::fs::read(path)?)?;
-            let b = model.body_mut()?;
-            b.lagged_steps_left = 0;
-            b.lagged_period = 0;
-            model.get_state()?
-        };
+        let state = std::fs::read(path)?;
         model.set_state(&state)?;
         let warm = model.do_step(*t, dt);
         model.set_state(&state)?;
@@ -161,7 +153,7 @@ fn run(set: &Set, label: &str, overrides: &[String]) -> Result<(), Box<dyn std::
         fallbacks += u32::from(b.last.fallbacks > 0);
         halved += u32::from(b.last.substeps > 1);
         println!(
-            "  t = {t:7.2} s  {:8.1} ms (assembly {:.1}, solve {:.1}, remesh {:.1})  iterations {:3}  [ldlt newton adaptive lagged picard exact continuation] {:?}  by {:?}  substeps {}  fallbacks {}  unrefined {}  state {hash:016x}  {outcome}",
+            "  t = {t:7.2} s  {:8.1} ms (assembly {:.1}, solve {:.1}, remesh {:.1})  iterations {:3}  [ldlt newton adaptive lagged picard exact continuation] {:?}  by {:?}  substeps {}  fallbacks {}  residual {:.2e}  state {hash:016x}  {outcome}",
             1e3 * seconds,
             1e3 * b.last.assembly_seconds,
             1e3 * b.last.solve_seconds,
@@ -171,7 +163,7 @@ fn run(set: &Set, label: &str, overrides: &[String]) -> Result<(), Box<dyn std::
             b.last.converged_by,
             b.last.substeps,
             b.last.fallbacks,
-            b.last.unrefined,
+            b.last.residual,
         );
         wall.push(seconds);
         iterations.push(f64::from(b.last.picard_iterations));
@@ -217,11 +209,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         _ => (stored_sets()?, args.clone()),
     };
     for set in &sets {
-        let mut continuation = overrides.clone();
-        continuation.push("numerics.residual_continuation=true".into());
+        let mut primal = overrides.clone();
+        primal.push("numerics.newton_linearisation=\"primal\"".into());
         run(set, "default", &overrides)?;
         if !default_only {
-            run(set, "continuation", &continuation)?;
+            run(set, "primal", &primal)?;
         }
     }
     Ok(())

@@ -5,7 +5,9 @@
 //!     cargo run --release -p solid-node --no-default-features --example probe_step -- \
 //!         /tmp/dump/params.json /tmp/dump/state_52.80.bin [numerics.key=value ...]
 //!
-//! Prints the iterations, the fallbacks, the wall time and the velocity of the step.
+//! Prints the iterations, the fallbacks, the wall time and the velocity of the step. A run
+//! whose solid step failed writes the same two files into its `probe/` folder.
+//! `RUST_LOG=solid_node=debug` prints the iterations.
 
 #[path = "common/overrides.rs"]
 mod overrides;
@@ -17,6 +19,12 @@ use schemas::Model;
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    // The solver's iterations at `RUST_LOG=solid_node=debug` (line searches, continuation
+    // stages) or `=trace` (GMRES, the stress-velocity Newton's S).
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .init();
     let args: Vec<String> = std::env::args().skip(1).collect();
     let [params_path, state_path, overrides @ ..] = args.as_slice() else {
         return Err("usage: probe_step PARAMS.json STATE.bin [numerics.key=value ...]".into());
@@ -26,13 +34,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     overrides::apply(&mut params, overrides)?;
     let state = std::fs::read(state_path)?;
     let mut model = recorded::restored(&params, &state)?;
-    // States recorded with `lagged_steps_after_failure` > 0 carry their countdown; this
-    // clears it, to study the step as a run with the default (0) would take it.
-    if std::env::var("PROBE_CLEAR_COUNTDOWN").is_ok() {
-        let b = model.body_mut()?;
-        b.lagged_steps_left = 0;
-        b.lagged_period = 0;
-    }
     let t: f64 = state_path
         .rsplit_once("state_")
         .and_then(|(_, s)| s.trim_end_matches(".bin").parse().ok())
@@ -60,7 +61,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             / b.velocity.len() as f64)
             .sqrt();
         println!(
-            "t = {tk:.2}: {} | iterations {} substeps {} fallbacks {} unrefined {} | wall {wall:.2} s | v max {vmax:.3e} rms {vrms:.3e} | max disp {:.3e} | B {:.3}",
+            "t = {tk:.2}: {} | iterations {} substeps {} fallbacks {} residual {:.2e} | wall {wall:.2} s | v max {vmax:.3e} rms {vrms:.3e} | max disp {:.3e} | B {:.3}",
             match &r {
                 Ok(_) => "ok".to_string(),
                 Err(e) => format!("ERR {e}"),
@@ -68,7 +69,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             b.last.picard_iterations,
             b.last.substeps,
             b.last.fallbacks,
-            b.last.unrefined,
+            b.last.residual,
             b.max_displacement(),
             b.advance_of_failure()
         );

@@ -94,9 +94,10 @@ pub fn encode(b: &Body, time: f64) -> Vec<u8> {
     w.f64s(&b.shear_rate);
     w.bools(b.fixed.iter().flatten().copied(), 2 * b.fixed.len());
     w.bools(b.pressure_fixed.iter().copied(), b.pressure_fixed.len());
-    // Appended after the first version of the format: a state without it reads as 0.
-    w.u64(u64::from(b.lagged_steps_left));
-    w.u64(u64::from(b.lagged_period));
+    // Appended after the first version of the format: a state without it reads as 0. The
+    // first two words are reserved (an earlier solver's lagged countdown), written as 0.
+    w.u64(0);
+    w.u64(0);
     w.u64(u64::from(b.skip_ldlt_attempt));
     w.0
 }
@@ -152,8 +153,9 @@ pub fn decode(body: &mut Body, bytes: &[u8]) -> Result<f64, String> {
                 .map_err(|_| "solid state: lagged step count out of range".into())
         }
     };
-    b.lagged_steps_left = appended()?;
-    b.lagged_period = appended()?;
+    // The reserved words: read and not used.
+    appended()?;
+    appended()?;
     b.skip_ldlt_attempt = match appended()? {
         0 => false,
         1 => true,

@@ -1,14 +1,13 @@
 //! The hardest recorded step: the jet of Case B2a.3 landing on the crest (t = 0.2 s of a
 //! coupled run, the state with the mapper's loads recorded by `SOLID_DUMP_DIR`). Every
-//! attempt from the start of the step fails there: the exact-tangent Newton's line search
-//! stalls at a scaled residual of 6.8e-3, the partial-tangent attempts diverge. Before the
-//! residual continuation (`numerics.residual_continuation`, `fem/continuation.rs`) the step
-//! took the lagged yield stress, whose answer slides 4.4 times faster than the implicit one.
+//! primal attempt from the start of the step failed there (the exact-tangent Newton's line
+//! search stalled at a scaled residual of 6.8e-3, the partial-tangent attempts diverged), and
+//! the step took the lagged yield stress, whose answer slides four times faster than the
+//! implicit one.
 
 use schemas::Model;
 use solid_node::body::StepStats;
 use solid_node::component::SolidModel;
-use solid_node::fem::AttemptKind;
 
 const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
 
@@ -42,56 +41,48 @@ fn largest_speed(model: &SolidModel) -> f64 {
 fn reported(what: &str, model: &SolidModel) -> StepStats {
     let last = model.body().unwrap().last;
     eprintln!(
-        "{what}: iterations {}, substeps {}, fallbacks {}, converged by {:?}, largest speed {:.4e} m/s",
+        "{what}: iterations {}, substeps {}, fallbacks {}, converged by {:?}, residual {:.3e}, largest speed {:.4e} m/s",
         last.picard_iterations,
         last.substeps,
         last.fallbacks,
         last.converged_by,
+        last.residual,
         largest_speed(model)
     );
     last
 }
 
-/// With the continuation (`residual_continuation = true`; off by default) the step converges
-/// implicitly and whole: no lagged fallback, no halving, converged by the continuation.
-/// Without it (the default), the lagged yield stress gives the answer. The implicit answer's largest speed is under half the lagged one's
-/// (measured 1.925e-2 against 8.557e-2 m/s; the step taken as two implicit halves gave
-/// 2.07e-2 m/s at the crest). At a tolerance of 1e-6 it converges the same way, and the
-/// default-tolerance solution is within 1e-5 of it at every node, relative to the largest
-/// speed (measured 8.2e-8).
+/// The default chain answers the step implicitly and whole: no lagged answer, no sub-step,
+/// its residual at most the tight tolerance of 1e-6 (measured 8.7e-10, 43 iterations,
+/// answered by the partial-tangent Newton and its exact refinement). Before the residual test
+/// and the stress-velocity default the step took the lagged yield stress, whose crest slid
+/// at 8.6e-2 m/s where the implicit answer (the step taken as two implicit halves, 2.07e-2
+/// m/s; this answer 1.9-2.1e-2 m/s) moves at under a third of that: the bound 3e-2 m/s
+/// fails on the lagged answer. At 1e-8 the step converges the same way, within 1e-5 of the
+/// largest speed of the 1e-6 answer at every node: the answer does not ride on the
+/// tolerance.
 #[test]
-fn the_impact_step_converges_implicitly_by_continuation() {
-    let on = ("residual_continuation", true.into());
-    let continued = impact_step(std::slice::from_ref(&on));
-    let lagged = impact_step(&[]);
-    let tight = impact_step(&[on, ("picard_tolerance", 1e-6.into())]);
-    let (c, l, t) = (
-        reported("continuation", &continued),
-        reported("without", &lagged),
-        reported("continuation at 1e-6", &tight),
-    );
-    for s in [c, t] {
-        assert_eq!((s.fallbacks, s.substeps), (0, 1));
-        assert_eq!(s.converged_by, Some(AttemptKind::Continuation));
+fn the_impact_step_converges_implicitly() {
+    let tight = impact_step(&[("residual_tolerance", 1e-6.into())]);
+    let tighter = impact_step(&[("residual_tolerance", 1e-8.into())]);
+    for (what, model, tolerance) in [("1e-6", &tight, 1e-6), ("1e-8", &tighter, 1e-8)] {
+        let s = reported(what, model);
+        assert_eq!((s.fallbacks, s.substeps), (0, 1), "{what}");
+        assert!(s.residual <= tolerance, "{what}: {}", s.residual);
     }
-    assert_eq!(
-        l.fallbacks, 1,
-        "without the continuation the step falls back"
-    );
-    assert_eq!(l.converged_by, Some(AttemptKind::Lagged));
-    let (vc, vl) = (largest_speed(&continued), largest_speed(&lagged));
-    assert!(vc < 0.5 * vl, "{vc} against the lagged {vl}");
-    let misfit = continued
+    let v = largest_speed(&tight);
+    assert!(v > 1e-2 && v < 3e-2, "largest speed {v} m/s");
+    let misfit = tight
         .body()
         .unwrap()
         .velocity
         .iter()
-        .zip(&tight.body().unwrap().velocity)
+        .zip(&tighter.body().unwrap().velocity)
         .map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1]))
         .fold(0.0, f64::max);
     eprintln!(
-        "against the 1e-6 solution: {:.3e} of the largest speed",
-        misfit / vc
+        "against the 1e-8 answer: {:.3e} of the largest speed",
+        misfit / v
     );
-    assert!(misfit < 1e-5 * vc, "{misfit} of {vc}");
+    assert!(misfit < 1e-5 * v, "{misfit} of {v}");
 }

@@ -10,19 +10,12 @@ const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
 /// The state after one step from the recorded sliding A2.1 state at t = 57.0 s (several
 /// Newton iterations, line searches and GMRES solves), on a pool of `threads` threads.
 fn state_after_step(threads: usize) -> Vec<u8> {
-    state_after("a2_1_failing_t57.0.bin", 57.0, "primal", false, threads)
+    state_after("a2_1_failing_t57.0.bin", 57.0, "primal", threads)
 }
 
 /// The state after one step from the recorded state `file` at time `t`, with the Newton
-/// linearisation `linearisation` (and the state's lagged countdown cleared if
-/// `clear_countdown`, as a default run takes the step), on a pool of `threads` threads.
-fn state_after(
-    file: &str,
-    t: f64,
-    linearisation: &str,
-    clear_countdown: bool,
-    threads: usize,
-) -> Vec<u8> {
+/// linearisation `linearisation`, on a pool of `threads` threads.
+fn state_after(file: &str, t: f64, linearisation: &str, threads: usize) -> Vec<u8> {
     let mut params: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(format!("{DATA}/a1_near_yield_params.json")).unwrap(),
     )
@@ -39,11 +32,6 @@ fn state_after(
         model.enter_initialization(0.0, 300.0).unwrap();
         model.exit_initialization().unwrap();
         model.set_state(&state).unwrap();
-        if clear_countdown {
-            let body = model.body_mut().unwrap();
-            body.lagged_steps_left = 0;
-            body.lagged_period = 0;
-        }
         model.do_step(t, 0.1).unwrap();
         let last = model.body().unwrap().last;
         assert!(last.picard_iterations > 2, "{last:?}");
@@ -68,8 +56,8 @@ fn a_step_gives_the_same_bytes_on_one_and_two_threads() {
 #[test]
 fn a_stress_velocity_step_gives_the_same_bytes_on_one_and_two_threads() {
     let file = "a2_1_last_halving_t135.5.bin";
-    let one = state_after(file, 135.5, "stress_velocity", true, 1);
-    let two = state_after(file, 135.5, "stress_velocity", true, 2);
+    let one = state_after(file, 135.5, "stress_velocity", 1);
+    let two = state_after(file, 135.5, "stress_velocity", 2);
     assert!(
         one == two,
         "the states after the step differ between 1 and 2 threads"

@@ -99,9 +99,6 @@ pub struct StepStats {
     pub remeshed: bool,
     /// Steps (or substeps) that needed a fallback iteration (see `fem::solve_step`).
     pub fallbacks: u32,
-    /// Steps (or substeps) whose answer came from a damped attempt the exact refinement
-    /// could not refine (`fem::Numerics::exact_refinement`).
-    pub unrefined: u32,
     /// Iterations of tries thrown away before the step succeeded with `substeps` pieces:
     /// the attempts at a longer substep that did not converge (the work `picard_iterations`
     /// does not count).
@@ -114,10 +111,38 @@ pub struct StepStats {
     pub attempt_iterations: [u32; fem::ATTEMPT_KINDS],
     /// The attempt that converged the last substep.
     pub converged_by: Option<fem::AttemptKind>,
+    /// The largest scaled residual of the step's equations over its substeps' answers (NaN
+    /// for a lagged answer; see `fem::Numerics::residual_tolerance`).
+    pub residual: f64,
     /// GMRES iterations with a reused factorisation, and numeric factorisations
     /// (`fem::Numerics::reuse_factorisation`).
     pub krylov_iterations: u32,
     pub factorisations: u32,
+}
+
+impl StepStats {
+    /// Add a substep's counts and times to the step's.
+    pub(crate) fn add(&mut self, s: &StepStats) {
+        self.picard_iterations += s.picard_iterations;
+        self.remeshed |= s.remeshed;
+        self.fallbacks += s.fallbacks;
+        self.assembly_seconds += s.assembly_seconds;
+        self.solve_seconds += s.solve_seconds;
+        self.remesh_seconds += s.remesh_seconds;
+        for (total, n) in self.attempt_iterations.iter_mut().zip(s.attempt_iterations) {
+            *total += n;
+        }
+        self.converged_by = s.converged_by;
+        // The largest over the substeps; a lagged answer's NaN (no residual of the step's
+        // equations) stays NaN (f64::max would drop it).
+        self.residual = if self.residual.is_nan() || s.residual.is_nan() {
+            f64::NAN
+        } else {
+            self.residual.max(s.residual)
+        };
+        self.krylov_iterations += s.krylov_iterations;
+        self.factorisations += s.factorisations;
+    }
 }
 
 /// The body's state. Nodes carry everything; triangles only connect them.
@@ -151,13 +176,6 @@ pub struct Body {
     pub mesh_size: f64,
     pub remesh_count: u64,
     pub step_count: u64,
-    /// Steps still to start from the lagged yield stress (see `advance_once`): set after a
-    /// step in which the implicit iteration failed and the lagged one converged.
-    pub lagged_steps_left: u32,
-    /// Length of the current lagged period: `lagged_steps_after_failure` after a first
-    /// implicit failure, doubled (up to 8 times that) each time the implicit retry at its end
-    /// fails again; 0 once an implicit step converges.
-    pub lagged_period: u32,
     /// The next step leaves out the cheap LDLT attempt: the last one did not converge there
     /// and needed more than [`NEAR_REST_ITERATIONS`](crate::fem::NEAR_REST_ITERATIONS) in the one that did (see
     /// `fem::StepStart::skip_ldlt`).
@@ -210,9 +228,7 @@ impl Body {
             mesh_size,
             remesh_count: 0,
             step_count: 0,
-            lagged_steps_left: 0,
             skip_ldlt_attempt: false,
-            lagged_period: 0,
             last: StepStats::default(),
             target_area: 0.0,
             area_corrected: 0.0,

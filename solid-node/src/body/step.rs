@@ -6,11 +6,17 @@ use crate::fem::{self, Previous, Problem};
 use std::time::Instant;
 
 impl Body {
-    /// Advance the PFEM body by dt, halving the step on failure up to `max_step_halvings`.
+    /// Advance the PFEM body by dt. The resorts, in order (`fem::solve_step`): the implicit
+    /// chain at the whole step; the same at implicit sub-steps, halving down to dt /
+    /// 2^`max_step_halvings` (a sub-step's answer is a solution: counted in `substeps`, not
+    /// a failure); then, only with `numerics.lagged_fallback`, the yield stress lagged to the
+    /// start of the step, at the whole step (counted in `fallbacks`). A step that none of them
+    /// converges is an error, the body left at the start of the step.
     pub fn advance(&mut self, dt: f64) -> Result<StepStats, BodyError> {
         let saved = self.clone();
-        let mut pieces = 1u32;
         let mut discarded = 0u32;
+        let mut pieces = 1u32;
+        let mut resort = fem::Resort::Implicit;
         loop {
             let mut stats = StepStats {
                 substeps: pieces,
@@ -22,26 +28,8 @@ impl Body {
             // on the way down, but must not be what fails a step.
             let last_resort = pieces.trailing_zeros() >= self.config.max_step_halvings;
             for _ in 0..pieces {
-                match self.advance_once(dt / pieces as f64, last_resort) {
-                    Ok(s) => {
-                        stats.picard_iterations += s.picard_iterations;
-                        stats.remeshed |= s.remeshed;
-                        stats.fallbacks += s.fallbacks;
-                        stats.unrefined += s.unrefined;
-                        stats.assembly_seconds += s.assembly_seconds;
-                        stats.solve_seconds += s.solve_seconds;
-                        stats.remesh_seconds += s.remesh_seconds;
-                        for (total, n) in stats
-                            .attempt_iterations
-                            .iter_mut()
-                            .zip(s.attempt_iterations)
-                        {
-                            *total += n;
-                        }
-                        stats.converged_by = s.converged_by;
-                        stats.krylov_iterations += s.krylov_iterations;
-                        stats.factorisations += s.factorisations;
-                    }
+                match self.advance_once(dt / pieces as f64, last_resort, resort) {
+                    Ok(s) => stats.add(&s),
                     Err(e) => {
                         result = Err(e);
                         break;
@@ -59,18 +47,29 @@ impl Body {
                     if let BodyError::Fem(fem) = &e {
                         discarded += fem.iterations_spent();
                     }
-                    let halvings = pieces.trailing_zeros();
                     *self = saved.clone();
-                    if halvings >= self.config.max_step_halvings {
+                    if resort == fem::Resort::Lagged {
                         return Err(e);
                     }
-                    pieces *= 2;
+                    if pieces.trailing_zeros() < self.config.max_step_halvings {
+                        pieces *= 2;
+                    } else if self.config.numerics.lagged_fallback {
+                        pieces = 1;
+                        resort = fem::Resort::Lagged;
+                    } else {
+                        return Err(e);
+                    }
                 }
             }
         }
     }
 
-    fn advance_once(&mut self, dt: f64, last_resort: bool) -> Result<StepStats, BodyError> {
+    fn advance_once(
+        &mut self,
+        dt: f64,
+        last_resort: bool,
+        resort: fem::Resort,
+    ) -> Result<StepStats, BodyError> {
         let (nodal, element) = self.forces();
         let problem = Problem {
             nodes: &self.nodes,
@@ -87,32 +86,12 @@ impl Body {
             acceleration: &self.acceleration,
             pressure: &self.pressure,
         };
-        // The first step starts from the rest-state pressure, the least-squares balance of
-        // the loads, not the pressure of the viscoplastic solution (which also carries load
-        // in the deviatoric stress): a yield stress lagged to it is wrong at the free surface
-        // and makes a standing slope creep. So the first step takes the yield stress from the
-        // current iterate (fully implicit); later steps lag it to the solved pressure of the
-        // step before, see `fem::Numerics::lag_yield_pressure`.
-        let mut numerics = if self.step_count == 0 {
-            fem::Numerics {
-                lag_yield_pressure: false,
-                ..self.config.numerics
-            }
-        } else {
-            self.config.numerics
-        };
+        let mut numerics = self.config.numerics;
         if last_resort {
-            numerics.stagnation_window = 0;
             numerics.convergence_forecast = false;
         }
-        // A failing body (flowing material) can defeat every implicit attempt step after
-        // step, while the lagged one converges in a few iterations (at the price of speeds
-        // 12-33 % too high on recorded failing A2.1 steps): after an implicit failure the
-        // next steps start lagged, then the implicit one is tried again
-        // (`next_lagged_countdown`).
-        let start_lagged = self.lagged_steps_left > 0 && !numerics.lag_yield_pressure;
         let start = fem::StepStart {
-            lagged: start_lagged,
+            resort,
             skip_ldlt: self.skip_ldlt_attempt,
         };
         let sol = fem::solve_step_cached(
@@ -124,25 +103,18 @@ impl Body {
             &mut self.solver_cache,
         )?;
         self.skip_ldlt_attempt = fem::skips_ldlt_next(&sol.attempts);
-        (self.lagged_period, self.lagged_steps_left) = fem::next_lagged_countdown(
-            self.lagged_period,
-            self.lagged_steps_left,
-            start_lagged,
-            sol.fallback > 0,
-            numerics.lagged_steps_after_failure,
-        );
         let mut stats = StepStats {
             picard_iterations: sol.iterations,
             substeps: 1,
             remeshed: false,
             fallbacks: u32::from(sol.fallback > 0),
-            unrefined: sol.unrefined,
             discarded_iterations: 0,
             assembly_seconds: sol.assembly_seconds,
             solve_seconds: sol.solve_seconds,
             remesh_seconds: 0.0,
             attempt_iterations: fem::attempt_iterations(&sol.attempts),
             converged_by: sol.attempts.last().map(|a| a.kind),
+            residual: sol.residual,
             krylov_iterations: sol.krylov_iterations,
             factorisations: sol.factorisations,
         };

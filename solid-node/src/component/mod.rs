@@ -91,11 +91,9 @@ fn dump(dir: &std::path::Path, name: &str, bytes: &[u8]) {
 }
 
 fn step_error(t: f64, dt: f64, e: BodyError) -> ModelError {
+    // The non-finite nodes; a step that did not converge names its worst nodes itself.
     let nodes = match &e {
-        BodyError::Fem(FemError::NotConverged { nodes, .. })
-        | BodyError::Fem(FemError::NonFinite { nodes }) => {
-            format!(" (nodes {nodes:?})")
-        }
+        BodyError::Fem(FemError::NonFinite { nodes }) => format!(" (nodes {nodes:?})"),
         _ => String::new(),
     };
     ModelError::StepFailed(format!("solid step from t = {t} s by {dt} s: {e}{nodes}"))
@@ -287,7 +285,19 @@ impl Model for SolidModel {
                     "fallbacks",
                     Output,
                     "1",
-                    "pieces of the last step whose solution took the lagged yield stress (the implicit attempts failed; 0 for the rigid body)",
+                    "pieces of the last step whose answer took the lagged yield stress (numerics.lagged_fallback; 0 for the rigid body)",
+                ),
+                s(
+                    "answered_by",
+                    Output,
+                    "1",
+                    "the nonlinear attempt that answered the last step, an index into the contract's list (schemas::vars::solid::ANSWER_NAMES); -1 before the first step and for the rigid body",
+                ),
+                s(
+                    "residual",
+                    Output,
+                    "1",
+                    "the largest scaled residual of the step's equations over the last step's answers (numerics.residual_tolerance; NaN for a lagged answer, 0 for the rigid body)",
                 ),
             ],
             can_get_and_set_state: true,
@@ -509,6 +519,8 @@ impl Model for SolidModel {
             "picard_iterations" => Value::f64(b.last.picard_iterations as f64),
             "substeps" => Value::f64(b.last.substeps as f64),
             "fallbacks" => Value::f64(b.last.fallbacks as f64),
+            "answered_by" => Value::f64(b.last.converged_by.map_or(-1.0, |k| k as usize as f64)),
+            "residual" => Value::f64(b.last.residual),
             "discarded_iterations" => Value::f64(b.last.discarded_iterations as f64),
             other => return Err(ModelError::UnknownVariable(other.into())),
         })
@@ -541,16 +553,7 @@ impl Model for SolidModel {
                         by_attempt = %crate::fem::attempt_summary(&stats.attempt_iterations),
                         factorisations = stats.factorisations,
                         gmres = stats.krylov_iterations,
-                        "solid step needed halving or the lagged-pressure fallback"
-                    );
-                }
-                if stats.unrefined > 0 {
-                    tracing::warn!(
-                        t,
-                        dt,
-                        iterations = stats.picard_iterations,
-                        by_attempt = %crate::fem::attempt_summary(&stats.attempt_iterations),
-                        "solid step's damped answer not refined by the exact Newton"
+                        "solid step needed implicit sub-steps or the lagged fallback"
                     );
                 }
                 if stats.remeshed {
@@ -721,12 +724,14 @@ impl SolidModel {
             | "failed_nodes"
             | "kinetic_energy"
             | "fallbacks"
+            | "residual"
             | "area_corrected"
             | "mesh_version"
             | "remesh_count"
             | "picard_iterations"
             | "substeps"
             | "discarded_iterations" => Value::f64(0.0),
+            "answered_by" => Value::f64(-1.0),
             "water_force_x" => Value::f64(b.water_force()[0]),
             "water_force_z" => Value::f64(b.water_force()[2]),
             // The volume in 3D (m3), as the contract's areas become volumes.

@@ -110,99 +110,6 @@ impl Default for MaterialParams {
     }
 }
 
-/// Numerical settings (all optional).
-/// The `numerics` section; a missing key takes its value from [`NumericsParams::default`],
-/// whose values for the nonlinear solve are those of [`crate::fem::Numerics::default`].
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct NumericsParams {
-    pub bossak_alpha: f64,
-    pub picard_tolerance: f64,
-    pub picard_max_iterations: u32,
-    pub max_step_halvings: u32,
-    pub alpha_shape: f64,
-    pub remesh_quality: f64,
-    /// Let faer factorise with rayon threads. Off by default: on the 2-core machine shared
-    /// by four processes a sequential LU was 2.4 times faster per iteration (29 ms against
-    /// 70 ms at 3,400 triangles). The setting is process-wide, as the component is a process.
-    pub parallel_lu: bool,
-    /// `"auto"` (default), `"lu"` or `"ldlt"`; see `fem::LinearSolver`.
-    pub linear_solver: crate::fem::LinearSolver,
-    /// Restore the body's area after every step that moved it by moving the free surface
-    /// along its normal (the raw loss is reported as `area_corrected`).
-    pub area_correction: bool,
-    /// Velocity accuracy of the nonlinear iteration [m/s]: changes below it (root mean square
-    /// over the nodes) count as converged whatever the relative change.
-    pub velocity_floor: f64,
-    /// Plain Picard iterations before Newton.
-    pub picard_before_newton: u32,
-    /// Weight of the strain-rate derivative in the Newton tangent (0 Picard, 1 full Newton).
-    pub newton_weight: f64,
-    pub lag_yield_pressure: bool,
-    /// Steps that start from the lagged yield stress after an implicit failure (doubled,
-    /// up to 8 times, while the implicit retries keep failing).
-    pub lagged_steps_after_failure: u32,
-    /// A Newton attempt that has not reached a new low of its change in this many
-    /// iterations gives way to the next attempt (0: only the iteration cap ends it).
-    pub stagnation_window: u32,
-    /// End a Picard attempt whose convergence rate, extrapolated to its cap, cannot reach
-    /// the tolerance.
-    pub convergence_forecast: bool,
-    /// Newton iterations choose their step length by backtracking on the residual.
-    pub line_search: bool,
-    /// The iterations reuse an earlier iteration's factorisation as the preconditioner of a
-    /// GMRES solve, factorising anew when GMRES slows (see
-    /// `fem::Numerics::reuse_factorisation`).
-    pub reuse_factorisation: bool,
-    /// Try Newton with the exact tangent (the PSPG time scale's dependence on the
-    /// viscosity included) first, ending it as soon as its change grows (see
-    /// `fem::Numerics::pspg_tangent`).
-    pub pspg_tangent: bool,
-    /// The exact-tangent attempt takes a line search instead of ending when its change
-    /// grows (see `fem::Numerics::exact_line_search`; off by default).
-    pub exact_line_search: bool,
-    /// `"primal"` (default) or `"stress_velocity"`: the tangent of the implicit Newton
-    /// attempts (see `fem::NewtonLinearisation`).
-    pub newton_linearisation: crate::fem::NewtonLinearisation,
-    /// Solve a step whose implicit attempts fail by continuation in the residual before the
-    /// lagged yield stress is tried (see `fem::Numerics::residual_continuation`).
-    pub residual_continuation: bool,
-    /// Refine the answer of the damped partial-tangent attempts by the exact-tangent
-    /// Newton (see `fem::Numerics::exact_refinement`).
-    pub exact_refinement: bool,
-}
-
-impl Default for NumericsParams {
-    fn default() -> Self {
-        let n = crate::fem::Numerics::default();
-        NumericsParams {
-            bossak_alpha: n.bossak_alpha,
-            picard_tolerance: n.picard_tolerance,
-            picard_max_iterations: n.picard_max_iterations,
-            max_step_halvings: 4,
-            alpha_shape: 1.4,
-            remesh_quality: 0.2,
-            parallel_lu: false,
-            linear_solver: n.linear_solver,
-            area_correction: true,
-            velocity_floor: n.velocity_floor,
-            picard_before_newton: n.picard_before_newton,
-            newton_weight: n.newton_weight,
-            lag_yield_pressure: n.lag_yield_pressure,
-            lagged_steps_after_failure: n.lagged_steps_after_failure,
-            stagnation_window: n.stagnation_window,
-            convergence_forecast: n.convergence_forecast,
-            line_search: n.line_search,
-            reuse_factorisation: n.reuse_factorisation,
-            pspg_tangent: n.pspg_tangent,
-            exact_line_search: n.exact_line_search,
-            newton_linearisation: n.newton_linearisation,
-            residual_continuation: n.residual_continuation,
-            exact_refinement: n.exact_refinement,
-        }
-    }
-}
-
 /// The component's section of the case.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -253,8 +160,9 @@ pub struct SolidParams {
     /// `default`); an explicit value that contradicts `formulation` is an error.
     #[serde(default, deserialize_with = "drag_exchange_by_name")]
     pub drag_exchange: Option<DragExchange>,
+    /// The `[solid.numerics]` keys, straight into the solver's settings.
     #[serde(default)]
-    pub numerics: NumericsParams,
+    pub numerics: Numerics,
     /// Directory for `.vtu` snapshots of the body (none: no VTK output); created if missing.
     #[serde(default)]
     pub vtk_dir: Option<String>,
@@ -559,27 +467,7 @@ pub fn body_from_params(p: &SolidParams) -> Result<Body, ModelError> {
         bounding_box,
         alpha: p.numerics.alpha_shape,
         remesh_quality: p.numerics.remesh_quality,
-        numerics: Numerics {
-            bossak_alpha: p.numerics.bossak_alpha,
-            picard_tolerance: p.numerics.picard_tolerance,
-            picard_max_iterations: p.numerics.picard_max_iterations,
-            linear_solver: p.numerics.linear_solver,
-            velocity_floor: p.numerics.velocity_floor,
-            picard_before_newton: p.numerics.picard_before_newton,
-            newton_weight: p.numerics.newton_weight,
-            lag_yield_pressure: p.numerics.lag_yield_pressure,
-            lagged_steps_after_failure: p.numerics.lagged_steps_after_failure,
-            stagnation_window: p.numerics.stagnation_window,
-            convergence_forecast: p.numerics.convergence_forecast,
-            line_search: p.numerics.line_search,
-            reuse_factorisation: p.numerics.reuse_factorisation,
-            pspg_tangent: p.numerics.pspg_tangent,
-            exact_line_search: p.numerics.exact_line_search,
-            newton_linearisation: p.numerics.newton_linearisation,
-            residual_continuation: p.numerics.residual_continuation,
-            exact_refinement: p.numerics.exact_refinement,
-            ..Numerics::default()
-        },
+        numerics: p.numerics,
         max_step_halvings: p.numerics.max_step_halvings,
         failure_threshold: p.failure_threshold,
         failure_toe_radius: p.failure_toe_radius,

@@ -404,6 +404,40 @@ pub(super) fn residual_norm(
         .sqrt()
 }
 
+/// The step's convergence measure: the scaled residual |D R(x)| of the step's own discrete
+/// equations at x = (velocity, pressure), the yield stress from the iterate's p'_s (or from
+/// the start of the step for a lagged attempt), D the diagonal scaling of [`assemble`] taken
+/// from the secant (Picard) matrix at x, so that the measure is the same whichever tangent an
+/// attempt iterates with. Fixed rows do not count. One pass over the elements, as
+/// [`residual_norm`].
+pub(super) fn scaled_residual(
+    geo: &StepGeometry,
+    velocity: &[[f64; 2]],
+    pressure: &[f64],
+    yield_from_iterate: bool,
+) -> f64 {
+    let (residual, diag_u, node_area) =
+        residual_and_diagonal(geo, velocity, pressure, yield_from_iterate);
+    residual
+        .iter()
+        .enumerate()
+        .filter(|&(d, _)| !geo.is_fixed(d))
+        .map(|(d, r)| {
+            let node = d / 3;
+            let k = diag_u[node];
+            let scale = if !(k > 0.0) {
+                1.0
+            } else if d % 3 == 2 {
+                k.sqrt() / (2.0 * node_area[node]).sqrt()
+            } else {
+                1.0 / k.sqrt()
+            };
+            (r * scale).powi(2)
+        })
+        .sum::<f64>()
+        .sqrt()
+}
+
 /// The residual K(x) x - f(x) of the discrete equations at the iterate x, 3 rows per node
 /// (see [`residual_norm`]), less the continuation stage's shift when there is one.
 pub(super) fn residual_vector(
@@ -412,6 +446,17 @@ pub(super) fn residual_vector(
     pressure: &[f64],
     yield_from_iterate: bool,
 ) -> Vec<f64> {
+    residual_and_diagonal(geo, velocity, pressure, yield_from_iterate).0
+}
+
+/// [`residual_vector`], with the nodes' velocity diagonal of the secant matrix (the mean of
+/// its two velocity entries, as [`assemble`] scales by) and the nodes' areas.
+fn residual_and_diagonal(
+    geo: &StepGeometry,
+    velocity: &[[f64; 2]],
+    pressure: &[f64],
+    yield_from_iterate: bool,
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let (problem, prev, elements) = (geo.problem, geo.prev, &geo.elements);
     let yield_pressure = if yield_from_iterate {
         pressure
@@ -419,7 +464,7 @@ pub(super) fn residual_vector(
         prev.pressure
     };
     let (viscosity, _) = element_viscosities(problem, elements, velocity, yield_pressure);
-    let element_residuals: Vec<[f64; 9]> = elements
+    let element_residuals: Vec<([f64; 9], [f64; 3])> = elements
         .par_iter()
         .zip(problem.triangles.par_iter())
         .zip(viscosity.par_iter())
@@ -445,15 +490,25 @@ pub(super) fn residual_vector(
                 x[3 * li + 1] = velocity[i][1];
                 x[3 * li + 2] = pressure[i];
             }
-            element_residual(&k, &f, x)
+            let diag = [0, 1, 2].map(|li| 0.5 * (k[3 * li][3 * li] + k[3 * li + 1][3 * li + 1]));
+            (element_residual(&k, &f, x), diag)
         })
         .collect();
-    let mut residual = vec![0.0; 3 * problem.nodes.len()];
-    for (r, tri) in element_residuals.iter().zip(problem.triangles) {
+    let n_nodes = problem.nodes.len();
+    let mut residual = vec![0.0; 3 * n_nodes];
+    let mut diag_u = vec![0.0; n_nodes];
+    let mut node_area = vec![0.0; n_nodes];
+    for (((r, diag), tri), el) in element_residuals
+        .iter()
+        .zip(problem.triangles)
+        .zip(elements.iter())
+    {
         for (li, &i) in tri.iter().enumerate() {
             for c in 0..3 {
                 residual[dof(i, c)] += r[3 * li + c];
             }
+            diag_u[i] += diag[li];
+            node_area[i] += el.area / 3.0;
         }
     }
     if let Some(shift) = &geo.shift {
@@ -461,5 +516,5 @@ pub(super) fn residual_vector(
             *r -= s;
         }
     }
-    residual
+    (residual, diag_u, node_area)
 }

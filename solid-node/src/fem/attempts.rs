@@ -1,18 +1,11 @@
 //! The attempt strategy of a step, in one place: which nonlinear attempts a step makes and
-//! in what order (`solve_step_cached`), what each is (`AttemptKind`), and what the steps after
-//! it take from the attempts it needed (the cheap LDLT attempt left out while the body flows,
-//! `skips_ldlt_next`; the lagged countdown, `next_lagged_countdown`).
-//!
-//! The attempts (`solve_step`): (0) a few iterations of the LDLT partial Newton (with
-//! `Auto`; a body at rest converges there in one); (1e) Newton with the exact Jacobian and a
-//! backtracking line search on the scaled residual, which converges sliding and failing
-//! steps; (1) Newton with the partial tangent and damping, which converges the steps near
-//! rest and near yield where the exact tangent's linearisation holds only over strain rates
-//! of 1/m; (2) adaptive Newton weight; (2c) the residual continuation
-//! (`super::continuation`), whose answer is implicit too; then, as safety, counted in
-//! `fallbacks` when they give the solution: (3) the yield stress lagged to the start of the
-//! step, (4) lagged Picard.
-//! The body halves a step that all fail (`Body::advance`), counted in `substeps`.
+//! in what order (`solve_step_cached`: the implicit chain, or the lagged last resort), what
+//! each is (`AttemptKind`), what counts as an answer (a solution of the step's equations:
+//! the update small and the scaled residual at most `Numerics::residual_tolerance`), and
+//! what the step after it takes from the attempts it needed (the cheap LDLT attempt left out
+//! while the body flows, `skips_ldlt_next`). `Body::advance` walks the resorts: the chain at
+//! the whole step, at implicit sub-steps down to a sixteenth, then the lagged yield stress
+//! if the case allows it.
 
 use super::nonlinear::{solve_attempt, Iterate, Stage};
 use super::numerics::REFINEMENT_ITERATIONS;
@@ -44,60 +37,51 @@ pub enum AttemptKind {
     /// (1); last in the numbering so that the older kinds keep theirs.
     ExactNewton,
     /// The exact-tangent Newton along a continuation in the residual
-    /// ([`Numerics::residual_continuation`]), after the implicit attempts and before the
-    /// lagged ones.
+    /// after the implicit attempts.
     Continuation,
 }
 
 /// The number of [`AttemptKind`]s.
 pub const ATTEMPT_KINDS: usize = 7;
 
+/// Each kind's name in the step notes and in the run's summary (the contract's list, so
+/// that the orchestrator names the index the solid reports).
+use schemas::vars::solid::ANSWER_NAMES;
+const _: () = assert!(ANSWER_NAMES.len() == ATTEMPT_KINDS);
+
 impl AttemptKind {
-    fn of(numerics: &Numerics, cheap: bool) -> Self {
-        if cheap {
-            AttemptKind::Ldlt
-        } else if numerics.picard_before_newton == u32::MAX {
-            AttemptKind::LaggedPicard
-        } else if numerics.lag_yield_pressure {
-            AttemptKind::Lagged
-        } else if numerics.adaptive_newton_weight {
-            AttemptKind::AdaptiveNewton
-        } else if numerics.pspg_tangent {
-            AttemptKind::ExactNewton
-        } else {
-            AttemptKind::Newton
-        }
+    /// The kind's name ("exact", "newton", ...).
+    pub fn name(self) -> &'static str {
+        ANSWER_NAMES[self as usize]
     }
 }
 
-/// Solve one implicit step of length `dt`. Attempts, in order, until one converges:
+/// Solve one step of length `dt` (`start.resort` says which resort, see [`Resort`]).
+///
+/// The implicit chain, in order, until an attempt gives a solution, that is an answer whose
+/// update is below `picard_tolerance` and whose scaled residual of the step's own equations
+/// (the yield stress from the answer's p'_s) is at most `residual_tolerance`:
 /// 0. with [`LinearSolver::Auto`] only: `auto_ldlt_iterations` of the LDLT partial Newton,
-///    more while each shrinks the change by `auto_ldlt_contraction` (a body far from yield
-///    converges here in one or two, a lagged failing body in about eight);
-/// 1e. Newton with the exact Jacobian ([`Numerics::pspg_tangent`]) and the line search, the
-///    yield stress from the current iterate of p'_s (fully implicit), on LU for `Auto`;
+///    more while each shrinks the change by `auto_ldlt_contraction` (a body at rest converges
+///    here in one or two);
+/// 1e. Newton with the exact Jacobian and a backtracking line search on the residual, on LU
+///    for `Auto` ([`Numerics::pspg_tangent`]): it iterates until the residual test holds;
 /// 1. Newton with the partial tangent and the damping, from the start of the step;
-/// 2. the same with the adaptive Newton weight ([`Numerics::adaptive_newton_weight`]);
-/// 3. the same with the yield stress lagged to p'_s at the start of the step (lagged, the
-///    velocity problem is that of a Bingham fluid with a given yield stress; O(dt) error in
-///    tau_0, which overestimates the creep of near-yield material);
-/// 4. lagged plain Picard (globally convergent, slow) with `picard_fallback_factor` times
-///    the cap.
+/// 2. the same with the adaptive Newton weight;
+/// 2c. the residual continuation (`super::continuation`), whose last stage is (1e) on the
+///    step's own equations.
 ///
-/// With [`Numerics::residual_continuation`], before the first lagged attempt (2c): the
-/// exact attempt along a continuation in the residual (`super::continuation`).
+/// The answer of (0), (1) or (2) whose update is small but whose residual is not is refined
+/// by the exact Newton from it (at most [`REFINEMENT_ITERATIONS`]); (1) or (2) at its cap is
+/// finished the same way from its iterate of smallest update. A refinement that does not
+/// reach the residual test leaves the attempt failed: its answer is not a solution.
 ///
-/// With [`LinearSolver::Auto`] the lagged attempts 3 and 4 run on LDLT (the lagged system
-/// has no d mu_app / d p' term), and on LU if LDLT breaks down. The LU attempts reuse their
-/// factorisation over their iterations ([`Numerics::reuse_factorisation`]).
+/// With `start.resort = Lagged` (the opt-in last resort, [`Numerics::lagged_fallback`]): the
+/// yield stress lagged to p'_s at the start of the step, Newton then plain Picard, on LDLT for
+/// `Auto`. Its answer solves other equations (O(dt) error in tau_0, which overestimates the
+/// creep of near-yield material) and is counted in `fallback`.
 ///
-/// A body that is failing (`start.lagged`) takes 0 and 3 lagged, then 3, 2, 1, 4.
-/// `start.skip_ldlt` leaves out attempt 0 (a flowing body, where it does not converge in its
-/// iterations: see [`StepStart`]).
-///
-/// The iteration count reported is the total over the attempts; `fallback` is 1 when a
-/// lagged attempt (3 or 4) gave the solution where the configuration asked for an implicit
-/// one.
+/// The iteration count reported is the total over the attempts.
 pub fn solve_step(
     problem: &Problem,
     prev: &Previous,
@@ -114,12 +98,23 @@ pub fn solve_step(
     )
 }
 
+/// Which resort of a step's solve: `Body::advance` tries the implicit chain at the whole
+/// step, then at implicit sub-steps, and only then, if allowed, the lagged yield stress.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Resort {
+    /// The implicit chain: its answers solve the step's equations.
+    #[default]
+    Implicit,
+    /// The lagged yield stress ([`Numerics::lagged_fallback`]).
+    Lagged,
+}
+
 /// How a step starts its attempts, from what the steps before it needed (`Body` keeps it in
 /// the state, so a restored run continues identically).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct StepStart {
-    /// Put the lagged attempt first (see `Numerics::lagged_steps_after_failure`).
-    pub lagged: bool,
+    /// The implicit chain or the lagged last resort.
+    pub resort: Resort,
     /// Leave out the cheap LDLT attempt (0) of `Auto`. A flowing body spends its 4
     /// iterations there without converging, a third of a typical sliding A2.1 step (4 of
     /// 16 iterations, at about LU's price per iteration once the LU is reused), before the
@@ -140,7 +135,11 @@ pub fn solve_step_cached(
     start: StepStart,
     cache: &mut PatternCache,
 ) -> Result<Solution, FemError> {
-    match solve_step_attempts(problem, prev, numerics, dt, start, cache) {
+    let solve = |numerics: &Numerics, cache: &mut PatternCache| match start.resort {
+        Resort::Implicit => solve_implicit(problem, prev, numerics, dt, start, cache),
+        Resort::Lagged => solve_lagged(problem, prev, numerics, dt, cache),
+    };
+    match solve(numerics, cache) {
         Err(FemError::Linear(_) | FemError::NonFinite { .. })
             if numerics.linear_solver == LinearSolver::Ldlt =>
         {
@@ -148,20 +147,14 @@ pub fn solve_step_cached(
                 linear_solver: LinearSolver::Lu,
                 ..*numerics
             };
-            solve_step_attempts(problem, prev, &lu, dt, start, cache)
+            solve(&lu, cache)
         }
         other => other,
     }
 }
 
-fn solve_step_attempts(
-    problem: &Problem,
-    prev: &Previous,
-    numerics: &Numerics,
-    dt: f64,
-    start: StepStart,
-    cache: &mut PatternCache,
-) -> Result<Solution, FemError> {
+/// The settings of the chain's attempts: (1) `implicit`, (1e) `exact`, the lagged ones.
+fn attempt_settings(numerics: &Numerics) -> (Numerics, Numerics, Numerics) {
     let auto = numerics.linear_solver == LinearSolver::Auto;
     let implicit = Numerics {
         linear_solver: if auto {
@@ -170,10 +163,14 @@ fn solve_step_attempts(
             numerics.linear_solver
         },
         pspg_tangent: false,
+        lag_yield_pressure: false,
         ..*numerics
     };
+    // The exact Jacobian is not symmetric: its attempt and the refinements are on LU
+    // whatever the damped attempts use.
     let exact = Numerics {
         pspg_tangent: true,
+        linear_solver: LinearSolver::Lu,
         ..implicit
     };
     // With the yield stress lagged, the LDLT system is the complete Newton system but for the
@@ -188,133 +185,288 @@ fn solve_step_attempts(
         },
         ..implicit
     };
-    let implicit_adaptive = Numerics {
-        adaptive_newton_weight: true,
-        ..implicit
+    (implicit, exact, lagged)
+}
+
+/// The attempts' work and records of one step, gathered as they fail or succeed.
+struct Tally {
+    records: Vec<AttemptRecord>,
+    spent: u32,
+    cost: Cost,
+    last_error: Option<FemError>,
+}
+
+impl Tally {
+    fn new() -> Self {
+        Tally {
+            records: Vec::with_capacity(6),
+            spent: 0,
+            cost: Cost::default(),
+            last_error: None,
+        }
+    }
+
+    /// An attempt of `kind` that gave no solution (`NotConverged`); any other error is
+    /// returned.
+    fn failed(&mut self, kind: AttemptKind, e: FemError) -> Result<(), FemError> {
+        match e {
+            FemError::NotConverged {
+                iterations,
+                change,
+                residual,
+                nodes,
+            } => {
+                self.records.push(AttemptRecord {
+                    kind,
+                    iterations,
+                    converged: false,
+                });
+                self.spent += iterations;
+                // The smallest residual any attempt reached (NaN where none was measured).
+                let best = match self.last_error {
+                    Some(FemError::NotConverged { residual: r, .. })
+                        if r.is_finite() && !(residual < r) =>
+                    {
+                        r
+                    }
+                    _ => residual,
+                };
+                self.last_error = Some(FemError::NotConverged {
+                    iterations: self.spent,
+                    change,
+                    residual: best,
+                    nodes,
+                });
+                Ok(())
+            }
+            other => Err(other),
+        }
+    }
+
+    fn converged(self, s: Solution, kind: AttemptKind) -> Solution {
+        converged(s, kind, self.records, self.spent, &self.cost)
+    }
+
+    fn error(self) -> FemError {
+        self.last_error
+            .unwrap_or(FemError::Linear("no attempt made".into()))
+    }
+}
+
+/// The implicit chain of [`solve_step`].
+fn solve_implicit(
+    problem: &Problem,
+    prev: &Previous,
+    numerics: &Numerics,
+    dt: f64,
+    start: StepStart,
+    cache: &mut PatternCache,
+) -> Result<Solution, FemError> {
+    let (implicit, exact, _) = attempt_settings(numerics);
+    let auto = numerics.linear_solver == LinearSolver::Auto;
+    let can_refine = numerics.pspg_tangent;
+    let mut tally = Tally::new();
+    // A Newton attempt within a decade of the tolerance at its cap is worth a few more
+    // iterations rather than the next attempt from scratch.
+    let near_cap = Extension {
+        max_iterations: numerics.picard_max_iterations.saturating_mul(2),
+        contraction: 0.0,
+        near_converged: 10.0 * numerics.picard_tolerance,
     };
-    let lagged_adaptive = Numerics {
+    let mut chain: Vec<(AttemptKind, Numerics, Extension)> = Vec::with_capacity(4);
+    if auto && !start.skip_ldlt {
+        // The cheap attempt keeps the damping: a step that plain Newton converges in 5
+        // iterations takes about 20 with the line search.
+        chain.push((
+            AttemptKind::Ldlt,
+            Numerics {
+                linear_solver: LinearSolver::Ldlt,
+                picard_max_iterations: numerics.auto_ldlt_iterations,
+                line_search: false,
+                ..implicit
+            },
+            Extension {
+                max_iterations: numerics.picard_max_iterations,
+                contraction: numerics.auto_ldlt_contraction,
+                near_converged: 0.0,
+            },
+        ));
+    }
+    if can_refine {
+        chain.push((AttemptKind::ExactNewton, exact, near_cap));
+    }
+    chain.push((AttemptKind::Newton, implicit, near_cap));
+    chain.push((
+        AttemptKind::AdaptiveNewton,
+        Numerics {
+            adaptive_newton_weight: true,
+            ..implicit
+        },
+        near_cap,
+    ));
+    for (kind, attempt, extension) in chain {
+        let damped = kind != AttemptKind::ExactNewton;
+        let mut nearest = None;
+        let keep_nearest = damped && kind != AttemptKind::Ldlt && can_refine;
+        let result = solve_attempt(
+            problem,
+            prev,
+            &attempt,
+            dt,
+            Some(extension),
+            cache,
+            &mut tally.cost,
+            None,
+            keep_nearest.then_some(&mut nearest),
+        );
+        let result = match result {
+            // An answer of the step's equations.
+            Ok(s) if s.residual <= numerics.residual_tolerance => Ok(s),
+            // A small update that is not a solution: refined by the exact Newton, or not an
+            // answer at all.
+            Ok(s) => {
+                let not_a_solution = FemError::NotConverged {
+                    iterations: s.iterations,
+                    change: s.change,
+                    residual: s.residual,
+                    nodes: Vec::new(),
+                };
+                if can_refine {
+                    exact_from(
+                        problem,
+                        prev,
+                        &exact,
+                        dt,
+                        cache,
+                        &mut tally.cost,
+                        &s.velocity,
+                        &s.pressure,
+                    )
+                    .map(|mut refined| {
+                        refined.iterations += s.iterations;
+                        refined
+                    })
+                    .map_err(|e| spent_more(e, s.iterations))
+                } else {
+                    Err(not_a_solution)
+                }
+            }
+            // A damped attempt at its cap finished by the exact Newton from where it came
+            // nearest to converging.
+            Err(e @ FemError::NotConverged { .. }) if nearest.is_some() => {
+                let from: Iterate = nearest.take().expect("checked");
+                let spent = e.iterations_spent();
+                match exact_from(
+                    problem,
+                    prev,
+                    &exact,
+                    dt,
+                    cache,
+                    &mut tally.cost,
+                    &from.velocity,
+                    &from.pressure,
+                ) {
+                    Ok(mut s) => {
+                        s.iterations += spent;
+                        Ok(s)
+                    }
+                    Err(finish) => Err(spent_more(finish, spent)),
+                }
+            }
+            other => other,
+        };
+        match result {
+            Ok(s) => return Ok(tally.converged(s, kind)),
+            // The cheap LDLT attempt of `Auto` breaking down is no reason to stop.
+            Err(e @ (FemError::Linear(_) | FemError::NonFinite { .. }))
+                if kind == AttemptKind::Ldlt =>
+            {
+                tracing::debug!("LDLT attempt: {e}");
+            }
+            Err(e) => tally.failed(kind, e)?,
+        }
+    }
+    // The continuation's stages are the exact attempt's, so not without it.
+    if can_refine {
+        match super::continuation::solve_continuation(
+            problem,
+            prev,
+            &exact,
+            dt,
+            cache,
+            &mut tally.cost,
+        ) {
+            Ok(s) => return Ok(tally.converged(s, AttemptKind::Continuation)),
+            // A breakdown of the continuation's LU is a failure of the chain as any other.
+            Err(FemError::Linear(_) | FemError::NonFinite { .. }) => {}
+            Err(e) => tally.failed(AttemptKind::Continuation, e)?,
+        }
+    }
+    Err(tally.error())
+}
+
+/// `e` with `more` iterations added to those it spent (a refinement's failure counts the
+/// damped attempt's iterations before it).
+fn spent_more(e: FemError, more: u32) -> FemError {
+    match e {
+        FemError::NotConverged {
+            iterations,
+            change,
+            residual,
+            nodes,
+        } => FemError::NotConverged {
+            iterations: iterations + more,
+            change,
+            residual,
+            nodes,
+        },
+        other => other,
+    }
+}
+
+/// The lagged last resort of [`solve_step`]: (3) Newton with the yield stress lagged and the
+/// adaptive weight, then (4) lagged plain Picard with `picard_fallback_factor` times the cap.
+fn solve_lagged(
+    problem: &Problem,
+    prev: &Previous,
+    numerics: &Numerics,
+    dt: f64,
+    cache: &mut PatternCache,
+) -> Result<Solution, FemError> {
+    let (_, _, lagged) = attempt_settings(numerics);
+    let mut tally = Tally::new();
+    let newton = Numerics {
         adaptive_newton_weight: true,
         ..lagged
     };
-    let (first, rest) = if start.lagged {
-        (
-            lagged,
-            [lagged_adaptive, exact, implicit_adaptive, implicit],
-        )
-    } else {
-        (
-            implicit,
-            [exact, implicit, implicit_adaptive, lagged_adaptive],
-        )
-    };
-    let mut attempts = Vec::with_capacity(6);
-    // Whether attempts[0] is the cheap LDLT attempt.
-    let cheap = auto && !start.skip_ldlt;
-    if cheap {
-        // The cheap attempt keeps the damping even when it is lagged: a step that plain
-        // Newton converges in 5 iterations takes about 20 with the line search, whose
-        // residual test holds back full steps that would have converged.
-        attempts.push(Numerics {
-            linear_solver: LinearSolver::Ldlt,
-            picard_max_iterations: numerics.auto_ldlt_iterations,
-            line_search: false,
-            ..first
-        });
-    }
-    for a in rest {
-        let wanted = numerics.pspg_tangent || !a.pspg_tangent;
-        // The exact attempt only where it differs: on LU.
-        let differs = !a.pspg_tangent || a.linear_solver != LinearSolver::Ldlt;
-        if wanted && differs && !attempts.contains(&a) {
-            attempts.push(a);
-        }
-    }
-    attempts.push(Numerics {
+    let picard = Numerics {
         picard_before_newton: u32::MAX,
         picard_max_iterations: numerics
             .picard_max_iterations
             .saturating_mul(numerics.picard_fallback_factor),
         ..lagged
-    });
-    let mut spent = 0;
-    let mut last_error = None;
-    let mut records = Vec::with_capacity(attempts.len());
-    let mut cost = Cost::default();
-    // The continuation runs once, where the first lagged attempt would start after the
-    // implicit ones (not on a step that starts lagged); its stages are the exact attempt's,
-    // so not without it.
-    let mut continuation = numerics.residual_continuation
-        && numerics.pspg_tangent
-        && !numerics.lag_yield_pressure
-        && !start.lagged;
-    for (k, attempt) in attempts.iter().enumerate() {
-        if continuation && attempt.lag_yield_pressure && !(cheap && k == 0) {
-            continuation = false;
-            match super::continuation::solve_continuation(
-                problem, prev, &exact, dt, cache, &mut cost,
-            ) {
-                Ok(s) => {
-                    return Ok(converged(
-                        s,
-                        AttemptKind::Continuation,
-                        records,
-                        spent,
-                        &cost,
-                    ));
-                }
-                Err(FemError::NotConverged { iterations, .. }) => {
-                    records.push(AttemptRecord {
-                        kind: AttemptKind::Continuation,
-                        iterations,
-                        converged: false,
-                    });
-                    spent += iterations;
-                }
-                // A breakdown of the continuation's LU leaves the lagged attempts to try.
-                Err(FemError::Linear(_) | FemError::NonFinite { .. }) => {}
-                Err(e) => return Err(e),
-            }
-        }
-        let kind = AttemptKind::of(attempt, cheap && k == 0);
-        let picard = attempt.picard_before_newton == u32::MAX;
-        let extension = if cheap && k == 0 {
-            Some(Extension {
-                max_iterations: numerics.picard_max_iterations,
-                contraction: numerics.auto_ldlt_contraction,
-                near_converged: 0.0,
-            })
-        } else if !picard {
-            // A Newton attempt within a decade of the tolerance at its cap is worth a few
-            // more iterations rather than the next attempt from scratch.
-            Some(Extension {
-                max_iterations: numerics.picard_max_iterations.saturating_mul(2),
-                contraction: 0.0,
-                near_converged: 10.0 * numerics.picard_tolerance,
-            })
-        } else {
-            None
-        };
-        // The damped partial-tangent attempts (implicit, on LU), whose answers the exact
-        // Newton refines, and where it may finish a failed one.
-        let damped =
-            !(picard || attempt.lag_yield_pressure || attempt.pspg_tangent || (cheap && k == 0));
-        let refining =
-            damped && numerics.exact_refinement && exact.linear_solver != LinearSolver::Ldlt;
-        let mut nearest = None;
+    };
+    let extension = Extension {
+        max_iterations: numerics.picard_max_iterations.saturating_mul(2),
+        contraction: 0.0,
+        near_converged: 10.0 * numerics.picard_tolerance,
+    };
+    for (kind, attempt, extension) in [
+        (AttemptKind::Lagged, newton, Some(extension)),
+        (AttemptKind::LaggedPicard, picard, None),
+    ] {
         let mut result = solve_attempt(
             problem,
             prev,
-            attempt,
+            &attempt,
             dt,
             extension,
             cache,
-            &mut cost,
+            &mut tally.cost,
             None,
-            refining.then_some(&mut nearest),
+            None,
         );
-        if auto
-            && !(cheap && k == 0)
-            && attempt.linear_solver == LinearSolver::Ldlt
+        if attempt.linear_solver == LinearSolver::Ldlt
             && matches!(
                 result,
                 Err(FemError::Linear(_) | FemError::NonFinite { .. })
@@ -322,90 +474,34 @@ fn solve_step_attempts(
         {
             let on_lu = Numerics {
                 linear_solver: LinearSolver::Lu,
-                ..*attempt
+                ..attempt
             };
             result = solve_attempt(
-                problem, prev, &on_lu, dt, extension, cache, &mut cost, None, None,
+                problem,
+                prev,
+                &on_lu,
+                dt,
+                extension,
+                cache,
+                &mut tally.cost,
+                None,
+                None,
             );
         }
-        let mut exact_from_iterate = |velocity: &[[f64; 2]], pressure: &[f64], cost: &mut Cost| {
-            exact_from(problem, prev, &exact, dt, cache, cost, velocity, pressure)
-        };
-        let result = match result {
-            // A converged damped answer refined by the exact Newton; kept, and marked
-            // `unrefined`, when that does not converge.
-            Ok(s) if refining => Ok(
-                match exact_from_iterate(&s.velocity, &s.pressure, &mut cost) {
-                    Ok(mut refined) => {
-                        refined.iterations += s.iterations;
-                        refined
-                    }
-                    Err(e) => Solution {
-                        iterations: s.iterations + e.iterations_spent(),
-                        unrefined: 1,
-                        ..s
-                    },
-                },
-            ),
-            // A failed damped attempt finished by the exact Newton from where it came
-            // nearest to converging; the finish's iterations count to it when that fails.
-            Err(FemError::NotConverged {
-                iterations,
-                change,
-                nodes,
-            }) if refining && nearest.is_some() => {
-                let start: Iterate = nearest.take().expect("checked");
-                match exact_from_iterate(&start.velocity, &start.pressure, &mut cost) {
-                    Ok(mut s) => {
-                        s.iterations += iterations;
-                        Ok(s)
-                    }
-                    Err(e) => Err(FemError::NotConverged {
-                        iterations: iterations + e.iterations_spent(),
-                        change,
-                        nodes,
-                    }),
-                }
-            }
-            other => other,
-        };
         match result {
             Ok(s) => {
-                let mut s = converged(s, kind, records, spent, &cost);
-                s.fallback = u32::from(attempt.lag_yield_pressure && !numerics.lag_yield_pressure);
+                let mut s = tally.converged(s, kind);
+                s.fallback = 1;
                 return Ok(s);
             }
-            Err(FemError::NotConverged {
-                iterations,
-                change,
-                nodes,
-            }) => {
-                records.push(AttemptRecord {
-                    kind,
-                    iterations,
-                    converged: false,
-                });
-                spent += iterations;
-                last_error = Some(FemError::NotConverged {
-                    iterations: spent,
-                    change,
-                    nodes,
-                });
-            }
-            // The cheap LDLT attempt of `Auto` breaking down is no reason to stop.
-            Err(e @ (FemError::Linear(_) | FemError::NonFinite { .. })) if cheap && k == 0 => {
-                if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
-                    eprintln!("LDLT attempt: {e}");
-                }
-            }
-            Err(e) => return Err(e),
+            Err(e) => tally.failed(kind, e)?,
         }
     }
-    Err(last_error.unwrap_or(FemError::Linear("no attempt made".into())))
+    Err(tally.error())
 }
 
 /// The exact-tangent Newton (`exact`, within [`REFINEMENT_ITERATIONS`]) from the iterate
-/// (`velocity`, `pressure`) of a damped attempt ([`Numerics::exact_refinement`]).
+/// (`velocity`, `pressure`) of a damped attempt (the refinement of its answer).
 #[allow(clippy::too_many_arguments)]
 fn exact_from(
     problem: &Problem,
@@ -505,16 +601,7 @@ pub fn skips_ldlt_next(attempts: &[AttemptRecord]) -> bool {
 /// The iterations of a step by kind of attempt, for the step notes:
 /// "ldlt 4, newton 11, adaptive 29, lagged 6" (kinds with no iteration left out).
 pub fn attempt_summary(attempt_iterations: &[u32; ATTEMPT_KINDS]) -> String {
-    const NAMES: [&str; ATTEMPT_KINDS] = [
-        "ldlt",
-        "newton",
-        "adaptive",
-        "lagged",
-        "picard",
-        "exact",
-        "continuation",
-    ];
-    let parts: Vec<String> = NAMES
+    let parts: Vec<String> = ANSWER_NAMES
         .iter()
         .zip(attempt_iterations.iter().copied())
         .filter(|(_, n)| *n > 0)
@@ -532,37 +619,9 @@ pub fn attempt_iterations(attempts: &[AttemptRecord]) -> [u32; ATTEMPT_KINDS] {
     n
 }
 
-/// The lagged countdown after a step: returns (period, steps left). A step that started
-/// lagged counts down; an implicit failure starts a period of `base` steps, and a retry of
-/// the implicit iteration that fails again (it costs its whole iteration cap, ~60 LU
-/// iterations, as much as ten lagged steps) doubles it, up to 8 `base`; an implicit success
-/// ends it.
-pub fn next_lagged_countdown(
-    period: u32,
-    left: u32,
-    started_lagged: bool,
-    fell_back: bool,
-    base: u32,
-) -> (u32, u32) {
-    if started_lagged {
-        (period, left.saturating_sub(1))
-    } else if fell_back {
-        let period = if period == 0 {
-            base
-        } else {
-            period.saturating_mul(2).min(base.saturating_mul(8))
-        };
-        (period, period)
-    } else {
-        (0, 0)
-    }
-}
-
 #[cfg(test)]
 mod tests {
-    use super::{
-        next_lagged_countdown, skips_ldlt_next, AttemptKind, AttemptRecord, NEAR_REST_ITERATIONS,
-    };
+    use super::{skips_ldlt_next, AttemptKind, AttemptRecord, NEAR_REST_ITERATIONS};
 
     fn attempt(kind: AttemptKind, iterations: u32, converged: bool) -> AttemptRecord {
         AttemptRecord {
@@ -620,22 +679,5 @@ mod tests {
             true
         )]));
         assert!(!skips_ldlt_next(&[]));
-    }
-
-    #[test]
-    fn lagged_period_backs_off_and_ends_on_an_implicit_success() {
-        // First implicit failure: 10 lagged steps.
-        assert_eq!(next_lagged_countdown(0, 0, false, true, 10), (10, 10));
-        // Lagged steps count down and keep the period.
-        assert_eq!(next_lagged_countdown(10, 10, true, true, 10), (10, 9));
-        assert_eq!(next_lagged_countdown(10, 1, true, true, 10), (10, 0));
-        // The retry fails again: 20, then 40, 80, and no more than 80.
-        assert_eq!(next_lagged_countdown(10, 0, false, true, 10), (20, 20));
-        assert_eq!(next_lagged_countdown(40, 0, false, true, 10), (80, 80));
-        assert_eq!(next_lagged_countdown(80, 0, false, true, 10), (80, 80));
-        // The retry converges implicitly: back to implicit steps, period forgotten.
-        assert_eq!(next_lagged_countdown(80, 0, false, false, 10), (0, 0));
-        // Base 0 (always implicit first) never starts a period.
-        assert_eq!(next_lagged_countdown(0, 0, false, true, 0), (0, 0));
     }
 }

@@ -94,15 +94,13 @@ pub(super) fn solve_continuation(
             Some(stage),
             None,
         );
-        if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
-            eprintln!(
-                "continuation: lambda {lambda:.4} -> {target:.4}: {}",
-                match &result {
-                    Ok(s) => format!("converged in {}", s.iterations),
-                    Err(e) => e.to_string(),
-                }
-            );
-        }
+        tracing::debug!(
+            "continuation: lambda {lambda:.4} -> {target:.4}: {}",
+            match &result {
+                Ok(s) => format!("converged in {}", s.iterations),
+                Err(e) => e.to_string(),
+            }
+        );
         match result {
             Ok(mut s) => {
                 spent += s.iterations;
@@ -119,6 +117,7 @@ pub(super) fn solve_continuation(
             Err(FemError::NotConverged {
                 iterations,
                 change,
+                residual,
                 nodes,
             }) => {
                 spent += iterations;
@@ -128,6 +127,7 @@ pub(super) fn solve_continuation(
                     return Err(FemError::NotConverged {
                         iterations: spent,
                         change,
+                        residual,
                         nodes,
                     });
                 }

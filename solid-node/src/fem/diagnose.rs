@@ -1,4 +1,4 @@
-//! A debugging aid (`SOLID_DEBUG_PICARD`): where an exact line search found no decrease,
+//! A debugging aid (`tracing`'s debug level): where an exact line search found no decrease,
 //! the rows whose scaled residual grew most over the shortest step, and, for the elements
 //! of their nodes, the shear rate at the iterate, at the shortest step, at the full Newton
 //! step and its least value between (a strain rate the step sends through zero), with
@@ -49,7 +49,7 @@ pub(super) fn line_search_failure(
         .filter(|&d| !geo.is_fixed(d))
         .map(|d| (r0[d] * merit[d]).powi(2))
         .sum();
-    eprintln!("   merit^2 at 0 {tot0:.3e}; largest increases:");
+    tracing::debug!("   merit^2 at 0 {tot0:.3e}; largest increases:");
     // The rate of the merit along the direction, by one-sided differences: -1 for the
     // exact Jacobian (d/ds |D R| = -|D R|); another value is a missing tangent term.
     for s in [1e-8, 1e-6, 1e-4, 1e-2] {
@@ -59,14 +59,14 @@ pub(super) fn line_search_failure(
             .filter(|&d| !geo.is_fixed(d))
             .map(|d| (rs[d] * merit[d]).powi(2))
             .sum();
-        eprintln!(
+        tracing::debug!(
             "   rate at s = {s:.0e}: {:.4}",
             (tot.sqrt() - tot0.sqrt()) / (s * tot0.sqrt())
         );
     }
     for &(x, d) in inc.iter().take(8) {
         let node = d / 3;
-        eprintln!(
+        tracing::debug!(
             "    dof {d} (node {node} comp {}) at {:?}: +{x:.3e} (r0 {:.3e} r1 {:.3e}) pfixed {}",
             d % 3,
             geo.problem.nodes[node],
@@ -98,7 +98,7 @@ pub(super) fn line_search_failure(
                 }
             }
             let pm = |p: &[f64]| (p[t[0]] + p[t[1]] + p[t[2]]) / 3.0;
-            eprintln!("      el {e}: gd {:.2e} -> {:.2e} (full {:.2e}), min {:.2e} at {smin:.4}; p'mean {:.1} -> {:.1}", g(&v0), g(&v1), g(&vf), gmin, pm(&p0), pm(&p1));
+            tracing::debug!("      el {e}: gd {:.2e} -> {:.2e} (full {:.2e}), min {:.2e} at {smin:.4}; p'mean {:.1} -> {:.1}", g(&v0), g(&v1), g(&vf), gmin, pm(&p0), pm(&p1));
         }
     }
 }

@@ -81,13 +81,13 @@ impl LineSearch {
             length *= 0.5;
             r = at(length);
         }
-        let debug = std::env::var_os("SOLID_DEBUG_PICARD").is_some();
+        let debug = tracing::enabled!(tracing::Level::DEBUG);
         // No decrease down to the shortest step: the iterate is outside the region where the
         // linearisation holds (near rest, where gamma_dot's kink at zero makes the tangent
         // change over strain rates of 1/m); the partial-tangent attempt takes over.
         if self.strict && !decreased(r, length) {
             if debug {
-                eprintln!("  line search: no decrease of {r0:.3e} down to {length}");
+                tracing::debug!("line search: no decrease of {r0:.3e} down to {length}");
                 super::diagnose::line_search_failure(
                     geo,
                     velocity,
@@ -102,7 +102,7 @@ impl LineSearch {
         }
         self.merit_last = Some(r);
         if debug {
-            eprintln!("  line search: residual {r0:.3e} -> {r:.3e} at {length}");
+            tracing::debug!("line search: residual {r0:.3e} -> {r:.3e} at {length}");
         }
         Some(length)
     }

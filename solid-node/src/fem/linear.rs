@@ -213,9 +213,7 @@ fn solve_reusing(
         );
         krylov_iterations = its;
         backoff = f.backoff;
-        if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
-            eprintln!("  GMRES: {its} iterations, converged {converged}");
-        }
+        tracing::trace!("GMRES: {its} iterations, converged {converged}");
         if converged && x.iter().all(|v| v.is_finite()) {
             if its > KRYLOV_REFACTOR {
                 *reused = None;

@@ -34,14 +34,14 @@ mod test_support;
 
 pub use assembly::{PatternCache, PatternEntry};
 pub use attempts::{
-    attempt_iterations, attempt_summary, next_lagged_countdown, skips_ldlt_next, solve_step,
-    solve_step_cached, AttemptKind, AttemptRecord, StepStart, ATTEMPT_KINDS, NEAR_REST_ITERATIONS,
+    attempt_iterations, attempt_summary, skips_ldlt_next, solve_step, solve_step_cached,
+    AttemptKind, AttemptRecord, Resort, StepStart, ATTEMPT_KINDS, NEAR_REST_ITERATIONS,
 };
 pub use element::{element, element_viscosities, strain_rate, Element};
 pub use linear::KRYLOV_REFACTOR;
 pub use numerics::{
     LinearSolver, NewtonLinearisation, Numerics, EXACT_MIN_STEP_LENGTH, FORECAST_WINDOW,
-    MIN_STEP_LENGTH, REFINEMENT_ITERATIONS, STAGNATION_WARMUP,
+    MIN_STEP_LENGTH, REFINEMENT_ITERATIONS,
 };
 pub use rest::rest_pressure;
 
@@ -50,10 +50,13 @@ use crate::rheology::Rheology;
 /// Why a FEM step failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FemError {
-    #[error("Picard iterations did not converge in {iterations} iterations (last relative change {change:.3e}); worst nodes {nodes:?}")]
+    #[error("the nonlinear iterations did not converge in {iterations} iterations (last relative change {change:.3e}, scaled residual {residual:.3e}); worst nodes {nodes:?}")]
     NotConverged {
         iterations: u32,
         change: f64,
+        /// The scaled residual of the step's equations at the last iterate (NaN where none
+        /// was measured), see [`Numerics::residual_tolerance`].
+        residual: f64,
         nodes: Vec<usize>,
     },
     #[error("non-finite value in the solution at nodes {nodes:?}")]
@@ -110,14 +113,15 @@ pub struct Solution {
     /// Equivalent shear rate per element [1/s].
     pub shear_rate: Vec<f64>,
     pub iterations: u32,
-    /// Which attempt converged (see [`solve_step`]): 0 implicit Newton, 1 lagged yield
-    /// pressure, 2 lagged Picard.
+    /// 1 when the answer is the lagged last resort's ([`Numerics::lagged_fallback`]), not a
+    /// solution of the step's own equations; else 0.
     pub fallback: u32,
-    /// 1 when the answer came from a damped attempt that the exact refinement could not
-    /// refine ([`Numerics::exact_refinement`]), else 0.
-    pub unrefined: u32,
     /// Last relative change of the Picard iteration.
     pub change: f64,
+    /// The scaled residual of the step's equations at the answer
+    /// ([`Numerics::residual_tolerance`]; NaN for a lagged answer, which solves other
+    /// equations).
+    pub residual: f64,
     /// Time in assembly and in the linear solves, over all the attempts of the step \[s\].
     pub assembly_seconds: f64,
     pub solve_seconds: f64,

@@ -1,14 +1,16 @@
 //! One attempt of a step's nonlinear solve: Newton (or Picard) iterations on the discrete
 //! equations with the attempt's tangent, each moved along by the line search or the damping
-//! (`globalisation`), until the change between iterates is below the tolerance, or the cap,
-//! the stagnation window or the convergence forecast ends the attempt.
+//! (`globalisation`), until the change between iterates is below the tolerance and (for the
+//! exact Newton) the step's residual below its tolerance, or the cap, the line search or the
+//! convergence forecast ends the attempt. Its iterations are logged at `tracing`'s debug
+//! level (`RUST_LOG=solid_node=debug`).
 
-use super::assembly::{assemble, cached_pattern, Linearisation, StepGeometry};
+use super::assembly::{assemble, cached_pattern, scaled_residual, Linearisation, StepGeometry};
 use super::attempts::Extension;
 use super::element::element_viscosities;
 use super::globalisation::{damped, LineSearch};
 use super::linear::{solve_iteration, ReusedFactor};
-use super::numerics::{NewtonLinearisation, FORECAST_WINDOW, STAGNATION_WARMUP};
+use super::numerics::{NewtonLinearisation, FORECAST_WINDOW};
 use super::stress;
 use super::{Cost, FemError, LinearSolver, Numerics, PatternCache, Previous, Problem, Solution};
 use std::time::Instant;
@@ -109,25 +111,12 @@ struct Progress {
 }
 
 impl Progress {
-    /// Whether the attempt has made no new low of its change in `stagnation_window`
-    /// iterations (not counting its first [`STAGNATION_WARMUP`]): full Newton in flowing
-    /// material sits at a change near 1 for its whole cap; it hands over now. The first
-    /// iterations do not count: Newton from the last step's solution often moves away from
-    /// it before it converges (a recorded A2.1 step: 0.31, then 1-2 for eight iterations,
-    /// then converged at 44). Records the change either way.
-    fn stagnated(&mut self, window: u32, applies: bool) -> bool {
-        if self.iterations > STAGNATION_WARMUP {
-            if self.change < self.best_change {
-                self.best_change = self.change;
-                self.best_at = self.iterations;
-            } else if applies
-                && window > 0
-                && self.iterations - self.best_at.max(STAGNATION_WARMUP) >= window
-            {
-                return true;
-            }
+    /// Records the change's new lows (the convergence forecast's history).
+    fn record_best(&mut self) {
+        if self.change < self.best_change {
+            self.best_change = self.change;
+            self.best_at = self.iterations;
         }
-        false
     }
 
     /// Whether a Picard attempt converges too slowly to reach the tolerance by its cap (in
@@ -219,9 +208,8 @@ pub(super) fn solve_attempt(
     let symmetric = numerics.linear_solver == LinearSolver::Ldlt;
     // The exact-tangent attempt (see `Numerics::pspg_tangent`).
     let exact = numerics.pspg_tangent && !symmetric;
-    let exact_search = exact && numerics.exact_line_search;
-    let line_searched = numerics.line_search && (numerics.lag_yield_pressure || exact_search);
-    let mut search = LineSearch::new(exact_search, !numerics.lag_yield_pressure);
+    let line_searched = exact || (numerics.line_search && numerics.lag_yield_pressure);
+    let mut search = LineSearch::new(exact, !numerics.lag_yield_pressure);
     let (mut velocity, mut pressure) = match stage {
         Some(stage) => {
             geo.shift = stage.shift;
@@ -235,6 +223,8 @@ pub(super) fn solve_attempt(
         && !numerics.lag_yield_pressure)
         .then(|| stress::consistent(problem, &geo.elements, &velocity));
     let mut worst = Vec::new();
+    // The scaled residual of the step's equations where it was last measured (NaN: not yet).
+    let mut residual = f64::NAN;
     let mut reused: Option<ReusedFactor> = None;
     let mut p = Progress {
         iterations: 0,
@@ -285,13 +275,16 @@ pub(super) fn solve_attempt(
         let step = Change::measure(numerics, &velocity, &pressure, &new_velocity, &new_pressure);
         let previous_change = p.change;
         p.change = step.change;
-        if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
-            eprintln!(
-                "picard {}: du {:.3e} dp {:.3e} relaxation {} ({:?}, solve {:.3} s, assembly {:.3} s)",
-                p.iterations, step.velocity, step.pressure, p.relaxation, numerics.linear_solver,
-                cost.solve_seconds, cost.assembly_seconds
-            );
-        }
+        tracing::debug!(
+            "iteration {}: du {:.3e} dp {:.3e} relaxation {} ({:?}, solve {:.3} s, assembly {:.3} s)",
+            p.iterations,
+            step.velocity,
+            step.pressure,
+            p.relaxation,
+            numerics.linear_solver,
+            cost.solve_seconds,
+            cost.assembly_seconds
+        );
         if use_newton && line_searched {
             match search.step_length(
                 &geo,
@@ -304,11 +297,6 @@ pub(super) fn solve_attempt(
                 Some(length) => p.relaxation = length,
                 None => break,
             }
-        } else if use_newton && p.change > previous_change && exact {
-            // Outside the exact Newton's basin (near rest, where the derivative of the
-            // regularised law is huge at small strain rates, it grows from the first
-            // iteration on): the next attempt, with the partial tangent, takes over.
-            break;
         } else if use_newton {
             let grew = p.change > previous_change;
             p.relaxation = damped(p.relaxation, p.change, previous_change);
@@ -346,9 +334,11 @@ pub(super) fn solve_attempt(
             pressure[i] += p.relaxation * (new_pressure[i] - pressure[i]);
         }
         if let Some(d) = dual.as_ref() {
-            if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
+            if tracing::enabled!(tracing::Level::TRACE) {
                 let (top, count) = stress::lag(problem, &geo.elements, &velocity, d);
-                eprintln!("  dual: |S - S(eps)| largest {top:.3e}, above 0.1 in {count} elements");
+                tracing::trace!(
+                    "dual: |S - S(eps)| largest {top:.3e}, above 0.1 in {count} elements"
+                );
             }
         }
         if let Some(kept) = nearest.as_deref_mut() {
@@ -361,24 +351,29 @@ pub(super) fn solve_attempt(
             }
         }
         if p.change < numerics.picard_tolerance {
-            if std::env::var_os("SOLID_DEBUG_PICARD").is_some() {
-                // What the change test stands for: the scaled residual at the converged
-                // iterate (tangents differ in how small a change a given residual gives).
-                let r = super::assembly::residual_norm(
-                    &geo,
-                    &velocity,
-                    &pressure,
-                    &scale,
-                    !numerics.lag_yield_pressure,
-                );
-                eprintln!("  converged: scaled residual {r:.3e}");
+            // The update is small; the answer is a solution when the step's own equations
+            // hold too (`Numerics::residual_tolerance`). An intermediate continuation stage
+            // solves shifted equations and is not an answer: its change alone ends it. The
+            // lagged attempts solve other equations (the yield stress of the step's start)
+            // and stop on their update, labelled as fallbacks.
+            if geo.shift.is_some() || numerics.lag_yield_pressure {
+                break;
             }
-            break;
+            residual = scaled_residual(&geo, &velocity, &pressure, true);
+            tracing::debug!(
+                iteration = p.iterations,
+                change = p.change,
+                residual,
+                "update below the tolerance"
+            );
+            // The exact Newton iterates on (its line search lowers the residual, quadratically
+            // near the solution); a damped or partial-tangent attempt hands its answer to the
+            // caller, which refines it when it is not yet a solution.
+            if residual <= numerics.residual_tolerance || !exact {
+                break;
+            }
         }
-        let window_applies = use_newton && (!line_searched || exact_search);
-        if p.stagnated(numerics.stagnation_window, window_applies) {
-            break;
-        }
+        p.record_best();
         if p.forecast_fails(
             numerics.picard_tolerance,
             numerics.convergence_forecast && !use_newton,
@@ -388,14 +383,20 @@ pub(super) fn solve_attempt(
         p.extend(extension, previous_change);
         worst = worst_nodes(numerics, &velocity, &step, &new_pressure, &old_pressure);
     }
-    if !(p.change < numerics.picard_tolerance) {
+    let solved = p.change < numerics.picard_tolerance
+        && (!exact || geo.shift.is_some() || residual <= numerics.residual_tolerance);
+    if !solved {
+        if residual.is_nan() && geo.shift.is_none() {
+            residual = scaled_residual(&geo, &velocity, &pressure, !numerics.lag_yield_pressure);
+        }
         return Err(FemError::NotConverged {
             iterations: p.iterations,
             change: p.change,
+            residual,
             nodes: worst,
         });
     }
-    Ok(finish(
+    let mut solution = finish(
         &geo,
         numerics,
         velocity,
@@ -403,7 +404,9 @@ pub(super) fn solve_attempt(
         p.iterations,
         p.change,
         cost,
-    ))
+    );
+    solution.residual = residual;
+    Ok(solution)
 }
 
 /// The solution from the converged iterate: nodes outside every element moved ballistically,
@@ -457,8 +460,8 @@ fn finish(
         shear_rate: rates,
         iterations,
         fallback: 0,
-        unrefined: 0,
         change,
+        residual: f64::NAN,
         assembly_seconds: cost.assembly_seconds,
         solve_seconds: cost.solve_seconds,
         attempts: Vec::new(),

@@ -37,178 +37,148 @@ pub enum LinearSolver {
 pub enum NewtonLinearisation {
     /// The derivative of the residual in (u_s, p'_s): the yield part of the tangent is
     /// tau_0 [2 phi I + (psi' - phi) n (x) n], n = 2 eps / gamma_dot, from the iterate.
-    #[default]
     Primal,
     /// The stress-velocity (primal-dual) Newton of Rudi, Shih and Stadler (G-cubed 2020):
     /// a normalised yield stress S per element (S = psi(gamma_dot) n at a solution, |S| <= 1)
     /// is carried between the iterations of an attempt and takes the place of psi n in the
     /// tangent (symmetrised), see `fem/stress.rs`. The implicit attempts only; the lagged
-    /// ones keep the primal tangent.
+    /// ones keep the primal tangent. The default: near rest its exact attempt converges
+    /// where the primal one's line search stalls (the recorded A2.1 step at t = 135.5 s:
+    /// 12 iterations to a scaled residual of 1.8e-9, where no primal attempt, continuation or
+    /// sub-step reaches 1e-6), and the B2a.3 impact step converges in 43 iterations against
+    /// 143 (`docs/nonlinear-solver.md`).
+    #[default]
     StressVelocity,
 }
 
-/// Numerical settings of the step.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The numerical settings of the solid's step: the `[solid.numerics]` keys of a case, each
+/// with its default (`#[serde(default)]`: a missing key takes the value of
+/// [`Numerics::default`]), and, not keys, the settings by which `fem::solve_step` makes
+/// each attempt of its chain out of them (`#[serde(skip)]`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct Numerics {
-    /// Bossak alpha (<= 0; -0.3 damps the high frequencies, 0 is the trapezoidal Newmark).
+    /// Bossak alpha, in [-1/3, 0] (-0.3, the default, damps the high frequencies; 0 is the
+    /// trapezoidal Newmark).
     pub bossak_alpha: f64,
-    /// Relative change of velocity and effective pressure between Picard iterations below
-    /// which the iteration has converged \[1\].
+    /// The relative change of velocity and effective pressure between iterations below which
+    /// an update is small \[1\] (default 1e-4): with the residual test
+    /// ([`Numerics::residual_tolerance`]) the convergence of a step.
     pub picard_tolerance: f64,
-    /// Iteration cap; reaching it without convergence is a failure.
+    /// Iteration cap of an attempt (default 60); a Newton attempt within a decade of the
+    /// tolerance at its cap may take as many again.
     pub picard_max_iterations: u32,
-    /// Velocity below which changes are measured absolutely [m/s]: the velocity change is
-    /// divided by max(rms velocity, this), so a body creeping slower than it converges once
-    /// its changes are below `picard_tolerance` times it (1e-7 m/s rms by default, 1e-8 m in a
-    /// step). 1e-3 by default: near rest after a slide (rms speed 2e-5 m/s, the creep of the
-    /// regularised law) the implicit Newton iteration moves by about 1e-7 m/s an iteration and
-    /// could not reach 1e-4 of the creep speed itself (the old floor, 1e-6); every implicit
-    /// attempt then failed and the lagged fallback took over, slower (1-5 s a step against
-    /// 0.01-0.05 s) and less exact (a surface node sliding at 9 mm/s on the recorded
-    /// t = 135.5 s step, where the implicit solution is at rest).
+    /// The scaled residual of the step's own discrete equations (the yield stress from the
+    /// answer's p'_s, the step's loads and mesh) at or below which an answer whose update is
+    /// small is a solution of the step \[1 in the solver's scaling\]: each row's residual
+    /// times the system's diagonal scaling (velocity rows by 1/sqrt(K_ii), pressure rows by
+    /// sqrt(K_ii)/h, K the secant matrix at the answer), summed in quadrature
+    /// (`fem/assembly.rs`, `scaled_residual`). Every attempt's answer is checked against it;
+    /// one that fails is refined by the exact Newton, or is no answer. The exact Newton ends
+    /// sliding steps at 1e-8 to 1e-11, where the damped attempts' answers stopped on their
+    /// update alone at 7e-5 to 3.7e-4; at 1e-6 every recorded hard step is answered (test
+    /// `recorded_steps`), but coupled A2.1 fails at t = 35.6 s, a creep step where no
+    /// attempt gets below 1.4e-4 (`docs/nonlinear-solver.md`). Default 1e-3, provisional:
+    /// the tightest value at which the coupled cases were seen to run, until the measure or
+    /// its value near rest is decided.
+    pub residual_tolerance: f64,
+    /// Velocity below which changes are measured absolutely [m/s] (default 1e-3): the
+    /// velocity change is divided by max(rms velocity, this), so a body creeping slower than
+    /// it has a small update once its changes are below `picard_tolerance` times it. Near rest
+    /// after a slide (rms speed 2e-5 m/s) a relative test could not be met (the iteration
+    /// moves by about 1e-7 m/s an iteration).
     pub velocity_floor: f64,
-    /// Pressure below which changes are measured absolutely \[Pa\].
-    pub pressure_floor: f64,
-    /// Take the yield stress p'_s tan(phi') from the effective pressure at the start of the
-    /// step instead of the current iterate, from the first attempt on (false: only when the
-    /// fully implicit iteration fails, see [`crate::fem::solve_step`]). Lagging from the start lets a
-    /// slope that should stand creep at its surface in the first steps (the rest-state
-    /// pressure is not the Stokes pressure), so it is off by default.
-    pub lag_yield_pressure: bool,
-    /// Plain Picard iterations before switching to Newton on the viscous term
-    /// (u32::MAX: Picard only).
-    pub picard_before_newton: u32,
-    /// Weight of the strain-rate derivative in the Newton tangent (1: full Newton, 0:
-    /// Picard). Full Newton overshoots where the regularised law saturates (m gamma_dot ~ 1,
-    /// tangent nearly mu_s); a weight below 1 sits between Picard and Newton.
-    pub newton_weight: f64,
+    /// The linear solver (default `"auto"`, [`LinearSolver`]).
     pub linear_solver: LinearSolver,
-    /// The Picard fallback may take this many times `picard_max_iterations`.
-    pub picard_fallback_factor: u32,
-    /// Iterations of the LDLT attempt of [`LinearSolver::Auto`] before it hands over to LU.
-    pub auto_ldlt_iterations: u32,
-    /// The LDLT attempt of [`LinearSolver::Auto`] goes on past `auto_ldlt_iterations` (up
-    /// to `picard_max_iterations`) while each iteration shrinks the change by at least this
-    /// factor: a lagged (symmetric) problem converges there at a twelfth of LU's price per
-    /// iteration, instead of being restarted from scratch on LU.
-    pub auto_ldlt_contraction: f64,
-    /// After a step whose implicit iteration failed and whose lagged one converged, this many
-    /// steps put the lagged attempt first (0: always implicit first); doubled while the
-    /// implicit retries keep failing (`Body`'s countdown). 0 by default since the line
-    /// search: the lagged attempt then converges steps that used to halve, and taken first
-    /// it kept the A2.1 slope creeping after the slide (kinetic energy up to 7.5e-4 J/m at
-    /// t = 185 s, steady at 197.9 s instead of 166.0 s; implicit first it comes to rest
-    /// at 8e-7 J/m as before).
-    pub lagged_steps_after_failure: u32,
-    /// Each time the change grows, multiply the Newton weight by 0.8 (down to half of
-    /// `newton_weight`); restore it once the change is below 0.01. Full Newton diverges on a
-    /// flowing body where many elements sit at m gamma_dot ~ 1; the reduced weight converges
-    /// there (in 25-60 iterations on recorded A2.1 steps where the plain one diverged), but
-    /// slows the near-yield creep step of A1 from 30 iterations to a failure. So
-    /// [`crate::fem::solve_step`] sets it only on the attempts after the plain implicit one.
-    pub adaptive_newton_weight: bool,
-    /// A Newton attempt whose change has not reached a new low in this many iterations
-    /// (after its first [`STAGNATION_WARMUP`]) ends as not converged, and the next attempt
-    /// starts (0: only the cap ends it). On recorded failing A2.1 steps the plain Newton
-    /// attempt sits at a change near 1 for its whole cap; 8 ends it after about 11
-    /// iterations (t = 57.0 s: 98 iterations in all become 49, same solution); the zig-zag
-    /// of a damped tail makes a new low every second iteration, so it is not cut.
-    /// 0 by default: with the exact attempt's line search the attempts it cut are mostly
-    /// ones that converge late (the partial Newton's damped walk: 45 iterations moving away,
-    /// then full steps to convergence), and with 8 those steps fell back to the lagged yield
-    /// stress. Coupled A2.1: 9 fallbacks against 73 and the solid's work 152 s against 164
-    /// s; B2a.1: 13 against 39, no halving against 1; B2a.3: 20 against 41, for 1.3 times
-    /// the wall time (`docs/nonlinear-solver.md`).
-    pub stagnation_window: u32,
-    /// Reuse the LU factorisation over the iterations of an attempt: each iteration solves
-    /// its own matrix by GMRES preconditioned with the last LU, and factorises anew only
-    /// when GMRES needs more than [`KRYLOV_REFACTOR`](crate::fem::KRYLOV_REFACTOR) iterations or fails (see
-    /// `solve_reusing`). The LU's numeric factorisation costs 14-16 times one solve with
-    /// its factors (18 ms against 1.3 ms at 3,400 triangles, 63 ms against 4 ms at 8,000),
-    /// and GMRES needs about 5 of them on a typical step. The LDLT is always factorised
-    /// anew: there GMRES costs about what it saves. false: a fresh LU every iteration (the
-    /// exact solve of each iteration's linear system).
-    pub reuse_factorisation: bool,
-    /// End an attempt whose recent convergence rate, extrapolated to its cap, cannot reach
-    /// the tolerance (see [`FORECAST_WINDOW`]).
-    pub convergence_forecast: bool,
-    /// Newton iterations of the lagged attempts (not the cheap first attempt of
-    /// [`LinearSolver::Auto`], which keeps the damping) take their step length along the Newton
-    /// direction by backtracking on the scaled residual norm: 1, 1/2, ... down to 1/16, the
-    /// first that decreases it (Armijo, 1e-4), else 1/16. This replaces the damping
-    /// triggered by a growing change.
-    ///
-    /// The Newton direction is not always a descent direction of this residual, because the
-    /// tangent leaves out the dependence of the PSPG time scale on mu. Where it is not, the
-    /// 1/16 steps act as a damped continuation until the iteration reaches Newton's basin.
-    /// On the recorded A2.1 step at t = 135.5 s this takes 20 short steps, then 3 full ones.
-    /// Those attempts are exempt from the stagnation window.
-    ///
-    /// The implicit attempts keep the damping: with the line search they converged less
-    /// often on recorded steps.
-    pub line_search: bool,
-    /// Newton's tangent includes the dependence of the PSPG time scale tau on mu (non-
-    /// symmetric, so only on LU). With it Newton converges quadratically in sliding material:
-    /// on recorded A2.1 steps of the slide it takes 3 iterations where the tangent without
-    /// it took 9-24, converging linearly by a factor 0.6-0.75 an iteration. Near rest and
-    /// near yield its basin is small (the regularised law's derivative is huge at small
-    /// strain rates), so `solve_step` makes it an attempt of its own, first after the cheap
-    /// LDLT one, globalised by [`Numerics::exact_line_search`]; the attempts after it leave
-    /// the term out. false: no such attempt.
-    pub pspg_tangent: bool,
-    /// The exact-tangent attempt chooses each update's length by backtracking on the scaled
-    /// residual with the yield stress of the current iterate (1, 1/2, ... down to
-    /// [`EXACT_MIN_STEP_LENGTH`], Armijo): with the exact Jacobian the Newton direction is a
-    /// descent direction of it, so a short enough step decreases it. No decrease down to
-    /// the shortest step ends the attempt (the iterate is outside the region where the
-    /// linearisation holds: near rest), and the partial-tangent attempt takes over. Held to
-    /// the stagnation window. On by default: the seven recorded hard steps of `tests/data`
-    /// converge implicitly, four of which fell back to the lagged yield stress without it
-    /// (`docs/nonlinear-solver.md`). false: the attempt ends as soon as its change grows.
-    pub exact_line_search: bool,
-    /// The tangent of the implicit Newton attempts ([`NewtonLinearisation`]).
+    /// The tangent of the implicit Newton attempts (default `"stress_velocity"`,
+    /// [`NewtonLinearisation`]); both solve the same equations to the same tests.
     pub newton_linearisation: NewtonLinearisation,
-    /// A step whose implicit attempts all fail is solved by continuation in the residual
-    /// (`fem/continuation.rs`) before the lagged yield stress is tried: stages
-    /// R(x) = (1 - lambda) R(x_0) from the start of the step x_0 to lambda = 1, the step's
-    /// own equations, each by the exact-tangent Newton (so only with
-    /// [`Numerics::pspg_tangent`]). Its solution is implicit (not a fallback). Off by
-    /// default: it converges the B2a.3 impact step, but not the creep and slide steps that
-    /// fell back while the stagnation window was 8, where its failed stages cost (a coupled
-    /// B2a.1 then: solid work 783 s against 438 s, 57 fallbacks against 39); with the window
-    /// off, B2a.1 with it: 2 fallbacks against 13, solid work 415 s against 323 s
-    /// (`docs/nonlinear-solver.md`).
-    pub residual_continuation: bool,
-    /// The answer of a damped partial-tangent attempt ((1), (2)) is refined by the
-    /// exact-tangent Newton from it (at most [`REFINEMENT_ITERATIONS`]; only with
-    /// [`Numerics::pspg_tangent`]): those attempts stop when their update is below the
-    /// tolerance, which with a damped, inexact tangent can leave a residual a hundred to a
-    /// thousand times the exact attempt's (recorded A2.1 slide steps: 3.7e-4 against 1e-6 to
-    /// 1e-9, speeds 5-20 % off). Where the refinement converges the answer solves the
-    /// step's equations as the exact attempt's does; where it does not, the damped answer
-    /// is kept, as without it, and counted (`unrefined`). A damped attempt that reaches its
-    /// cap is finished the same way from its iterate of smallest update; if that converges
-    /// it is the step's (implicit) answer (recorded A2.1 slide steps: 19 of 19 implicit,
-    /// where 6 fell back to the lagged yield stress without it).
-    pub exact_refinement: bool,
+    /// Reuse the LU factorisation over the iterations of an attempt (default true): each
+    /// iteration solves its own matrix by GMRES preconditioned with the last LU, and
+    /// factorises anew only when GMRES needs more than
+    /// [`KRYLOV_REFACTOR`](crate::fem::KRYLOV_REFACTOR) iterations or fails. The numeric LU
+    /// costs 14-16 times one solve with its factors (18 ms against 1.3 ms at 3,400
+    /// triangles). false: a fresh LU every iteration.
+    pub reuse_factorisation: bool,
+    /// A step that neither the implicit chain nor implicit sub-steps (down to dt /
+    /// 2^`max_step_halvings`) converge takes the yield stress lagged to the start of the step:
+    /// an answer of other equations, counted in `fallbacks`. false by default: such a step
+    /// ends the run with an error that names it, its residual and its probe file.
+    pub lagged_fallback: bool,
+    /// How many times a step that the implicit chain does not converge is halved (default 4:
+    /// sub-steps down to dt / 16).
+    pub max_step_halvings: u32,
+    /// Alpha-shape factor of the boundary (default 1.4): a triangle belongs to the body when
+    /// its circumradius is below this times the initial mean edge length.
+    pub alpha_shape: f64,
+    /// Remesh when an element's quality (1 equilateral, 0 flat) falls below this (default
+    /// 0.2) and below its quality when it was meshed.
+    pub remesh_quality: f64,
+    /// Let faer factorise with rayon threads (default false: on the 2-core machine shared by
+    /// four processes a sequential LU was 2.4 times faster per iteration). Process-wide.
+    pub parallel_lu: bool,
+    /// Restore the body's area after each step that moved it (default true; the raw loss is
+    /// reported as `area_corrected`).
+    pub area_correction: bool,
+
+    // The attempt settings: not keys; `fem::solve_step` sets them for each attempt.
+    /// Pressure below which changes are measured absolutely \[Pa\].
+    #[serde(skip)]
+    pub pressure_floor: f64,
+    /// The yield stress p'_s tan(phi') from the effective pressure at the start of the step
+    /// instead of the current iterate (the lagged attempts).
+    #[serde(skip)]
+    pub lag_yield_pressure: bool,
+    /// Plain Picard iterations before Newton (u32::MAX: Picard only, the lagged Picard).
+    #[serde(skip)]
+    pub picard_before_newton: u32,
+    /// Weight of the strain-rate derivative in the Newton tangent (1: full Newton).
+    #[serde(skip)]
+    pub newton_weight: f64,
+    /// The lagged Picard attempt may take this many times `picard_max_iterations`.
+    #[serde(skip)]
+    pub picard_fallback_factor: u32,
+    /// Iterations of the cheap LDLT attempt of [`LinearSolver::Auto`] before the LU ones.
+    #[serde(skip)]
+    pub auto_ldlt_iterations: u32,
+    /// The LDLT attempt goes on past `auto_ldlt_iterations` (up to `picard_max_iterations`)
+    /// while each iteration shrinks the change by at least this factor.
+    #[serde(skip)]
+    pub auto_ldlt_contraction: f64,
+    /// Each time the change grows, multiply the Newton weight by 0.8 (down to half of
+    /// `newton_weight`); restore it once the change is below 0.01 (attempt (2)): full Newton
+    /// diverges on a flowing body where many elements sit at m gamma_dot ~ 1.
+    #[serde(skip)]
+    pub adaptive_newton_weight: bool,
+    /// End a Picard attempt whose recent convergence rate, extrapolated to its cap, cannot
+    /// reach the tolerance (see [`FORECAST_WINDOW`]); off at the last halving.
+    #[serde(skip)]
+    pub convergence_forecast: bool,
+    /// The lagged Newton attempt takes its step length by backtracking on the residual (1,
+    /// 1/2, ... 1/16, Armijo), a damped continuation where no step decreases it; false (the
+    /// cheap LDLT attempt): the damping (halve the update when the change grows).
+    #[serde(skip)]
+    pub line_search: bool,
+    /// The tangent includes the dependence of the PSPG time scale tau on mu (the exact
+    /// Jacobian, non-symmetric, on LU): the exact attempt (1e), globalised by backtracking on
+    /// the scaled residual (1, 1/2, ... [`EXACT_MIN_STEP_LENGTH`]); no decrease down to it
+    /// ends the attempt.
+    #[serde(skip)]
+    pub pspg_tangent: bool,
 }
 
-/// The iteration cap of the exact refinement ([`Numerics::exact_refinement`]): from a damped
-/// answer near the solution it converges in 1-2 iterations (8 at most on the recorded A2.1
-/// slide steps).
+/// The iteration cap of the exact refinement of a damped answer: from near the solution it
+/// converges in 1-2 iterations (8 at most on the recorded A2.1 slide steps).
 pub const REFINEMENT_ITERATIONS: u32 = 12;
 
 /// The shortest step of [`Numerics::line_search`] on the lagged attempt.
 pub const MIN_STEP_LENGTH: f64 = 1.0 / 16.0;
 
-/// The shortest step of the exact attempt's line search ([`Numerics::exact_line_search`]);
-/// an iteration with no decrease down to it ends the attempt. On the recorded A2.1 sliding
-/// steps the accepted steps go down to 1/8; at 1/16 without the end rule (a short step
-/// taken whether it decreased or not) four of eight hard steps cycled.
+/// The shortest step of the exact attempt's line search; an iteration with no decrease down
+/// to it ends the attempt. On the recorded A2.1 sliding steps the accepted steps go down to
+/// 1/8; at 1/16 without the end rule (a short step taken whether it decreased or not) four of
+/// eight hard steps cycled.
 pub const EXACT_MIN_STEP_LENGTH: f64 = 1.0 / 64.0;
-
-/// Iterations at the start of an attempt that [`Numerics::stagnation_window`] ignores.
-pub const STAGNATION_WARMUP: u32 = 2;
 
 /// Iterations over which the convergence rate of [`Numerics::convergence_forecast`] is
 /// measured (and twice this before it is first applied).
@@ -220,26 +190,28 @@ impl Default for Numerics {
             bossak_alpha: -0.3,
             picard_tolerance: 1e-4,
             picard_max_iterations: 60,
+            residual_tolerance: 1e-3,
             velocity_floor: 1e-3,
+            linear_solver: LinearSolver::Auto,
+            newton_linearisation: NewtonLinearisation::StressVelocity,
+            reuse_factorisation: true,
+            lagged_fallback: false,
+            max_step_halvings: 4,
+            alpha_shape: 1.4,
+            remesh_quality: 0.2,
+            parallel_lu: false,
+            area_correction: true,
             pressure_floor: 1.0,
+            lag_yield_pressure: false,
             picard_before_newton: 0,
+            newton_weight: 1.0,
             picard_fallback_factor: 5,
             auto_ldlt_iterations: 4,
             auto_ldlt_contraction: 0.7,
-            lagged_steps_after_failure: 0,
             adaptive_newton_weight: false,
-            stagnation_window: 0,
             convergence_forecast: true,
             line_search: true,
-            reuse_factorisation: true,
             pspg_tangent: true,
-            exact_line_search: true,
-            newton_weight: 1.0,
-            linear_solver: LinearSolver::Auto,
-            lag_yield_pressure: false,
-            newton_linearisation: NewtonLinearisation::Primal,
-            residual_continuation: false,
-            exact_refinement: false,
         }
     }
 }

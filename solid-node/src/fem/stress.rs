@@ -127,7 +127,7 @@ pub(super) fn update(
 }
 
 /// How far the carried S is from the consistent one at `velocity` (a debugging aid of
-/// `SOLID_DEBUG_PICARD`): the largest |S - 2 phi eps| and the elements where it exceeds 0.1.
+/// `tracing`'s trace level): the largest |S - 2 phi eps| and the elements where it exceeds 0.1.
 pub(super) fn lag(
     problem: &Problem,
     elements: &[Element],
