@@ -102,6 +102,16 @@ pub struct MasterState {
     pub fluid_steps: u64,
     pub fluid_substeps: u64,
     pub solid_steps: u64,
+    /// The solid's counts of `summary.json` (absent from a checkpoint of an earlier build:
+    /// zero).
+    #[serde(default)]
+    pub solid_fallbacks: u64,
+    #[serde(default)]
+    pub solid_halved_steps: u64,
+    #[serde(default)]
+    pub solid_substeps: u64,
+    #[serde(default)]
+    pub solid_answers: BTreeMap<String, u64>,
     pub next_frame_time: f64,
     pub last_row_was_frame: bool,
     /// The Foxglove frame variables the loop moved last (`role.variable` -> value, output?).
@@ -431,6 +441,10 @@ mod tests {
                 fluid_steps: 500,
                 fluid_substeps: 700,
                 solid_steps: 50,
+                solid_fallbacks: 1,
+                solid_halved_steps: 2,
+                solid_substeps: 4,
+                solid_answers: BTreeMap::from([("exact".to_string(), 47)]),
                 next_frame_time: 5.5,
                 last_row_was_frame: true,
                 frame_cache: BTreeMap::new(),

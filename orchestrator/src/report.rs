@@ -89,6 +89,11 @@ pub struct Report {
     pub solid_fallbacks: u64,
     /// Solid steps that were halved (`substeps` > 1 in the solid's reply).
     pub solid_halved_steps: u64,
+    /// The implicit sub-steps of the halved solid steps (the sum of their `substeps`).
+    pub solid_substeps: u64,
+    /// Solid steps by the nonlinear attempt that answered them (`answered_by`, named by
+    /// `schemas::vars::solid::ANSWER_NAMES`).
+    pub solid_answers: BTreeMap<String, u64>,
     pub steady: bool,
     pub end_fields: Option<EndFields>,
     /// The window of the steady-state test \[s\]: the summary's mean heads are over it.

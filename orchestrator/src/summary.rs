@@ -16,8 +16,14 @@ pub struct CouplingSummary {
     pub fluid_substeps: u64,
     /// Solid steps (or pieces of them) that took the lagged-yield-stress fallback.
     pub solid_fallbacks: u64,
-    /// Solid steps that were halved.
+    /// Solid steps that were halved into implicit sub-steps (each sub-step's answer a
+    /// solution of its equations).
     pub solid_halved_steps: u64,
+    /// The implicit sub-steps of those halved steps, all of them.
+    pub solid_substeps: u64,
+    /// Solid steps by the nonlinear attempt that answered them ("ldlt", "exact", "newton",
+    /// "adaptive", "continuation"; "lagged", "picard" for lagged answers).
+    pub solid_answers: BTreeMap<String, u64>,
 }
 
 /// What one role's calls cost, in seconds of the master's wall clock (this session of a
@@ -227,6 +233,8 @@ impl Summary {
         self.coupling.fluid_substeps = report.fluid_substeps;
         self.coupling.solid_fallbacks = report.solid_fallbacks;
         self.coupling.solid_halved_steps = report.solid_halved_steps;
+        self.coupling.solid_substeps = report.solid_substeps;
+        self.coupling.solid_answers = report.solid_answers.clone();
         self.steady = report.steady;
         self.bus = BusSummary::new(&report.call_stats);
         if let Some(last) = report.rows.last() {

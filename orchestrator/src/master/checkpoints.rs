@@ -70,6 +70,10 @@ impl Master<'_> {
                 fluid_steps: self.report.fluid_steps,
                 fluid_substeps: self.report.fluid_substeps,
                 solid_steps: self.report.solid_steps,
+                solid_fallbacks: self.report.solid_fallbacks,
+                solid_halved_steps: self.report.solid_halved_steps,
+                solid_substeps: self.report.solid_substeps,
+                solid_answers: self.report.solid_answers.clone(),
                 next_frame_time: self.next_frame_time,
                 last_row_was_frame: self.last_row_was_frame,
                 frame_cache: self.frame_cache.clone(),
@@ -119,6 +123,10 @@ impl Master<'_> {
         self.report.fluid_steps = m.fluid_steps;
         self.report.fluid_substeps = m.fluid_substeps;
         self.report.solid_steps = m.solid_steps;
+        self.report.solid_fallbacks = m.solid_fallbacks;
+        self.report.solid_halved_steps = m.solid_halved_steps;
+        self.report.solid_substeps = m.solid_substeps;
+        self.report.solid_answers = m.solid_answers.clone();
         self.frame_cache = m.frame_cache.clone();
         self.prefetched = m.prefetched.clone();
         self.next_frame_time = m.next_frame_time;

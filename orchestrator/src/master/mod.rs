@@ -3,6 +3,7 @@
 
 mod checkpoints;
 mod frames;
+mod probe;
 
 use crate::case::{Case, Connection, Phase, STEPS_PER_CALL};
 use crate::foxglove;
@@ -500,11 +501,17 @@ impl<'c> Master<'c> {
                 }
                 self.transfer(&before_solid, &row_ahead)?;
                 self.sim_time = t0;
-                match self.call(SOLID, Call::DoStep { t: t0, dt: dt_s })? {
+                let step = self.call(SOLID, Call::DoStep { t: t0, dt: dt_s });
+                let step = match step {
+                    Ok(reply) => reply,
+                    Err(e) => return Err(self.with_step_probe(SOLID, t0, e)),
+                };
+                match step {
                     ReplyData::Step(s) if !s.early_return => {
                         self.report.solid_steps += 1;
                         if s.substeps > 1 {
                             self.report.solid_halved_steps += 1;
+                            self.report.solid_substeps += u64::from(s.substeps);
                         }
                     }
                     other => {
@@ -607,6 +614,7 @@ impl<'c> Master<'c> {
                 solid::TOE_ADVANCE,
                 solid::FAILED_NODES,
                 solid::FALLBACKS,
+                solid::ANSWERED_BY,
             ],
             _ => &[],
         };
@@ -655,6 +663,19 @@ impl<'c> Master<'c> {
             row.failed_nodes = v.get(solid::FAILED_NODES).and_then(Value::as_f64);
             if let Some(f) = v.get(solid::FALLBACKS).and_then(Value::as_f64) {
                 self.report.solid_fallbacks += f as u64;
+            }
+            let answered_by = v.get(solid::ANSWERED_BY).and_then(Value::as_f64);
+            if let Some(name) = answered_by.and_then(|a| {
+                // -1: no step yet (the initial row) or no nonlinear solve (the rigid body).
+                (a >= 0.0)
+                    .then(|| solid::ANSWER_NAMES.get(a as usize))
+                    .flatten()
+            }) {
+                *self
+                    .report
+                    .solid_answers
+                    .entry(name.to_string())
+                    .or_default() += 1;
             }
             if frame {
                 frame_solid = self.frame_values(SOLID, self.solid_frame_variables, &mut v);
