@@ -319,11 +319,13 @@ fn case_b_shoulder_slides_along_the_core_face_only() {
     );
 }
 
-/// `yield_slope = "sin_phi"` matches plane-strain Mohr-Coulomb: at phi' = 31 degrees the
-/// 33.7 degree faces of Case A fail by the model's own measure (a node displaced by more than
-/// the 3 cm threshold, B > 0) within 1 s, while with the default `tan_phi` (equivalent
-/// Mohr-Coulomb angle asin(tan 31) = 36.9 degrees, see tests/slope.rs) nothing fails
-/// (B = 0, under 1 cm). Long (about 20 s): behind `--ignored`.
+/// `yield_slope = "sin_phi"` against `tan_phi` on Case A: at phi' = 31 degrees the slip
+/// planes mobilise atan(sin 31) = 27.2 degrees with `sin_phi`, and the 33.7 degree faces fail
+/// by the model's own measure (a node displaced by more than the 3 cm threshold, B > 0)
+/// within 1 s, while with the default `tan_phi` (31 degrees on the slip planes; a finite dry
+/// face flips at about 30-31, see tests/dry_slope.rs) nothing fails (B = 0, under 1 cm).
+/// (The name is that of a reading since withdrawn, docs/MODEL.md section 2.) Long (about
+/// 20 s): behind `--ignored`.
 #[test]
 #[ignore]
 fn sin_phi_yield_slope_matches_mohr_coulomb() {

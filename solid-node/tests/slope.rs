@@ -116,13 +116,12 @@ fn slope_verdicts_hold_on_a_finer_mesh() {
     assert!(d > 0.10, "seepage case moved only {d} m");
 }
 
-/// Where the verdict flips. The law's yield condition is on the equivalent shear stress
-/// tau_eq = sqrt(tau:tau / 2), which in 2D is the radius of the Mohr circle, against
-/// p' tan(phi'), p' its centre: Mohr-Coulomb would have p' sin(phi'). So the model fails like
-/// a Mohr-Coulomb material of angle asin(tan(phi')), and the 33.7 degree face (1.5H:1V)
-/// needs tan(phi') < sin(33.7) = 0.555, phi' < 29.0 degrees, to slide (infinite-slope limit),
-/// not phi' < 33.7. Checked 2 and 4 degrees either side: phi' = 27 slides (asin(tan 27) =
-/// 30.6 < 33.7), phi' = 33 stands (asin(tan 33) = 40.5). Long: behind `--ignored`.
+/// Either side of the flip. The name is that of a reading since withdrawn (the model as a
+/// Mohr-Coulomb material of angle asin(tan(phi')), flipping at phi' = 29.0 degrees): the
+/// yield condition acts on the slip planes as Coulomb friction with mu = tan(phi')
+/// (docs/MODEL.md section 2), and this face, held by the wall and the no-slip toe, flips at
+/// phi' = 30.2-30.3 degrees on 300 triangles (`dry_slope.rs`, which locates the flip at three
+/// meshes). Checked either side: phi' = 27 slides, phi' = 33 stands. Long: behind `--ignored`.
 #[test]
 #[ignore]
 fn verdict_flips_where_asin_tan_phi_equals_the_slope_angle() {

@@ -37,9 +37,10 @@ pub struct MaterialParams {
     #[serde(default = "d_m")]
     pub m: f64,
     /// The slope of the yield stress tau_0 = p'_s k: `tan_phi` (docs/MODEL.md, k = tan(phi'),
-    /// default) or `sin_phi` (k = sin(phi'): the plane-strain Mohr-Coulomb match, since the
-    /// equivalent shear stress is the radius of the Mohr circle and p' its centre). With
-    /// `tan_phi` the body fails like a Mohr-Coulomb material of angle asin(tan(phi')).
+    /// default) or `sin_phi` (k = sin(phi')). The flow is incompressible and non-dilatant,
+    /// so on a slip plane the yield condition acts as a Coulomb friction coefficient k: with
+    /// `tan_phi` the body slides on its slip planes at phi' (the infinite slope's factor of
+    /// safety is tan(phi') / tan(beta)), with `sin_phi` at atan(sin(phi')).
     #[serde(default)]
     pub yield_slope: YieldSlope,
     /// Cohesion c \[Pa\] added to the yield stress, tau_0 = p'_s k + c. docs/MODEL.md's rockfill is
