@@ -9,11 +9,8 @@ use std::path::{Path, PathBuf};
 pub enum CaseError {
     // `cause`, not `source`: a source would be printed a second time by the binary's
     // error chain.
-    #[error("cannot read case file {path}: {cause}")]
-    Read {
-        path: PathBuf,
-        cause: std::io::Error,
-    },
+    #[error("cannot read case file {0}")]
+    Read(crate::bounded::BoundedError),
     #[error("{path}: {message}")]
     Parse { path: PathBuf, message: String },
     #[error("--set {arg}: {message}")]
@@ -26,6 +23,19 @@ pub enum CaseError {
 /// `do_step` of the cases takes well under a second), and beyond about 1.8e19 s the wait
 /// cannot even be represented (`std::time::Duration`).
 pub const MAX_TIMEOUT_S: f64 = 86_400.0;
+
+/// Most coupling steps a run may take: 1e8. The fastest coupled step measured (two ODE
+/// components over the bus) takes about a millisecond, so 1e8 steps is more than a day of
+/// wall time; a count beyond it is a mistake in `solid_dt` or the times (1e-300 s).
+pub const MAX_SOLID_STEPS: f64 = 1e8;
+
+/// Most fluid steps a run may take (coupling steps times `coupling.ratio`): 1e9, for the
+/// same reason.
+pub const MAX_FLUID_STEPS: f64 = 1e9;
+
+/// How far from a whole number the run's span over `solid_dt` may be and still count as
+/// whole (in steps): the rounding of a decimal step such as 0.1, far under a step.
+const WHOLE_STEPS_SLACK: f64 = 1e-6;
 
 /// The roles the staggered loop knows: the fluid steps R times per coupling step, the solid
 /// once, the mapper only transfers.
@@ -498,6 +508,7 @@ impl Case {
         }
         // The extents first, each axis by its keys; then what else a grid must be.
         self.validate_geometry()?;
+        self.validate_grid_counts()?;
         if let Some(p) = self.grid_params() {
             if let (Some(y0), Some(y1)) = (p.y_min, p.y_max) {
                 if y1.partial_cmp(&y0) != Some(std::cmp::Ordering::Greater) {
@@ -515,6 +526,9 @@ impl Case {
         }
         self.validate_sensor_lines()?;
         self.validate_extrusion()?;
+        self.validate_steps()?;
+        self.validate_sensor_names()?;
+        self.validate_obstacles_and_inlet()?;
         for role in self.components.keys() {
             if !ROLES.contains(&role.as_str()) {
                 let near = schemas::nearest(role, &ROLES);
@@ -713,6 +727,214 @@ impl Case {
     }
 }
 
+/// Checks that the case can take effect: what is typed right but would run to nothing.
+impl Case {
+    /// The cell counts of `[grid]` are whole numbers, by their key (serde would say
+    /// "expected usize" with no key).
+    fn validate_grid_counts(&self) -> Result<(), CaseError> {
+        let Some(g) = self.grid.as_ref().and_then(toml::Value::as_table) else {
+            return Ok(());
+        };
+        for key in ["nx", "ny", "nz"] {
+            let Some(v) = g.get(key) else { continue };
+            // 0 is refused below, with the grid's own message.
+            let ok = v.as_integer().is_some_and(|n| n >= 0);
+            if !ok {
+                return Err(CaseError::Invalid {
+                    key: format!("grid.{key}"),
+                    message: format!("{v} must be a whole number of cells >= 1"),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The coupling step divides the run's span, is no longer than it, and the run's step
+    /// counts are under [`MAX_SOLID_STEPS`] and [`MAX_FLUID_STEPS`].
+    fn validate_steps(&self) -> Result<(), CaseError> {
+        let c = &self.coupling;
+        let span = self.case.end_time - self.case.start_time;
+        let n = span / c.solid_dt;
+        let bad = |message: String| {
+            Err(CaseError::Invalid {
+                key: "coupling.solid_dt".into(),
+                message,
+            })
+        };
+        if n > MAX_SOLID_STEPS {
+            return bad(format!(
+                "{} s makes {n:.3e} coupling steps over the run's {span} s, more than the {MAX_SOLID_STEPS:e} a run may take",
+                number(c.solid_dt)
+            ));
+        }
+        let fluid_steps = n * f64::from(c.ratio);
+        if fluid_steps > MAX_FLUID_STEPS {
+            return Err(CaseError::Invalid {
+                key: "coupling.ratio".into(),
+                message: format!(
+                    "{} fluid steps per coupling step make {fluid_steps:.3e} fluid steps over the run, more than the {MAX_FLUID_STEPS:e} a run may take",
+                    c.ratio
+                ),
+            });
+        }
+        if n < 1.0 - WHOLE_STEPS_SLACK {
+            return bad(format!(
+                "{} s is longer than the run's span, {span} s (case.end_time - case.start_time): not one step would fit",
+                c.solid_dt
+            ));
+        }
+        let whole = n.round();
+        if (n - whole).abs() > WHOLE_STEPS_SLACK {
+            let k = n.ceil();
+            return bad(format!(
+                "{} s does not divide the run's span, {span} s ({n:.4} steps): the last step would end after case.end_time; take the span over a whole number of steps, e.g. {} s ({k} steps)",
+                c.solid_dt,
+                span / k
+            ));
+        }
+        Ok(())
+    }
+
+    /// Every sensor has a name of its own (the time series and summaries are by name).
+    fn validate_sensor_names(&self) -> Result<(), CaseError> {
+        for (j, s) in self.sensors.iter().enumerate() {
+            if let Some(i) = self.sensors[..j].iter().position(|o| o.name == s.name) {
+                return Err(CaseError::Invalid {
+                    key: format!("sensors[{j}].name"),
+                    message: format!("`{}` is also the name of sensors[{i}]", s.name),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Every obstacle overlaps the fluid grid, together they leave water room, and an inflow
+    /// of the hydrograph reaches the grid through the inlet on the upstream wall, not
+    /// blocked by an obstacle.
+    fn validate_obstacles_and_inlet(&self) -> Result<(), CaseError> {
+        let Some([x0, x1, z0, z1]) = self.grid_box() else {
+            return Ok(());
+        };
+        let Some(p) = self.grid_params() else {
+            return Ok(());
+        };
+        let extent = format!("x {x0} .. {x1} m, z {z0} .. {z1} m");
+        let num = |t: &toml::Table, k: &str| t.get(k).and_then(toml_number);
+        let mut rects: Vec<[f64; 4]> = Vec::new();
+        let list = self
+            .obstacles
+            .as_ref()
+            .and_then(toml::Value::as_array)
+            .cloned()
+            .unwrap_or_default();
+        for (i, o) in list.iter().enumerate() {
+            // A malformed obstacle is the fluid's to refuse, with its own message.
+            let Some(t) = o.as_table() else { continue };
+            let (Some(a), Some(b), Some(c), Some(d)) = (
+                num(t, "x_min"),
+                num(t, "x_max"),
+                num(t, "z_min"),
+                num(t, "z_max"),
+            ) else {
+                continue;
+            };
+            let key = format!("obstacles[{i}]");
+            if !(b > a && d > c) {
+                return Err(CaseError::Invalid {
+                    key,
+                    message: format!("x_min {a} < x_max {b} and z_min {c} < z_max {d} needed"),
+                });
+            }
+            if b <= x0 || a >= x1 || d <= z0 || c >= z1 {
+                return Err(CaseError::Invalid {
+                    key,
+                    message: format!(
+                        "x {a} .. {b} m, z {c} .. {d} m lies wholly outside the fluid grid ({extent}): it would block nothing"
+                    ),
+                });
+            }
+            rects.push([a, b, c, d]);
+        }
+        let (nx, nz) = (p.nx.max(1), p.nz.max(1));
+        let (dx, dz) = ((x1 - x0) / nx as f64, (z1 - z0) / nz as f64);
+        let solid = |x: f64, z: f64| {
+            rects
+                .iter()
+                .any(|r| x >= r[0] && x <= r[1] && z >= r[2] && z <= r[3])
+        };
+        // Cell centres, as the fluid rasterises (a grid of more than 1e8 cells is not
+        // scanned: the fluid would not run it here anyway).
+        if !rects.is_empty() && (nx as f64) * (nz as f64) <= 1e8 {
+            let open = (0..nx).any(|i| {
+                (0..nz).any(|k| !solid(x0 + (i as f64 + 0.5) * dx, z0 + (k as f64 + 0.5) * dz))
+            });
+            if !open {
+                return Err(CaseError::Invalid {
+                    key: "obstacles".into(),
+                    message: format!(
+                        "together they cover every cell of the fluid grid ({extent}): there is no room for water"
+                    ),
+                });
+            }
+        }
+        // The inlet matters only when the hydrograph lets water in.
+        let Some(fluid) = &self.fluid else {
+            return Ok(());
+        };
+        let inflow = fluid
+            .get("hydrograph")
+            .and_then(toml::Value::as_array)
+            .is_some_and(|rows| {
+                rows.iter().any(|r| {
+                    r.as_array()
+                        .and_then(|r| r.get(1))
+                        .and_then(toml_number)
+                        .is_some_and(|q| q > 0.0)
+                })
+            });
+        if !inflow {
+            return Ok(());
+        }
+        // The fluid's default inlet: z 0 .. 0.30 m (Case A).
+        let inlet = fluid.get("inlet").and_then(toml::Value::as_table);
+        let (a, b) = match inlet {
+            Some(t) => match (num(t, "z_min"), num(t, "z_max")) {
+                (Some(a), Some(b)) => (a, b),
+                _ => return Ok(()),
+            },
+            None => (0.0, 0.30),
+        };
+        let bad = |message: String| {
+            Err(CaseError::Invalid {
+                key: "fluid.inlet".into(),
+                message,
+            })
+        };
+        if b <= a {
+            return bad(format!("z_min {a} < z_max {b} needed"));
+        }
+        if b <= z0 || a >= z1 {
+            return bad(format!(
+                "z {a} .. {b} m on the upstream wall lies outside the fluid grid (z {z0} .. {z1} m): the hydrograph's water would never enter"
+            ));
+        }
+        let x_first = x0 + 0.5 * dx;
+        let open = (0..nz)
+            .map(|k| z0 + (k as f64 + 0.5) * dz)
+            .filter(|&z| z >= a && z <= b)
+            .any(|z| !solid(x_first, z));
+        let covered = (0..nz)
+            .map(|k| z0 + (k as f64 + 0.5) * dz)
+            .any(|z| z >= a && z <= b);
+        if covered && !open {
+            return bad(format!(
+                "every grid cell along the inlet (z {a} .. {b} m on the upstream wall x = {x0} m) lies inside an obstacle: the hydrograph's water would never enter"
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// The first number of `value` that is NaN or infinite, by its dotted key (TOML has `nan`
 /// and `inf`; JSON, which carries the parameters to the components, has neither and would
 /// turn them into null).
@@ -737,10 +959,10 @@ fn non_finite_key(value: &toml::Value, key: &str) -> Option<(String, f64)> {
 
 /// Read a case file, apply `--set key=value` overrides, validate.
 pub fn load(path: &Path, overrides: &[String]) -> Result<Case, CaseError> {
-    let text = std::fs::read_to_string(path).map_err(|cause| CaseError::Read {
-        path: path.to_path_buf(),
-        cause,
-    })?;
+    // A regular file of at most CASE_FILE_LIMIT bytes: a FIFO or /dev/zero is refused
+    // before it is opened.
+    let text = crate::bounded::read_text(path, crate::bounded::CASE_FILE_LIMIT, "case file")
+        .map_err(CaseError::Read)?;
     parse(&text, path, overrides)
 }
 
@@ -812,8 +1034,51 @@ pub fn apply_override(doc: &mut toml::Table, arg: &str) -> Result<(), CaseError>
             .as_table_mut()
             .ok_or_else(|| err(format!("`{part}` is not a table")))?;
     }
-    table.insert(parts[parts.len() - 1].to_string(), value);
+    let last = parts[parts.len() - 1];
+    // A value of another kind than the case's own at this key is a mistake the component
+    // would refuse without naming the key (`fluid.cfl="0.4"`: "invalid type: string").
+    if let Some(old) = table.get(last) {
+        let (was, is) = (kind(old), kind(&value));
+        if was != is {
+            return Err(err(format!(
+                "`{key}` is {was} in the case ({}), and this value is {is}",
+                shown(old)
+            )));
+        }
+    }
+    table.insert(last.to_string(), value);
     Ok(())
+}
+
+/// A TOML value's kind, in words (an integer and a float are both numbers).
+fn kind(v: &toml::Value) -> &'static str {
+    match v {
+        toml::Value::String(_) => "a string",
+        toml::Value::Integer(_) | toml::Value::Float(_) => "a number",
+        toml::Value::Boolean(_) => "a boolean",
+        toml::Value::Datetime(_) => "a date",
+        toml::Value::Array(_) => "an array",
+        toml::Value::Table(_) => "a table",
+    }
+}
+
+/// A number for a message: 1e-300 in full would be 300 digits.
+fn number(v: f64) -> String {
+    if v != 0.0 && !(1e-4..1e9).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// A value for a message, cut to 60 characters.
+fn shown(v: &toml::Value) -> String {
+    let s = v.to_string();
+    if s.chars().count() > 60 {
+        format!("{}...", s.chars().take(60).collect::<String>())
+    } else {
+        s
+    }
 }
 
 /// A TOML number as f64 (an integer too: `nx = 100` and `cfl = 1` are numbers).

@@ -29,8 +29,9 @@ use std::path::{Path, PathBuf};
 /// Folder of the checkpoint inside the output folder.
 pub const DIR_NAME: &str = "checkpoint";
 pub const FILE_NAME: &str = "checkpoint.cbor";
-/// Version of the checkpoint file's layout.
-pub const FORMAT_VERSION: u32 = 1;
+/// Version of the checkpoint file's layout: 2, the checkpoint's CBOR inside an envelope
+/// with its SHA-256 digest ([`Envelope`]).
+pub const FORMAT_VERSION: u32 = 2;
 pub use crate::recorder::MARKER_TOPIC;
 
 #[derive(Debug, thiserror::Error)]
@@ -39,15 +40,40 @@ pub enum CheckpointError {
     Missing(PathBuf),
     #[error("cannot read the checkpoint {path}: {message}")]
     Read { path: PathBuf, message: String },
-    #[error("cannot write the checkpoint {path}: {source}")]
+    #[error("the checkpoint {path} is damaged: its content's SHA-256 is {actual}, not the {recorded} written with it (changed or corrupted after it was written); nothing was restored from it")]
+    Damaged {
+        path: PathBuf,
+        recorded: String,
+        actual: String,
+    },
+    #[error("cannot write the checkpoint {path}: {cause}")]
     Write {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     #[error("the checkpoint {path} is of another case: {difference}")]
     OtherCase { path: PathBuf, difference: String },
     #[error("the checkpoint {path} was written by another build of {what}; resume it with the build that wrote it")]
     OtherBuild { path: PathBuf, what: String },
+}
+
+/// The checkpoint file: the checkpoint's CBOR bytes and their SHA-256, checked before
+/// anything is read from them.
+#[derive(Debug, Serialize, Deserialize)]
+struct Envelope {
+    format: u32,
+    /// SHA-256 of `body`, hexadecimal.
+    sha256: String,
+    body: serde_bytes::ByteBuf,
+}
+
+/// SHA-256 of `bytes`, hexadecimal.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
 }
 
 /// What a checkpoint holds.
@@ -234,34 +260,62 @@ impl Checkpoint {
         Ok(cp)
     }
 
-    /// The checkpoint in `out_dir`, whatever it is of.
+    /// The checkpoint in `out_dir`, whatever it is of; refused when its digest does not
+    /// match its content.
     pub fn load(out_dir: &Path) -> Result<Checkpoint, CheckpointError> {
         let path = path_in(out_dir);
-        let bytes = match std::fs::read(&path) {
-            Ok(b) => b,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-                return Err(CheckpointError::Missing(out_dir.to_path_buf()))
-            }
+        let read_err = |message: String| CheckpointError::Read {
+            path: path.clone(),
+            message,
+        };
+        let bytes =
+            match crate::bounded::read(&path, crate::bounded::CHECKPOINT_LIMIT, "checkpoint") {
+                Ok(b) => b,
+                Err(crate::bounded::BoundedError::Io { cause, .. })
+                    if cause.kind() == std::io::ErrorKind::NotFound =>
+                {
+                    return Err(CheckpointError::Missing(out_dir.to_path_buf()))
+                }
+                Err(crate::bounded::BoundedError::Io { cause, .. }) => {
+                    return Err(read_err(cause.to_string()))
+                }
+                Err(e) => return Err(read_err(e.to_string())),
+            };
+        let envelope: Envelope = match ciborium::from_reader(bytes.as_slice()) {
+            Ok(e) => e,
             Err(e) => {
-                return Err(CheckpointError::Read {
-                    path,
-                    message: e.to_string(),
-                })
+                // A checkpoint of the first format had no envelope (and no digest).
+                let old = ciborium::from_reader::<Checkpoint, _>(bytes.as_slice()).ok();
+                return Err(read_err(match old {
+                    Some(cp) => format!(
+                        "format version {} without a digest (this program reads {FORMAT_VERSION})",
+                        cp.format
+                    ),
+                    None => format!("not a checkpoint of this format: {e}"),
+                }));
             }
         };
-        let cp: Checkpoint =
-            ciborium::from_reader(bytes.as_slice()).map_err(|e| CheckpointError::Read {
-                path: path.clone(),
-                message: format!("not a checkpoint of this format: {e}"),
-            })?;
-        if cp.format != FORMAT_VERSION {
-            return Err(CheckpointError::Read {
+        if envelope.format != FORMAT_VERSION {
+            return Err(read_err(format!(
+                "format version {} (this program reads {FORMAT_VERSION})",
+                envelope.format
+            )));
+        }
+        let actual = sha256_hex(&envelope.body);
+        if actual != envelope.sha256 {
+            return Err(CheckpointError::Damaged {
                 path,
-                message: format!(
-                    "format version {} (this program reads {FORMAT_VERSION})",
-                    cp.format
-                ),
+                recorded: envelope.sha256,
+                actual,
             });
+        }
+        let cp: Checkpoint = ciborium::from_reader(envelope.body.as_slice())
+            .map_err(|e| read_err(format!("not a checkpoint of this format: {e}")))?;
+        if cp.format != FORMAT_VERSION {
+            return Err(read_err(format!(
+                "format version {} (this program reads {FORMAT_VERSION})",
+                cp.format
+            )));
         }
         Ok(cp)
     }
@@ -311,13 +365,21 @@ impl Checkpoint {
     pub fn write(&self, out_dir: &Path) -> Result<u64, CheckpointError> {
         let dir = out_dir.join(DIR_NAME);
         let path = dir.join(FILE_NAME);
-        let err = |source| CheckpointError::Write {
+        let err = |cause| CheckpointError::Write {
             path: path.clone(),
-            source,
+            cause,
         };
         std::fs::create_dir_all(&dir).map_err(err)?;
+        let mut body = Vec::new();
+        ciborium::into_writer(self, &mut body)
+            .map_err(|e| err(std::io::Error::other(e.to_string())))?;
+        let envelope = Envelope {
+            format: FORMAT_VERSION,
+            sha256: sha256_hex(&body),
+            body: serde_bytes::ByteBuf::from(body),
+        };
         let mut bytes = Vec::new();
-        ciborium::into_writer(self, &mut bytes)
+        ciborium::into_writer(&envelope, &mut bytes)
             .map_err(|e| err(std::io::Error::other(e.to_string())))?;
         let tmp = dir.join(format!("{FILE_NAME}.tmp"));
         {
@@ -459,5 +521,57 @@ mod tests {
             Checkpoint::load(dir.path()),
             Err(CheckpointError::Missing(_))
         ));
+    }
+
+    /// A checkpoint whose content was changed after it was written (a byte of a state
+    /// flipped, the CBOR still valid) is refused by its digest, naming the file.
+    #[test]
+    fn a_changed_checkpoint_is_refused_by_its_digest() {
+        let dir = tempfile::tempdir().unwrap();
+        let case: Case = toml::from_str(include_str!("../../cases/a2_1.toml")).unwrap();
+        let mut states = BTreeMap::new();
+        states.insert(
+            "fluid".to_string(),
+            serde_bytes::ByteBuf::from(b"STATE-0123456789".to_vec()),
+        );
+        let cp = Checkpoint {
+            format: FORMAT_VERSION,
+            build: this_build(),
+            case: case_text(&case),
+            case_path: "cases/a2_1.toml".into(),
+            overrides: vec![],
+            components: BTreeMap::new(),
+            number: 1,
+            sim_time: 5.0,
+            next_step: 50,
+            wall_time_s: 12.0,
+            states,
+            sequence: BTreeMap::new(),
+            master: MasterState {
+                rows: vec![],
+                fluid_steps: 0,
+                fluid_substeps: 0,
+                solid_steps: 0,
+                next_frame_time: 5.5,
+                last_row_was_frame: true,
+                frame_cache: BTreeMap::new(),
+                prefetched: BTreeMap::new(),
+                next_checkpoint_time: 10.0,
+            },
+        };
+        cp.write(dir.path()).unwrap();
+        Checkpoint::load(dir.path()).unwrap();
+        let path = path_in(dir.path());
+        let mut bytes = std::fs::read(&path).unwrap();
+        let at = bytes.windows(5).position(|w| w == b"STATE").unwrap();
+        bytes[at] = b'X';
+        std::fs::write(&path, &bytes).unwrap();
+        let e = Checkpoint::load(dir.path()).unwrap_err();
+        assert!(matches!(e, CheckpointError::Damaged { .. }), "{e}");
+        let text = e.to_string();
+        assert!(
+            text.contains("checkpoint.cbor") && text.contains("damaged"),
+            "{text}"
+        );
     }
 }

@@ -16,7 +16,7 @@
 //! and the solid mesh move every coupling step; the velocity, the wet fraction and the
 //! displacement are read on the steps of the Foxglove frames (`output.foxglove_every_s`).
 
-use crate::recorder::{for_each_message, LoggedMessage};
+use crate::logread::LogReader;
 use crate::vtk;
 use schemas::grid::{Grid2, GridParams};
 use schemas::roles::{FLUID, SOLID};
@@ -27,16 +27,19 @@ use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
-    #[error("{0}")]
-    Log(String),
+    #[error(transparent)]
+    Log(#[from] crate::logread::LogError),
+    #[error("{path} is not a log of this project: {why}")]
+    Foreign { path: PathBuf, why: String },
     #[error("the log has no `instantiate` call of the fluid with its `grid`: the cells cannot be placed")]
     NoGrid,
     #[error(transparent)]
     Vtk(#[from] vtk::VtkError),
-    #[error("{path}: {source}")]
+    // `cause`, not `source`: a source would be printed a second time by the error chain.
+    #[error("{path}: {cause}")]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
 }
 
@@ -46,6 +49,8 @@ pub struct Exported {
     /// (simulated time \[s\], file) of each fluid frame.
     pub fluid: Vec<(f64, String)>,
     pub solid: Vec<(f64, String)>,
+    /// Why the log ended early (cut short or damaged): the frames are those before the cut.
+    pub truncated: Option<String>,
 }
 
 #[derive(Default)]
@@ -69,10 +74,14 @@ impl RoleValues {
 /// Export `log` into `dir`, a frame every `every` seconds of simulated time (0: every
 /// coupling step).
 pub fn export_vtk(log: &Path, dir: &Path, every: f64) -> Result<Exported, ExportError> {
-    std::fs::create_dir_all(dir).map_err(|source| ExportError::Io {
+    // Checked as inspect and replay check it: a regular file that starts as an MCAP file.
+    let mut reader = LogReader::open(log)?;
+    std::fs::create_dir_all(dir).map_err(|cause| ExportError::Io {
         path: dir.to_path_buf(),
-        source,
+        cause,
     })?;
+    // Calls of this project's contract read: none, and the log is not one of its runs.
+    let mut calls = 0u64;
     let mut roles: BTreeMap<String, RoleValues> = BTreeMap::new();
     let mut pending_get: BTreeMap<String, bool> = BTreeMap::new();
     let mut grid: Option<Grid2> = None;
@@ -107,13 +116,14 @@ pub fn export_vtk(log: &Path, dir: &Path, every: f64) -> Result<Exported, Export
         Ok(())
     };
     let slack = 1e-9;
-    for_each_message(log, |m: LoggedMessage| {
+    while let Some(m) = reader.next_message() {
         let parts: Vec<&str> = m.topic.trim_start_matches('/').split('/').collect();
         match parts.as_slice() {
             [role, "call"] => {
                 let Ok(request) = wire::decode::<Request>(&m.data) else {
-                    return Ok(true);
+                    continue;
                 };
+                calls += 1;
                 let values = roles.entry(role.to_string()).or_default();
                 pending_get.insert(role.to_string(), matches!(request.call, Call::Get { .. }));
                 match request.call {
@@ -152,7 +162,7 @@ pub fn export_vtk(log: &Path, dir: &Path, every: f64) -> Result<Exported, Export
                     if t >= next_time - slack {
                         if let Err(e) = write_frame(t, &mut roles, &grid, &mut out) {
                             error = Some(e);
-                            return Ok(false);
+                            break;
                         }
                         // The next multiple of `every` after t, counted from the first frame.
                         if every > 0.0 {
@@ -170,12 +180,21 @@ pub fn export_vtk(log: &Path, dir: &Path, every: f64) -> Result<Exported, Export
             }
             _ => {}
         }
-        Ok(true)
-    })
-    .map_err(ExportError::Log)?;
+    }
     if let Some(e) = error {
         return Err(e);
     }
+    let end = reader.end().and_then(crate::logread::LogEnd::describe);
+    if calls == 0 {
+        return Err(ExportError::Foreign {
+            path: log.to_path_buf(),
+            why: format!(
+                "no message on a /ROLE/call channel reads as a call of the contract (schemas/WIRE.md){}",
+                end.map(|e| format!("; {e}")).unwrap_or_default()
+            ),
+        });
+    }
+    out.truncated = end;
     if grid.is_none() && roles.contains_key(FLUID) {
         return Err(ExportError::NoGrid);
     }

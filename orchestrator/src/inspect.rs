@@ -39,6 +39,10 @@ pub struct Inspection {
     /// How the `do_step` wall times of each role are spread (a few hard steps or many
     /// ordinary ones).
     pub step_times: Vec<StepTimes>,
+    /// Channels of this project's names (`/ROLE/call`, `/ROLE/reply`) with messages of which
+    /// none reads as a call or reply of the contract: a foreign log, or one of another
+    /// protocol version.
+    pub undecodable: Vec<String>,
 }
 
 #[derive(Debug, Serialize)]
@@ -108,6 +112,8 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
     let mut pending: BTreeMap<String, (String, u64)> = BTreeMap::new();
     let mut call_time: BTreeMap<(String, String), (u64, u64)> = BTreeMap::new();
     let mut step_ns: BTreeMap<String, Vec<u64>> = BTreeMap::new();
+    // Per call or reply channel: (messages, messages that decode).
+    let mut decoded: BTreeMap<String, (u64, u64)> = BTreeMap::new();
     while let Some(m) = log.next_message() {
         let e = channels.entry(m.topic.clone()).or_default();
         e.0 += 1;
@@ -116,7 +122,11 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
         t1 = t1.max(m.log_time);
         let parts: Vec<&str> = m.topic.trim_start_matches('/').split('/').collect();
         if parts.len() == 2 && parts[1] == "reply" {
-            if let Some((op, sent)) = pending.remove(parts[0]) {
+            let ok = schemas::wire::decode::<schemas::Reply>(&m.data).is_ok();
+            let d = decoded.entry(m.topic.clone()).or_default();
+            d.0 += 1;
+            d.1 += u64::from(ok);
+            if let Some((op, sent)) = pending.remove(parts[0]).filter(|_| ok) {
                 let took = m.log_time.saturating_sub(sent);
                 if op == "do_step" {
                     step_ns.entry(parts[0].to_string()).or_default().push(took);
@@ -128,10 +138,18 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
         }
         if parts.len() == 2 && parts[1] == "call" {
             let role = parts[0].to_string();
-            if !components.contains(&role) {
+            let ok = schemas::wire::decode::<schemas::wire::Request>(&m.data).is_ok();
+            let d = decoded.entry(m.topic.clone()).or_default();
+            d.0 += 1;
+            d.1 += u64::from(ok);
+            // A component is a role whose calls read as calls of the contract.
+            if ok && !components.contains(&role) {
                 components.push(role.clone());
             }
-            if let Ok(h) = ciborium::from_reader::<CallHeader, _>(m.data.as_slice()) {
+            let header = ciborium::from_reader::<CallHeader, _>(m.data.as_slice())
+                .ok()
+                .filter(|_| ok);
+            if let Some(h) = header {
                 s0 = Some(s0.map_or(h.sim_time, |s| s.min(h.sim_time)));
                 s1 = Some(s1.map_or(h.sim_time, |s| s.max(h.sim_time)));
                 pending.insert(role.clone(), (h.call.op.clone(), m.log_time));
@@ -158,6 +176,13 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
         .cloned()
         .unwrap_or(crate::logread::LogEnd::Complete);
     let complete = end.is_complete();
+    let undecodable = decoded
+        .into_iter()
+        .filter(|(_, (n, ok))| *n > 0 && *ok == 0)
+        .map(|(topic, (n, _))| {
+            format!("{topic}: none of its {n} messages reads as a message of the contract (schemas/WIRE.md)")
+        })
+        .collect();
     let truncated = end.describe().map(|d| match s1 {
         Some(t) => format!("{d}; the last call in it was sent at simulated t = {t} s"),
         None => format!("{d}; no call in it"),
@@ -199,11 +224,19 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
             .into_iter()
             .filter_map(|(role, ns)| step_times(role, ns))
             .collect(),
+        undecodable,
     })
 }
 
 pub fn print_human(i: &Inspection) {
-    println!("components: {}", i.components.join(", "));
+    if i.components.is_empty() {
+        println!("components: none (no call of the contract in this log)");
+    } else {
+        println!("components: {}", i.components.join(", "));
+    }
+    for u in &i.undecodable {
+        println!("undecodable: {u}");
+    }
     println!("channels:");
     for c in &i.channels {
         println!(

@@ -84,7 +84,18 @@ fn death_of(
 }
 
 fn log_tail(path: &Path, lines: usize) -> String {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
+    // The last 64 KiB of the log hold its tail: a component that wrote gigabytes is not
+    // read whole.
+    let text = (|| -> std::io::Result<String> {
+        use std::io::{Read, Seek, SeekFrom};
+        let mut f = File::open(path)?;
+        let len = f.metadata()?.len();
+        f.seek(SeekFrom::Start(len.saturating_sub(64 << 10)))?;
+        let mut bytes = Vec::new();
+        f.take(64 << 10).read_to_end(&mut bytes)?;
+        Ok(String::from_utf8_lossy(&bytes).into_owned())
+    })()
+    .unwrap_or_default();
     let all: Vec<&str> = text.lines().collect();
     if let Some(i) = all.iter().rposition(|l| l.contains("panicked at")) {
         return all[i..(i + 2).min(all.len())].join("\n");

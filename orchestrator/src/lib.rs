@@ -2,6 +2,7 @@
 //! the MCAP record, replay, inspection and the outputs of a run.
 
 pub mod access;
+pub mod bounded;
 pub mod case;
 pub mod checkpoint;
 pub mod csv_text;
@@ -24,6 +25,7 @@ pub mod recorder;
 pub mod replay;
 pub mod report;
 pub mod restore;
+pub mod run_dir;
 pub mod run_error;
 pub mod runner;
 pub mod section3d;

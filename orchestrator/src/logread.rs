@@ -19,11 +19,15 @@ pub const RECORD_LENGTH_LIMIT: usize = 1 << 30;
 
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
-    #[error("cannot read {path}: {source}")]
+    // `cause`, not `source`: a source would be printed a second time by the error chain.
+    #[error("cannot read {path}: {cause}")]
     Read {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
+    /// A FIFO, a device, a folder: refused before it is opened.
+    #[error("{0}")]
+    NotRegular(crate::bounded::BoundedError),
     #[error("{path} is not an MCAP file: {why}")]
     NotMcap { path: PathBuf, why: String },
 }
@@ -51,10 +55,11 @@ impl LogReader {
     /// Open `path` as a log: an error if it cannot be read or does not start as an MCAP file
     /// (an empty file included).
     pub fn open(path: &Path) -> Result<Self, LogError> {
-        let read_err = |source| LogError::Read {
+        let read_err = |cause| LogError::Read {
             path: path.to_path_buf(),
-            source,
+            cause,
         };
+        check_log_file(path)?;
         let mut file = File::open(path).map_err(read_err)?;
         let mut magic = Vec::with_capacity(MCAP_MAGIC.len());
         (&mut file)
@@ -144,6 +149,19 @@ impl LogReader {
     /// Log time of the last complete message [ns since the Unix epoch].
     pub fn last_log_time(&self) -> Option<u64> {
         self.last_log_time
+    }
+}
+
+/// A log must be a regular file (a FIFO would block, /dev/zero never end). Its size is not
+/// capped: it is read as a stream, one record of at most [`RECORD_LENGTH_LIMIT`] bytes at a
+/// time.
+pub fn check_log_file(path: &Path) -> Result<(), LogError> {
+    match crate::bounded::check_regular(path, u64::MAX, "log") {
+        Ok(_) => Ok(()),
+        Err(crate::bounded::BoundedError::Io { path, cause }) => {
+            Err(LogError::Read { path, cause })
+        }
+        Err(e) => Err(LogError::NotRegular(e)),
     }
 }
 

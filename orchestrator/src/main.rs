@@ -9,6 +9,10 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
+/// Exit status of an `export` of a truncated or damaged log: the frames it could read are
+/// written, but not the whole run.
+const PARTIAL_EXPORT_STATUS: u8 = 3;
+
 /// The default laboratory case, run by `cargo run --release` with no argument.
 const DEFAULT_CASE: &str = "cases/a2_1.toml";
 
@@ -30,9 +34,14 @@ enum Command {
         /// The case file (TOML); with --resume, the checkpoint's own by default.
         #[arg(required_unless_present = "resume")]
         case: Option<PathBuf>,
-        /// Output folder (default: out/<case name>).
+        /// Output folder (default: out/<case name>). A folder holding a previous run's
+        /// outputs is refused unless --overwrite.
         #[arg(long, conflicts_with = "resume")]
         out: Option<PathBuf>,
+        /// Remove a previous run's outputs from the output folder first (run.mcap,
+        /// summary.json, timeseries.csv, plots/, vtk/, logs/, checkpoint/); other files stay.
+        #[arg(long, conflicts_with = "resume")]
+        overwrite: bool,
         /// Continue the run in DIR from its last checkpoint (the case and build must be
         /// those that wrote it).
         #[arg(long, value_name = "DIR")]
@@ -117,7 +126,8 @@ enum Command {
         json: bool,
     },
     /// The fields of a run as a VTK time series for ParaView (fluid.pvd, solid.pvd and a file
-    /// per frame), from the log alone.
+    /// per frame), from the log alone. Exits 2 for a file that is not a log of this project,
+    /// 3 for a truncated or damaged log (the frames before the cut are written).
     Export {
         log: PathBuf,
         /// Output folder of the VTK files.
@@ -159,11 +169,20 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         None => {
             let path = default_case()?;
-            run(&path, None, &[], &[], "zstd", false, false)
+            run(
+                &path,
+                None,
+                &[],
+                &[],
+                "zstd",
+                false,
+                Mode::Fresh { overwrite: false },
+            )
         }
         Some(Command::Run {
             case,
             out,
+            overwrite,
             resume,
             set,
             listen,
@@ -171,12 +190,16 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             quiet,
         }) => match resume {
             Some(dir) => {
-                // The case file and overrides the checkpoint was written with, unless given.
+                // The case file and overrides the checkpoint was written with, unless given;
+                // a --set given now comes after them, so that a change it makes is named
+                // by the check of the case against the checkpoint (never ignored).
                 let (case, set) = match case {
                     Some(case) => (case, set),
                     None => {
                         let cp = orchestrator::checkpoint::Checkpoint::load(&dir)?;
-                        (cp.case_path, cp.overrides)
+                        let mut all = cp.overrides;
+                        all.extend(set);
+                        (cp.case_path, all)
                     }
                 };
                 run(
@@ -186,11 +209,19 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
                     &listen,
                     &log_compression,
                     quiet,
-                    true,
+                    Mode::Resume,
                 )
             }
             None => match case {
-                Some(case) => run(&case, out, &set, &listen, &log_compression, quiet, false),
+                Some(case) => run(
+                    &case,
+                    out,
+                    &set,
+                    &listen,
+                    &log_compression,
+                    quiet,
+                    Mode::Fresh { overwrite },
+                ),
                 None => bail!("give a case file, or --resume DIR"),
             },
         },
@@ -290,7 +321,16 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
                 done.solid.len(),
                 vtk.display()
             );
-            Ok(ExitCode::SUCCESS)
+            match &done.truncated {
+                None => Ok(ExitCode::SUCCESS),
+                Some(why) => {
+                    // Partial: the frames before the cut are written, and the status says so.
+                    eprintln!(
+                        "partial export: {why}; the frames are those before the cut (exit status {PARTIAL_EXPORT_STATUS})"
+                    );
+                    Ok(ExitCode::from(PARTIAL_EXPORT_STATUS))
+                }
+            }
         }
         Some(Command::Component { role, args }) => Ok(serve_builtin(&role, args)),
     }
@@ -425,7 +465,16 @@ fn settings(set: &[String], listen: &[String], log_compression: &str, quiet: boo
         quiet,
         interrupted: interrupt_flag(),
         resume: false,
+        // `table` and `study` own their ROOT/<case name>/ folders: each run replaces the
+        // outputs of the last one there.
+        overwrite: true,
     }
+}
+
+/// A fresh run (replacing a previous run's outputs only with `overwrite`), or a resumed one.
+enum Mode {
+    Fresh { overwrite: bool },
+    Resume,
 }
 
 fn compression(name: &str) -> Option<mcap::Compression> {
@@ -442,10 +491,15 @@ fn run(
     listen: &[String],
     log_compression: &str,
     quiet: bool,
-    resume: bool,
+    mode: Mode,
 ) -> Result<ExitCode> {
+    let (resume, overwrite) = match mode {
+        Mode::Fresh { overwrite } => (false, overwrite),
+        Mode::Resume => (true, false),
+    };
     let settings = RunSettings {
         resume,
+        overwrite,
         ..settings(set, listen, log_compression, quiet)
     };
     let Finished {

@@ -12,11 +12,8 @@ pub const MARKER_TOPIC: &str = "/run/checkpoint";
 
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
-    #[error("cannot create the log {path}: {source}")]
-    Create {
-        path: String,
-        source: std::io::Error,
-    },
+    #[error("cannot create the log {path}: {cause}")]
+    Create { path: String, cause: std::io::Error },
     #[error("writing the log: {0}")]
     Mcap(#[from] mcap::McapError),
     #[error("the log's writer thread stopped")]
@@ -206,9 +203,9 @@ impl LogWriter {
                     .flush()
                     .map_err(RecordError::from)
                     .and_then(|_| {
-                        self.file.sync_data().map_err(|source| RecordError::Create {
+                        self.file.sync_data().map_err(|cause| RecordError::Create {
                             path: "the log".into(),
-                            source,
+                            cause,
                         })
                     });
                 let _ = done.send(synced);
@@ -225,13 +222,13 @@ impl Recorder {
         path: &Path,
         compression: Option<mcap::Compression>,
     ) -> Result<Self, RecordError> {
-        let file = File::create(path).map_err(|source| RecordError::Create {
+        let file = File::create(path).map_err(|cause| RecordError::Create {
             path: path.display().to_string(),
-            source,
+            cause,
         })?;
-        let sync_handle = file.try_clone().map_err(|source| RecordError::Create {
+        let sync_handle = file.try_clone().map_err(|cause| RecordError::Create {
             path: path.display().to_string(),
-            source,
+            cause,
         })?;
         let mut writer = mcap::WriteOptions::new()
             .compression(compression)
@@ -279,9 +276,9 @@ impl Recorder {
                     keep(e.into());
                 }
             })
-            .map_err(|source| RecordError::Create {
+            .map_err(|cause| RecordError::Create {
                 path: path.display().to_string(),
-                source,
+                cause,
             })?;
         Ok(Recorder {
             queue: Some(queue),
@@ -393,6 +390,7 @@ impl Recorder {
             path: source.display().to_string(),
             message,
         };
+        crate::logread::check_log_file(source).map_err(|e| fail(e.to_string()))?;
         let buf = std::fs::read(source).map_err(|e| fail(e.to_string()))?;
         let stream = mcap::MessageStream::new_with_options(
             &buf,
@@ -557,6 +555,7 @@ pub fn for_each_message(
     path: &Path,
     mut f: impl FnMut(LoggedMessage) -> Result<bool, String>,
 ) -> Result<bool, String> {
+    crate::logread::check_log_file(path).map_err(|e| e.to_string())?;
     let buf = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let stream = mcap::MessageStream::new_with_options(
         &buf,

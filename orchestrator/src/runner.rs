@@ -21,6 +21,9 @@ pub struct RunSettings {
     pub interrupted: Arc<AtomicBool>,
     /// Continue the run in the output folder from its checkpoint (`run --resume`).
     pub resume: bool,
+    /// Replace a previous run's outputs in the output folder (`run --overwrite`); without
+    /// it such a folder is refused ([`crate::run_dir`]).
+    pub overwrite: bool,
 }
 
 impl RunSettings {
@@ -32,6 +35,7 @@ impl RunSettings {
             quiet: false,
             interrupted,
             resume: false,
+            overwrite: false,
         }
     }
 }
@@ -40,11 +44,16 @@ impl RunSettings {
 pub enum RunFileError {
     #[error(transparent)]
     Case(#[from] CaseError),
-    #[error("creating the output folder {path}: {source}")]
+    // `cause`, not `source`: a source would be printed a second time by the error chain.
+    #[error("creating the output folder {path}: {cause}")]
     OutDir {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
+    #[error(transparent)]
+    RunDir(#[from] crate::run_dir::RunDirError),
+    #[error("{0}")]
+    Setup(String),
     #[error("writing the outputs into {path}: {message}")]
     Outputs { path: PathBuf, message: String },
     #[error(transparent)]
@@ -86,10 +95,16 @@ pub fn run_loaded_case(
     out_dir: PathBuf,
     settings: &RunSettings,
 ) -> Result<Finished, RunFileError> {
-    std::fs::create_dir_all(&out_dir).map_err(|source| RunFileError::OutDir {
+    crate::session::check_listen(&settings.listen).map_err(RunFileError::Setup)?;
+    std::fs::create_dir_all(&out_dir).map_err(|cause| RunFileError::OutDir {
         path: out_dir.clone(),
-        source,
+        cause,
     })?;
+    // Held until the outputs are written; the kernel releases it if this process dies.
+    let _lock = crate::run_dir::lock(&out_dir)?;
+    if !settings.resume {
+        crate::run_dir::claim(&out_dir, settings.overwrite)?;
+    }
     let resume = if settings.resume {
         Some(Box::new(crate::checkpoint::Checkpoint::load_matching(
             &out_dir, &case,

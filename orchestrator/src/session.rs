@@ -135,7 +135,16 @@ pub fn open_run_session(
             connect,
         },
         access,
-    )?;
+    )
+    .map_err(|e| match e {
+        // zenoh's error, a JSON5 or bind error with its source paths: the first line.
+        BusError::Zenoh(m) if !listen.is_empty() => RunError::Setup(format!(
+            "cannot open the bus listening on {} (--listen) and on {own}: {}",
+            listen.join(", "),
+            m.lines().next().unwrap_or("")
+        )),
+        e => RunError::Bus(e),
+    })?;
     let token = zenoh::Wait::wait(
         session
             .liveliness()
@@ -160,4 +169,45 @@ pub fn case_dir(path: &Path) -> PathBuf {
     path.parent()
         .map(Path::to_path_buf)
         .unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// The transports an endpoint may name (zenoh's `PROTOCOL/ADDRESS`).
+const PROTOCOLS: [&str; 6] = ["tcp", "udp", "tls", "quic", "ws", "unixsock-stream"];
+
+/// Check `--listen` endpoints before anything starts, in the option's words (zenoh's own
+/// error is a JSON5 parse error naming its sources).
+pub fn check_listen(listen: &[String]) -> Result<(), String> {
+    for ep in listen {
+        let example = "e.g. tcp/0.0.0.0:7447";
+        let Some((protocol, address)) = ep.split_once('/') else {
+            return Err(format!(
+                "--listen `{ep}`: not an endpoint PROTOCOL/ADDRESS ({example})"
+            ));
+        };
+        if !PROTOCOLS.contains(&protocol) {
+            return Err(format!(
+                "--listen `{ep}`: unknown protocol `{protocol}` (one of {}; {example})",
+                PROTOCOLS.join(", ")
+            ));
+        }
+        if protocol != "unixsock-stream" {
+            let port = address
+                .split('#')
+                .next()
+                .and_then(|a| a.rsplit_once(':'))
+                .filter(|(host, _)| !host.is_empty())
+                .map(|(_, port)| port.parse::<u16>());
+            if !matches!(port, Some(Ok(_))) {
+                return Err(format!(
+                    "--listen `{ep}`: the address `{address}` must be HOST:PORT with a port from 0 to 65535 ({example})"
+                ));
+            }
+        }
+        if ep.parse::<zenoh::config::EndPoint>().is_err() {
+            return Err(format!(
+                "--listen `{ep}`: not an endpoint zenoh accepts ({example})"
+            ));
+        }
+    }
+    Ok(())
 }

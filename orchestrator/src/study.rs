@@ -35,11 +35,11 @@ pub enum StudyError {
         value: String,
         message: String,
     },
-    #[error("{param} = {value}: {source}")]
+    #[error("{param} = {value}: {cause}")]
     Case {
         param: String,
         value: String,
-        source: case::CaseError,
+        cause: case::CaseError,
     },
     #[error("{param} = {value}: the `{role}` component refuses its parameters: {message}")]
     Component {
@@ -338,10 +338,10 @@ pub fn plan(
     user_sets: &[String],
     root: &Path,
 ) -> Result<(PathBuf, Vec<StudyRun>), StudyError> {
-    let base = case::load(path, user_sets).map_err(|source| StudyError::Case {
+    let base = case::load(path, user_sets).map_err(|cause| StudyError::Case {
         param: param.label(),
         value: "(the case itself)".into(),
-        source,
+        cause,
     })?;
     let dir = study_dir(root, &base.case.name, param);
     let mut runs = Vec::new();
@@ -363,10 +363,10 @@ pub fn plan(
         };
         let mut all = user_sets.to_vec();
         all.extend(sets.iter().cloned());
-        let case = case::load(path, &all).map_err(|source| StudyError::Case {
+        let case = case::load(path, &all).map_err(|cause| StudyError::Case {
             param: param.label(),
             value: value.clone(),
-            source,
+            cause,
         })?;
         runs.push(StudyRun {
             value: value.clone(),

@@ -13,15 +13,15 @@ use std::sync::atomic::Ordering;
 pub enum TableError {
     #[error("no case files in {0} (give them: orchestrator table CASE.toml ...)")]
     NoCases(PathBuf),
-    #[error("listing {path}: {source}")]
+    #[error("listing {path}: {cause}")]
     List {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
-    #[error("writing {path}: {source}")]
+    #[error("writing {path}: {cause}")]
     Write {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
 }
 
@@ -439,22 +439,22 @@ pub fn render_csv(t: &Table) -> String {
 
 /// Write `stem.csv` and `stem.md` into `dir`.
 pub fn write_table(dir: &Path, stem: &str, t: &Table) -> Result<(), TableError> {
-    std::fs::create_dir_all(dir).map_err(|source| TableError::Write {
+    std::fs::create_dir_all(dir).map_err(|cause| TableError::Write {
         path: dir.to_path_buf(),
-        source,
+        cause,
     })?;
     for (ext, text) in [("csv", render_csv(t)), ("md", render_markdown(t))] {
         let path = dir.join(format!("{stem}.{ext}"));
-        std::fs::write(&path, text).map_err(|source| TableError::Write { path, source })?;
+        std::fs::write(&path, text).map_err(|cause| TableError::Write { path, cause })?;
     }
     Ok(())
 }
 
 /// Every `*.toml` of `dir`, sorted.
 pub fn case_files_in(dir: &Path) -> Result<Vec<PathBuf>, TableError> {
-    let entries = std::fs::read_dir(dir).map_err(|source| TableError::List {
+    let entries = std::fs::read_dir(dir).map_err(|cause| TableError::List {
         path: dir.to_path_buf(),
-        source,
+        cause,
     })?;
     let mut files: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -482,13 +482,13 @@ fn facts_of_unloadable(path: &Path) -> CaseFacts {
 
 /// One row from a summary file.
 pub fn row_from_summary_file(facts: &CaseFacts, path: &Path) -> RunRow {
-    let text = match std::fs::read_to_string(path) {
+    let text = match crate::bounded::read_text(path, crate::bounded::SUMMARY_LIMIT, "summary") {
         Ok(t) => t,
         Err(e) => {
             return RunRow::without_result(
                 facts,
                 "missing",
-                format!("no {} ({e}): run the case first", path.display()),
+                format!("no summary: {e}: run the case first"),
             )
         }
     };

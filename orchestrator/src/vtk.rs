@@ -26,26 +26,23 @@ fn data_array(out: &mut String, name: &str, comps: usize, data: &[f64]) {
 /// Errors of writing the VTK files.
 #[derive(Debug, thiserror::Error)]
 pub enum VtkError {
-    #[error("{path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    #[error("{path}: {cause}")]
+    Io { path: String, cause: std::io::Error },
 }
 
 /// Write `text` (a `.vti`, `.vtu` or `.pvd`) to `path`.
 pub fn write_text(path: &Path, text: &str) -> Result<(), VtkError> {
-    std::fs::write(path, text).map_err(|source| VtkError::Io {
+    std::fs::write(path, text).map_err(|cause| VtkError::Io {
         path: path.display().to_string(),
-        source,
+        cause,
     })
 }
 
 /// A ParaView collection (`.pvd`) of `files` (time \[s\], file name beside the collection).
 pub fn write_collection(path: &Path, files: &[(f64, String)]) -> Result<(), VtkError> {
-    collection(path, files).map_err(|source| VtkError::Io {
+    collection(path, files).map_err(|cause| VtkError::Io {
         path: path.display().to_string(),
-        source,
+        cause,
     })
 }
 

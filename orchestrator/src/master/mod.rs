@@ -84,6 +84,9 @@ pub struct Master<'c> {
     wall_start: Instant,
     /// The failure maps and the animation, drawn from the frames' fields.
     maps: Option<crate::failure_map::animation::MapWriter>,
+    /// Roles that let a call time out: not called again (a stopped process would make
+    /// each further call wait the whole timeout), and killed at the shutdown.
+    unresponsive: std::collections::BTreeSet<String>,
 }
 
 /// The fluid's output that counts the steps of its last `do_step` (schemas/WIRE.md "Several
@@ -191,7 +194,15 @@ impl<'c> Master<'c> {
                     },
                 )
             }),
+            unresponsive: Default::default(),
         })
+    }
+
+    /// Mark the role of a timed-out call as not answering (see `unresponsive`).
+    pub fn note_failure(&mut self, e: &RunError) {
+        if let RunError::Bus(schemas::bus::BusError::Timeout { role, .. }) = e {
+            self.unresponsive.insert(role.clone());
+        }
     }
 
     pub fn run_id(&self) -> &str {
@@ -225,6 +236,11 @@ impl<'c> Master<'c> {
                 .retain(|k, (_, output)| !(*output && k.starts_with(&prefix)));
         }
         let sim_time = self.sim_time;
+        if self.unresponsive.contains(role) {
+            return Err(RunError::Setup(format!(
+                "`{role}` did not answer its last call: not called again"
+            )));
+        }
         let peer = self
             .peers
             .get_mut(role)
@@ -232,8 +248,12 @@ impl<'c> Master<'c> {
         let recorder = &mut self.recorder;
         let reply = peer
             .proxy
-            .call(call, sim_time, &mut |t: Traffic<'_>| recorder.record(&t))?;
-        Ok(reply)
+            .call(call, sim_time, &mut |t: Traffic<'_>| recorder.record(&t))
+            .map_err(RunError::Bus);
+        if let Err(e) = &reply {
+            self.note_failure(e);
+        }
+        reply
     }
 
     fn get(&mut self, role: &str, names: &[&str]) -> Result<BTreeMap<String, Value>, RunError> {
@@ -362,6 +382,8 @@ impl<'c> Master<'c> {
 
     /// The whole run: initialisation, the staggered loop, and the end.
     pub fn run(&mut self) -> Result<(), RunError> {
+        // From here a signal finishes the current step and the outputs are written.
+        crate::signals::loop_started();
         let case = self.case;
         let start = case.case.start_time;
         let stop = case.case.end_time;
@@ -708,6 +730,13 @@ impl<'c> Master<'c> {
     pub fn shutdown(mut self) -> Result<(), RunError> {
         let roles: Vec<&'static str> = self.peers.keys().copied().collect();
         for role in roles {
+            if self.unresponsive.contains(role) {
+                // Stopped or hung: a terminate would wait its timeout too.
+                if let Some(c) = self.peers.get(role).and_then(|p| p.child.as_ref()) {
+                    c.kill();
+                }
+                continue;
+            }
             let alive = self
                 .peers
                 .get(role)
@@ -751,6 +780,9 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Summary {
             .map(|(r, i)| (r, i.name))
             .collect();
         let outcome = master.run();
+        if let Err(e) = &outcome {
+            master.note_failure(e);
+        }
         let mesh = if case.dimension() == 3 {
             solid::TETRAHEDRA
         } else {
