@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 pub enum CaseError {
     // `cause`, not `source`: a source would be printed a second time by the binary's
     // error chain.
-    #[error("cannot read case file {0}")]
+    #[error("cannot read case file: {0}")]
     Read(crate::bounded::BoundedError),
     #[error("{path}: {message}")]
     Parse { path: PathBuf, message: String },

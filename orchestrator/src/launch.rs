@@ -169,10 +169,32 @@ pub fn spawn(
             command.join(" ")
         )
     })?;
+    let child = Arc::new(Mutex::new(child));
+    if let Ok(mut all) = CHILDREN.lock() {
+        all.retain(|c| c.strong_count() > 0);
+        all.push(Arc::downgrade(&child));
+    }
     Ok(ChildComponent {
         role: role.into(),
         command,
         log_path,
-        child: Arc::new(Mutex::new(child)),
+        child,
     })
+}
+
+/// Every component process started, for [`kill_all`].
+static CHILDREN: Mutex<Vec<std::sync::Weak<Mutex<Child>>>> = Mutex::new(Vec::new());
+
+/// Kill every component process still running: the orchestrator stopping at once (a signal
+/// before the loop, or a second one) does not leave them behind.
+pub fn kill_all() {
+    let Ok(all) = CHILDREN.lock() else { return };
+    for c in all.iter().filter_map(std::sync::Weak::upgrade) {
+        if let Ok(mut c) = c.lock() {
+            if let Ok(None) = c.try_wait() {
+                let _ = c.kill();
+                let _ = c.wait();
+            }
+        }
+    }
 }

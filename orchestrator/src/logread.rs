@@ -26,7 +26,7 @@ pub enum LogError {
         cause: std::io::Error,
     },
     /// A FIFO, a device, a folder: refused before it is opened.
-    #[error("{0}")]
+    #[error("cannot read the log: {0}")]
     NotRegular(crate::bounded::BoundedError),
     #[error("{path} is not an MCAP file: {why}")]
     NotMcap { path: PathBuf, why: String },

@@ -29,10 +29,12 @@ pub fn interrupt_flag() -> Arc<AtomicBool> {
         let installed = ctrlc::set_handler(move || {
             if flag.swap(true, Ordering::SeqCst) {
                 eprintln!("second interruption: stopping at once");
+                crate::launch::kill_all();
                 std::process::exit(ABORT_STATUS);
             }
             if !LOOP_STARTED.load(Ordering::SeqCst) {
                 eprintln!("interrupted before the run's loop began: stopping at once");
+                crate::launch::kill_all();
                 std::process::exit(ABORT_STATUS);
             }
             eprintln!(
