@@ -122,8 +122,11 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
         t1 = t1.max(m.log_time);
         let parts: Vec<&str> = m.topic.trim_start_matches('/').split('/').collect();
         if parts.len() == 2 && parts[1] == "reply" {
-            let ok = schemas::wire::decode::<schemas::Reply>(&m.data).is_ok();
             let d = decoded.entry(m.topic.clone()).or_default();
+            // Decoded whole until one message of the channel reads: then the channel is
+            // the contract's, and the rest are only counted (a whole decode of every
+            // field would slow the inspection of a long log).
+            let ok = d.1 > 0 || schemas::wire::decode::<schemas::Reply>(&m.data).is_ok();
             d.0 += 1;
             d.1 += u64::from(ok);
             if let Some((op, sent)) = pending.remove(parts[0]).filter(|_| ok) {
@@ -138,8 +141,8 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
         }
         if parts.len() == 2 && parts[1] == "call" {
             let role = parts[0].to_string();
-            let ok = schemas::wire::decode::<schemas::wire::Request>(&m.data).is_ok();
             let d = decoded.entry(m.topic.clone()).or_default();
+            let ok = d.1 > 0 || schemas::wire::decode::<schemas::wire::Request>(&m.data).is_ok();
             d.0 += 1;
             d.1 += u64::from(ok);
             // A component is a role whose calls read as calls of the contract.

@@ -391,7 +391,7 @@ fn study_sweeps_porosity_into_mapper_and_solid_and_refuses_bad_input_before_any_
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("`abc`"), "{stderr}");
-    // A value the component itself refuses, found by its `instantiate` over the contract.
+    // A value of another kind than the case's, refused by its key before anything starts.
     let o = run_orchestrator(&[
         "study",
         a1s,
@@ -405,7 +405,26 @@ fn study_sweeps_porosity_into_mapper_and_solid_and_refuses_bad_input_before_any_
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{stderr}");
     assert!(
-        stderr.contains("\"fast\"") && stderr.contains("`fluid` component refuses"),
+        stderr.contains("\"fast\"") && stderr.contains("`fluid.cfl` is a number in the case"),
+        "{stderr}"
+    );
+    // A value the component itself refuses, found by its `instantiate` over the contract.
+    let o = run_orchestrator(&[
+        "study",
+        a1s,
+        "--param",
+        "fluid.cfl",
+        "--values",
+        "0.3,0.9",
+        "--out",
+        roots,
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("0.9")
+            && stderr.contains("`fluid` component refuses")
+            && stderr.contains("cfl must be in (0, 0.5]"),
         "{stderr}"
     );
     assert!(!root.exists(), "nothing ran");
