@@ -1257,3 +1257,56 @@ fn children_of(parent: u32) -> Vec<u32> {
     }
     out
 }
+
+/// Two runs into one folder at once: the second is refused while the first is alive,
+/// naming the first's process; the first goes on and its log reads whole.
+#[test]
+fn a_second_run_into_a_living_runs_folder_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let case = ode_case(3, 20_000, 2, 0.1, &ode_cmd(), &ode_cmd(), "")
+        + "\n[output]\ncheckpoint_every_s = 0.0\n";
+    let path = d.join("long.toml");
+    std::fs::write(&path, case).unwrap();
+    let out = d.join("shared");
+    let mut first = Command::new(orchestrator_bin())
+        .args(["run", &p(&path), "--quiet", "--out", &p(&out)])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while lines(&out.join("timeseries.csv")) < 4 {
+        assert!(start.elapsed() < Duration::from_secs(60), "no loop");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    for overwrite in [false, true] {
+        let mut args = vec![
+            "run".to_string(),
+            p(&path),
+            "--quiet".into(),
+            "--out".into(),
+            p(&out),
+        ];
+        if overwrite {
+            args.push("--overwrite".into());
+        }
+        let (code, text, took) = run_bounded(&args, false, REFUSAL_BOUND);
+        assert_eq!(code, 2, "{text}");
+        assert!(
+            text.contains("another run is writing")
+                && text.contains(&format!("by process {}", first.id())),
+            "{text}"
+        );
+        assert!(took < REFUSAL_BOUND);
+    }
+    assert!(first.try_wait().unwrap().is_none(), "the first run stopped");
+    signal(first.id(), "TERM");
+    let status = first.wait().unwrap();
+    assert_eq!(status.code(), Some(1), "an interrupted run exits 1");
+    assert_eq!(summary(&out)["status"], "interrupted");
+    let o = run_orchestrator(&["inspect", &p(&out.join("run.mcap")), "--json"]);
+    let i: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(i["complete"], true, "{i}");
+}
