@@ -84,7 +84,18 @@ fn death_of(
 }
 
 fn log_tail(path: &Path, lines: usize) -> String {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
+    // The last 64 KiB of the log hold its tail: a component that wrote gigabytes is not
+    // read whole.
+    let text = (|| -> std::io::Result<String> {
+        use std::io::{Read, Seek, SeekFrom};
+        let mut f = File::open(path)?;
+        let len = f.metadata()?.len();
+        f.seek(SeekFrom::Start(len.saturating_sub(64 << 10)))?;
+        let mut bytes = Vec::new();
+        f.take(64 << 10).read_to_end(&mut bytes)?;
+        Ok(String::from_utf8_lossy(&bytes).into_owned())
+    })()
+    .unwrap_or_default();
     let all: Vec<&str> = text.lines().collect();
     if let Some(i) = all.iter().rposition(|l| l.contains("panicked at")) {
         return all[i..(i + 2).min(all.len())].join("\n");
@@ -158,10 +169,32 @@ pub fn spawn(
             command.join(" ")
         )
     })?;
+    let child = Arc::new(Mutex::new(child));
+    if let Ok(mut all) = CHILDREN.lock() {
+        all.retain(|c| c.strong_count() > 0);
+        all.push(Arc::downgrade(&child));
+    }
     Ok(ChildComponent {
         role: role.into(),
         command,
         log_path,
-        child: Arc::new(Mutex::new(child)),
+        child,
     })
+}
+
+/// Every component process started, for [`kill_all`].
+static CHILDREN: Mutex<Vec<std::sync::Weak<Mutex<Child>>>> = Mutex::new(Vec::new());
+
+/// Kill every component process still running: the orchestrator stopping at once (a signal
+/// before the loop, or a second one) does not leave them behind.
+pub fn kill_all() {
+    let Ok(all) = CHILDREN.lock() else { return };
+    for c in all.iter().filter_map(std::sync::Weak::upgrade) {
+        if let Ok(mut c) = c.lock() {
+            if let Ok(None) = c.try_wait() {
+                let _ = c.kill();
+                let _ = c.wait();
+            }
+        }
+    }
 }
