@@ -61,15 +61,15 @@ impl AttemptKind {
 /// The implicit chain, in order, until an attempt gives a solution, that is an answer whose
 /// update is below `picard_tolerance` and whose scaled residual of the step's own equations
 /// (the yield stress from the answer's p'_s) is at most `residual_tolerance`:
-/// 0. with [`LinearSolver::Auto`] only: `auto_ldlt_iterations` of the LDLT partial Newton,
-///    more while each shrinks the change by `auto_ldlt_contraction` (a body at rest converges
-///    here in one or two);
-/// 1e. Newton with the exact Jacobian and a backtracking line search on the residual, on LU
-///    for `Auto` ([`Numerics::pspg_tangent`]): it iterates until the residual test holds;
-/// 1. Newton with the partial tangent and the damping, from the start of the step;
-/// 2. the same with the adaptive Newton weight;
-/// 2c. the residual continuation (`super::continuation`), whose last stage is (1e) on the
-///    step's own equations.
+/// - (0), with [`LinearSolver::Auto`] only: `auto_ldlt_iterations` of the LDLT partial
+///   Newton, more while each shrinks the change by `auto_ldlt_contraction` (a body at rest
+///   converges here in one or two);
+/// - (1e) Newton with the exact Jacobian and a backtracking line search on the residual, on
+///   LU ([`Numerics::pspg_tangent`]): it iterates until the residual test holds;
+/// - (1) Newton with the partial tangent and the damping, from the start of the step;
+/// - (2) the same with the adaptive Newton weight;
+/// - (2c) the residual continuation (`super::continuation`), whose last stage is (1e) on
+///   the step's own equations.
 ///
 /// The answer of (0), (1) or (2) whose update is small but whose residual is not is refined
 /// by the exact Newton from it (at most [`REFINEMENT_ITERATIONS`]); (1) or (2) at its cap is
