@@ -61,7 +61,7 @@ fn main() -> anyhow::Result<()> {
         1e3 * wall / substeps as f64
     );
     println!(
-        "  time split: predictor {:.0}%, pressure {:.0}%, extrapolation {:.0}%, VOF {:.0}%; pressure analyses {builds} (reused {reuses}); rows visited {:.0}% of the cell-updates; peak memory {:.0} MB; balance closure {:+.2e}",
+        "  time split: predictor {:.0}%, pressure {:.0}%, extrapolation {:.0}%, VOF {:.0}%; pressure analyses {builds} (reused {reuses}); band visited {:.0}% of the cell-updates; peak memory {:.0} MB; balance closure {:+.2e}",
         100.0 * tp / wall,
         100.0 * ts / wall,
         100.0 * te / wall,

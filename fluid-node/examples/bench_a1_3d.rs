@@ -75,7 +75,7 @@ fn main() -> anyhow::Result<()> {
         cells as f64 * substeps as f64 / wall
     );
     println!(
-        "  time split: predictor {:.0}%, pressure {:.0}%, extrapolation {:.0}%, VOF {:.0}%; {:.1} CG iterations per sub-step; rows visited {:.0}% of the cell-updates; balance closure {:+.2e}",
+        "  time split: predictor {:.0}%, pressure {:.0}%, extrapolation {:.0}%, VOF {:.0}%; {:.1} CG iterations per sub-step; band visited {:.0}% of the cell-updates; balance closure {:+.2e}",
         100.0 * tp / wall,
         100.0 * ts / wall,
         100.0 * te / wall,

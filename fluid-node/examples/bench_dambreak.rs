@@ -128,7 +128,7 @@ fn main() -> anyhow::Result<()> {
         sim / substeps as f64
     );
     println!(
-        "{:.3e} cell-updates/s, {:.1} ns per cell-step, {:.3} s wall per simulated second; the rows that can hold water (visited) were {:.0}% of the cell-updates",
+        "{:.3e} cell-updates/s, {:.1} ns per cell-step, {:.3} s wall per simulated second; the active band (visited) was {:.0}% of the cell-updates",
         cells as f64 * substeps as f64 / wall_s,
         1e9 * wall_s / (cells as f64 * substeps as f64),
         wall_s / sim,

@@ -1,7 +1,8 @@
 //! What the solver reports: the divergence check of a step, cell-centred velocity and drag,
 //! bottom pressure heads at the sensors, the largest pore speed.
 
-use super::{lines, step_index, FluidError, FluidSolver, WET_THRESHOLD};
+use super::band;
+use super::{step_index, FluidError, FluidSolver, WET_THRESHOLD};
 
 /// What a diverging face velocity is called in an error, per axis.
 fn face_quantity(axis: usize, dimensions: usize) -> &'static str {
@@ -33,9 +34,10 @@ impl<const D: usize> FluidSolver<D> {
         for a in 0..D {
             let shape = g.face_shape(a);
             let ua = &self.u[a];
-            for (start, mut idx) in lines(shape, self.active_faces(a)) {
+            // Outside the band the faces are at rest, the cells dry and at zero pressure.
+            for (start, mut idx, lo, hi) in band::spans(shape, &self.band.faces[a]) {
                 let k0 = self.cell_at(idx);
-                for (i, &u) in ua[start..start + shape[0]].iter().enumerate() {
+                for (i, &u) in ua[start..start + hi].iter().enumerate().skip(lo) {
                     idx[0] = i;
                     let n_f = self.porosity_between(self.cells_beside(a, idx, k0 + i));
                     if !u.is_finite() || (u / n_f).abs() > vmax {
@@ -44,12 +46,14 @@ impl<const D: usize> FluidSolver<D> {
                 }
             }
         }
-        for k in 0..self.layer() * self.active_rows {
-            if !self.pressure[k].is_finite() {
-                return fail(g.cell_multi_index(k), "pressure [Pa]", self.pressure[k]);
-            }
-            if !self.fraction[k].is_finite() {
-                return fail(g.cell_multi_index(k), "wet fraction", self.fraction[k]);
+        for (start, _, lo, hi) in band::spans(g.cells, &self.band.cells) {
+            for k in start + lo..start + hi {
+                if !self.pressure[k].is_finite() {
+                    return fail(g.cell_multi_index(k), "pressure [Pa]", self.pressure[k]);
+                }
+                if !self.fraction[k].is_finite() {
+                    return fail(g.cell_multi_index(k), "wet fraction", self.fraction[k]);
+                }
             }
         }
         Ok(())

@@ -1,81 +1,79 @@
 //! Step 4 of a sub-step: the velocity extrapolated from the faces of wet cells into the
 //! air, a few face layers deep, so that the VOF fluxes near the surface have a velocity.
 
-use super::{lines, multi_index, strides, Face, FluidSolver, EXTRAPOLATION_LAYERS};
+use super::band;
+use super::{multi_index, strides, take_arrays, Face, FluidSolver, EXTRAPOLATION_LAYERS};
 
 impl<const D: usize> FluidSolver<D> {
     /// Fill the faces that touch no wet cell with the average of their known neighbours,
     /// layer by layer (Jacobi order, so the result does not depend on the loop order).
+    /// Only the band's faces can be reached (module `band`); its work arrays are left at
+    /// rest (false) again.
     pub(super) fn extrapolate(&mut self) {
         let g = self.cfg.grid;
-        // Cells and faces of the active layers only (the rest are at rest, see
-        // `active_rows`): along z the cells end at `rows`, the z-faces at `rows + 1`.
-        let rows = self.active_rows;
-        let mut active_cells = g.cells;
-        active_cells[D - 1] = rows;
-        let ncell = self.layer() * rows;
-        let cs = strides(g.cells);
+        let cells = g.cells;
+        let cs = strides(cells);
+        let nx = cells[0];
+        let mut known = take_arrays(&mut self.known);
+        let [mut near, mut near_next] = std::mem::take(&mut self.near);
         let wet = &self.wet;
-        let shapes: [[usize; D]; D] = std::array::from_fn(|a| {
-            let mut s = g.face_shape(a);
-            s[D - 1] = if a == D - 1 { rows + 1 } else { rows };
-            s
-        });
-        let nf: [usize; D] = std::array::from_fn(|a| self.active_faces(a));
+        let bands = &self.band;
         // Known: fixed faces and faces next to a wet cell.
-        let mut known: [Vec<bool>; D] = std::array::from_fn(|a| {
-            // The axis's face kinds borrowed once, each line along x walked with a counter.
+        for a in 0..D {
             // The cells beside a face follow from the line's first cell (k0 + i, and one
             // stride down along the axis), not from the multi-index per face.
-            let fa = &self.faces[a][..nf[a]];
-            let (sa, na) = (cs[a], g.cells[a]);
-            let mut out = Vec::with_capacity(nf[a]);
-            for (start, mut idx) in lines(shapes[a], nf[a]) {
+            let fa = &self.faces[a];
+            let (sa, na) = (cs[a], cells[a]);
+            let ka = &mut known[a];
+            for (start, mut idx, lo, hi) in band::spans(g.face_shape(a), &bands.faces[a]) {
                 let k0 = self.cell_at(idx);
-                for (i, face) in fa[start..start + shapes[a][0]].iter().enumerate() {
+                for i in lo..hi {
                     idx[0] = i;
                     let k = k0 + i;
-                    out.push(
-                        face.is_fixed() || (idx[a] > 0 && wet[k - sa]) || (idx[a] < na && wet[k]),
-                    );
+                    ka[start + i] = fa[start + i].is_fixed()
+                        || (idx[a] > 0 && wet[k - sa])
+                        || (idx[a] < na && wet[k]);
                 }
             }
-            out
-        });
+        }
         // Only faces within two cells of water can carry it or enter a stencil that does:
         // the extrapolation visits those alone (most of the flume is air).
-        let mut band: Vec<bool> = (0..ncell).map(|k| self.fraction[k] > 0.0).collect();
+        for (start, _, lo, hi) in band::spans(cells, &bands.cells) {
+            for k in start + lo..start + hi {
+                near[k] = self.fraction[k] > 0.0;
+            }
+        }
         for _ in 0..2 {
-            let prev = band.clone();
-            for (start, mut idx) in lines(active_cells, ncell) {
-                for i in 0..active_cells[0] {
+            for (start, mut idx, lo, hi) in band::spans(cells, &bands.cells) {
+                for i in lo..hi {
                     idx[0] = i;
                     let k = start + i;
-                    let mut near = prev[k];
+                    let mut n = near[k];
                     for a in 0..D {
-                        near = near
-                            || (idx[a] > 0 && prev[k - cs[a]])
-                            || (idx[a] + 1 < active_cells[a] && prev[k + cs[a]]);
+                        n = n
+                            || (idx[a] > 0 && near[k - cs[a]])
+                            || (idx[a] + 1 < cells[a] && near[k + cs[a]]);
                     }
-                    band[k] = near;
+                    near_next[k] = n;
                 }
             }
+            std::mem::swap(&mut near, &mut near_next);
         }
         let candidates: [Vec<usize>; D] = std::array::from_fn(|a| {
             let ka = &known[a];
             let sa = cs[a];
             let mut out = Vec::new();
-            for (start, mut idx) in lines(shapes[a], nf[a]) {
+            for (start, mut idx, lo, hi) in band::spans(g.face_shape(a), &bands.faces[a]) {
                 let k0 = self.cell_at(idx);
-                for i in 0..shapes[a][0] {
+                for i in lo..hi {
                     idx[0] = i;
                     let f = start + i;
                     if ka[f] {
                         continue;
                     }
                     let k = k0 + i;
-                    let lower = idx[a] > 0 && band[k - sa];
-                    let upper = idx[a] < active_cells[a] && band[k];
+                    let lower = idx[a] > 0 && near[k - sa];
+                    let upper = idx[a] < cells[a] && near[k];
                     if lower || upper {
                         out.push(f);
                     }
@@ -89,7 +87,7 @@ impl<const D: usize> FluidSolver<D> {
                 // The axis's arrays borrowed once: the inner stencil then indexes plain
                 // slices, not `[Vec; D]` through `self` (which the compiler reloads).
                 let (ka, fa, ua) = (&known[a], &self.faces[a][..], &self.u[a][..]);
-                let shape = shapes[a];
+                let shape = g.face_shape(a);
                 let fs = strides(shape);
                 let out = &mut new[a];
                 out.clear();
@@ -129,14 +127,23 @@ impl<const D: usize> FluidSolver<D> {
                 }
             }
         }
-        // Beyond the extrapolation band there is no water to carry: rest.
+        // Beyond the extrapolation band there is no water to carry: rest. Then the work
+        // arrays back at rest.
         for a in 0..D {
-            for f in 0..nf[a] {
-                if !known[a][f] {
-                    self.u[a][f] = 0.0;
+            let shape = g.face_shape(a);
+            for (start, _, lo, hi) in band::spans(shape, &bands.faces[a]) {
+                for f in start + lo..start + hi {
+                    if !known[a][f] {
+                        self.u[a][f] = 0.0;
+                    }
                 }
             }
+            band::fill(&mut known[a], &bands.faces[a], shape[0], false);
         }
+        band::fill(&mut near, &bands.cells, nx, false);
+        band::fill(&mut near_next, &bands.cells, nx, false);
+        self.known = known;
+        self.near = [near, near_next];
     }
 }
 

@@ -27,6 +27,7 @@
 //! (tests/golden_2d.rs).
 
 mod balance;
+mod band;
 mod config;
 mod diagnostics;
 mod extrapolation;
@@ -44,6 +45,7 @@ pub use config::{
 
 use crate::grid::{Grid, MIN_CELLS};
 use crate::pressure::{LowerCsc, PressureSolver};
+use band::{Band, Span, BAND_MARGIN};
 
 /// A cell counts as wet (a pressure unknown) when its centre is in water: f >= 0.5.
 pub const WET_THRESHOLD: f64 = 0.5;
@@ -51,9 +53,6 @@ pub const WET_THRESHOLD: f64 = 0.5;
 const POROSITY_ROUND_OFF: f64 = 1e-9;
 /// Layers of faces the velocity is extrapolated into the air.
 const EXTRAPOLATION_LAYERS: usize = 4;
-/// Layers of cells (along z) kept active above the highest water: the extrapolation band
-/// (4) plus the half cell the water may rise per sub-step, with room to spare.
-const ACTIVE_MARGIN: usize = 7;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Face {
@@ -101,48 +100,10 @@ fn step_index<const D: usize>(idx: &mut [usize; D], shape: &[usize; D]) {
     }
 }
 
-/// The lines along axis 0 of the first `count` entries of an array of shape `shape`
-/// (`count` a multiple of `shape[0]`): each as the index of its first entry and its
-/// multi-index (axis 0 at 0). Hot loops walk a line with a plain counter, as the 2D-only
-/// solver's `for j { for i }` did: stepping the whole multi-index per entry costs a chain
-/// of compares and branches that kept the generic loops about a third slower.
+/// The arrays of `a`, leaving empty ones (`std::mem::take` for an array of any length).
 #[inline]
-fn lines<const D: usize>(shape: [usize; D], count: usize) -> Lines<D> {
-    Lines {
-        shape,
-        idx: [0; D],
-        start: 0,
-        end: count,
-    }
-}
-
-/// The iterator of [`lines`].
-struct Lines<const D: usize> {
-    shape: [usize; D],
-    idx: [usize; D],
-    start: usize,
-    end: usize,
-}
-
-impl<const D: usize> Iterator for Lines<D> {
-    type Item = (usize, [usize; D]);
-
-    #[inline]
-    fn next(&mut self) -> Option<Self::Item> {
-        if self.start >= self.end {
-            return None;
-        }
-        let out = (self.start, self.idx);
-        self.start += self.shape[0];
-        for a in 1..D {
-            self.idx[a] += 1;
-            if self.idx[a] < self.shape[a] {
-                break;
-            }
-            self.idx[a] = 0;
-        }
-        Some(out)
-    }
+fn take_arrays<T, const D: usize>(a: &mut [Vec<T>; D]) -> [Vec<T>; D] {
+    std::array::from_fn(|i| std::mem::take(&mut a[i]))
 }
 
 /// Strides of an array of shape `shape` (axis 0 fastest).
@@ -180,18 +141,36 @@ pub struct FluidSolver<const D: usize = 2> {
     /// Wall time spent in the predictor, the pressure solve and correction, the
     /// extrapolation and the VOF advection \[s\] (statistics, not state).
     pub timing: [f64; 4],
-    /// Cells of the active layers summed over the sub-steps: the cell-updates actually done
+    /// Cells of the active band summed over the sub-steps: the cell-updates actually done
     /// (statistic, not state; the rest of the grid is air at rest and skipped).
     pub active_cell_updates: u64,
     /// Sub-steps taken since the start (also fixes the VOF sweep order).
     pub substeps: u64,
-    /// Layers of cells along z ("rows" in 2D) that can hold or receive water in this
-    /// sub-step: the highest water (or the inlet) plus `ACTIVE_MARGIN`. Above them every
-    /// face is at rest and every cell dry, so the loops skip them (on A1 three quarters of
-    /// the grid is air above the water).
-    active_rows: usize,
-    // work arrays
+    /// The cells that can hold or receive water in this sub-step (module `band`): outside
+    /// them every face is at rest, every cell dry and at zero pressure, so no stage visits
+    /// them. After a sub-step, the band it used (the velocities are zero outside it).
+    band: Band<D>,
+    /// The band of the sub-step before: where the work arrays hold its values.
+    prev_band: Band<D>,
+    /// Per line of cells, the cells water enters through (the inlet, inflow sides).
+    sources: Vec<Span>,
+    /// Per line of cells, the span of the pressure pattern.
+    pattern_spans: Vec<Span>,
+    /// The whole grid as the band, every sub-step (to check the band against).
+    full_sweep: bool,
+    /// The faces the boundary conditions fix, per axis.
+    fixed: [Vec<u32>; D],
+    // work arrays, each at rest (0, 1 or false) outside the band between uses
     beta: [Vec<f64>; D],
+    /// The predictor's output, swapped with `u`; zero everywhere between sub-steps.
+    u_next: [Vec<f64>; D],
+    /// The extrapolation's known faces and its cells near water.
+    known: [Vec<bool>; D],
+    near: [Vec<bool>; 2],
+    /// The VOF's face fluxes and cell changes, and the frozen wet indicator.
+    flux: [Vec<f64>; D],
+    change: Vec<f64>,
+    indicator: Vec<f64>,
     wet: Vec<bool>,
     unknown: Vec<u32>,
     /// Cells of the pressure pattern (wet cells and a margin), in grid order.
@@ -264,6 +243,31 @@ impl<const D: usize> FluidSolver<D> {
             }
         }
         let faces: [Vec<Face>; D] = std::array::from_fn(|a| Self::face_kinds(&g, b, &solid, a));
+        let fixed: [Vec<u32>; D] = std::array::from_fn(|a| {
+            (0..faces[a].len())
+                .filter(|&f| faces[a][f].is_fixed())
+                .map(|f| f as u32)
+                .collect()
+        });
+        // The cells beside the faces water enters through.
+        let nx = g.cells[0];
+        let mut sources = vec![Span::EMPTY; ncell / nx];
+        for a in 0..D {
+            let shape = g.face_shape(a);
+            for (f, face) in faces[a].iter().enumerate() {
+                if !matches!(face, Face::Inlet(_) | Face::Inflow(_)) {
+                    continue;
+                }
+                let idx = multi_index(shape, f);
+                let mut cell = idx;
+                if idx[a] == g.cells[a] {
+                    cell[a] -= 1;
+                }
+                let k = g.cell_index(cell);
+                let i = (k % nx) as u32;
+                sources[k / nx] = sources[k / nx].hull(Span { lo: i, hi: i + 1 });
+            }
+        }
         Ok(FluidSolver {
             porosity: vec![1.0; ncell],
             fraction: vec![0.0; ncell],
@@ -273,8 +277,19 @@ impl<const D: usize> FluidSolver<D> {
             timing: [0.0; 4],
             active_cell_updates: 0,
             substeps: 0,
-            active_rows: g.cells[D - 1],
+            band: Band::full(&g),
+            prev_band: Band::full(&g),
+            sources,
+            pattern_spans: vec![Span::EMPTY; ncell / nx],
+            full_sweep: false,
+            fixed,
             beta: std::array::from_fn(|a| vec![1.0; g.face_count(a)]),
+            u_next: std::array::from_fn(|a| vec![0.0; g.face_count(a)]),
+            known: std::array::from_fn(|a| vec![false; g.face_count(a)]),
+            near: std::array::from_fn(|_| vec![false; ncell]),
+            flux: std::array::from_fn(|a| vec![0.0; g.face_count(a)]),
+            change: vec![0.0; ncell],
+            indicator: vec![0.0; ncell],
             wet: vec![false; ncell],
             unknown: vec![u32::MAX; ncell],
             wet_list: Vec::new(),
@@ -356,24 +371,6 @@ impl<const D: usize> FluidSolver<D> {
     #[inline]
     fn layer(&self) -> usize {
         self.cfg.grid.cells[..D - 1].iter().product()
-    }
-
-    /// Faces normal to `axis` in one layer of constant z index.
-    #[inline]
-    fn face_layer(&self, axis: usize) -> usize {
-        self.cfg.grid.face_shape(axis)[..D - 1].iter().product()
-    }
-
-    /// Faces normal to `axis` in the active layers: `active_rows` layers, one more for the
-    /// z-faces (the top face of the highest active cell).
-    #[inline]
-    fn active_faces(&self, axis: usize) -> usize {
-        let layers = if axis == D - 1 {
-            self.active_rows + 1
-        } else {
-            self.active_rows
-        };
-        self.face_layer(axis) * layers
     }
 
     /// Index of the face normal to `axis` at multi-index `idx` (the lower face of cell
@@ -458,9 +455,9 @@ impl<const D: usize> FluidSolver<D> {
         for a in 0..D {
             let shape = g.face_shape(a);
             let ua = &self.u[a];
-            for (start, mut idx) in lines(shape, self.active_faces(a)) {
+            for (start, mut idx, lo, hi) in band::spans(shape, &self.band.faces[a]) {
                 let k0 = self.cell_at(idx);
-                for (i, &u) in ua[start..start + shape[0]].iter().enumerate() {
+                for (i, &u) in ua[start..start + hi].iter().enumerate().skip(lo) {
                     if u != 0.0 {
                         idx[0] = i;
                         let n_f = self.porosity_between(self.cells_beside(a, idx, k0 + i));
@@ -525,14 +522,18 @@ impl<const D: usize> FluidSolver<D> {
 
     /// One sub-step of length h from time t.
     pub fn substep(&mut self, t: f64, h: f64) -> Result<(), FluidError> {
-        for k in 0..self.fraction.len() {
-            self.wet[k] = !self.solid[k] && self.fraction[k] >= WET_THRESHOLD;
+        self.update_band();
+        let nx = self.cfg.grid.cells[0];
+        band::fill(&mut self.wet, &self.prev_band.cells, nx, false);
+        for (start, _, lo, hi) in band::spans(self.cfg.grid.cells, &self.band.cells) {
+            for k in start + lo..start + hi {
+                self.wet[k] = !self.solid[k] && self.fraction[k] >= WET_THRESHOLD;
+            }
         }
-        self.update_active_rows();
-        self.active_cell_updates += (self.layer() * self.active_rows) as u64;
+        self.active_cell_updates += self.band.count as u64;
         self.set_boundary_velocities(t + 0.5 * h);
         let clock = std::time::Instant::now();
-        self.u = self.predictor(h);
+        self.predictor(h);
         let t1 = clock.elapsed().as_secs_f64();
         self.project(t, h)?;
         let t2 = clock.elapsed().as_secs_f64();
@@ -547,48 +548,53 @@ impl<const D: usize> FluidSolver<D> {
         self.check(t + h)
     }
 
-    /// Recompute `active_rows`; when it shrinks, clear the layers it gives up so that the
-    /// invariant (rest and dry above) holds whatever they held.
-    fn update_active_rows(&mut self) {
+    /// The band of this sub-step from the water now (the one before kept as `prev_band`):
+    /// the cells with f > 0 and the sources, grown by `BAND_MARGIN`, and the pattern.
+    fn update_band(&mut self) {
         let g = self.cfg.grid;
-        let nz = g.cells[D - 1];
-        let dz = g.spacing[D - 1];
-        let layer = self.layer();
-        let highest_water = (0..self.fraction.len())
-            .rev()
-            .find(|&k| self.fraction[k] > 0.0)
-            .map_or(0, |k| k / layer + 1);
-        let inlet_top = self.cfg.boundaries.inlet.map_or(0, |(_, z1)| {
-            (((z1 - g.origin[D - 1]) / dz).ceil().max(0.0) as usize).min(nz)
-        });
-        // An inflow side may bring water in at any height.
-        let b = &self.cfg.boundaries;
-        let inflow_side = (0..D)
-            .flat_map(|a| [b.side::<D>(a, false), b.side::<D>(a, true)])
-            .any(|c| matches!(c, SideCondition::Inflow(_)));
-        let rows = if inflow_side {
-            nz
-        } else {
-            (highest_water.max(inlet_top) + ACTIVE_MARGIN).min(nz)
-        };
-        let old = self.active_rows;
-        if rows < old {
-            for a in 0..D {
-                let fl = self.face_layer(a);
-                let (lo, hi) = if a == D - 1 {
-                    (rows + 1, old + 1)
-                } else {
-                    (rows, old)
-                };
-                self.u[a][fl * lo..fl * hi]
-                    .iter_mut()
-                    .for_each(|u| *u = 0.0);
-            }
-            self.pressure[layer * rows..layer * old]
-                .iter_mut()
-                .for_each(|p| *p = 0.0);
+        std::mem::swap(&mut self.band, &mut self.prev_band);
+        if self.full_sweep {
+            self.band = Band::full(&g);
+            return;
         }
-        self.active_rows = rows;
+        let nx = g.cells[0];
+        let seed: Vec<Span> = self
+            .fraction
+            .chunks_exact(nx)
+            .zip(&self.sources)
+            .map(|(row, &source)| {
+                let water = match row.iter().position(|&f| f > 0.0) {
+                    Some(lo) => {
+                        let hi = row.iter().rposition(|&f| f > 0.0).unwrap_or(lo) + 1;
+                        Span {
+                            lo: lo as u32,
+                            hi: hi as u32,
+                        }
+                    }
+                    None => Span::EMPTY,
+                };
+                water.hull(source)
+            })
+            .collect();
+        band::dilate(&g, &seed, BAND_MARGIN, &self.pattern_spans, &mut self.band);
+    }
+
+    /// Visit the whole grid every sub-step instead of the band (a check of the band: the
+    /// results must not change by a bit).
+    pub fn set_full_sweep(&mut self, on: bool) {
+        self.full_sweep = on;
+    }
+
+    /// The pattern's span per line of cells, after the pattern changed.
+    fn update_pattern_spans(&mut self) {
+        let nx = self.cfg.grid.cells[0];
+        self.pattern_spans.fill(Span::EMPTY);
+        for &k in &self.wet_list {
+            let k = k as usize;
+            let i = (k % nx) as u32;
+            let s = &mut self.pattern_spans[k / nx];
+            *s = s.hull(Span { lo: i, hi: i + 1 });
+        }
     }
 
     /// The cells of the pressure pattern: part of the state, since the factorisation's
@@ -606,9 +612,11 @@ impl<const D: usize> FluidSolver<D> {
                 mask.len()
             )));
         }
-        // A restored state may hold water anywhere: widen the active rows; the next
-        // sub-step narrows them again exactly as the saving run did.
-        self.active_rows = self.cfg.grid.cells[D - 1];
+        // A restored state may hold water anywhere: the whole grid is the band; the next
+        // sub-step narrows it again from the water.
+        let g = self.cfg.grid;
+        self.band = Band::full(&g);
+        self.prev_band = Band::full(&g);
         self.wet_list.clear();
         for (k, &m) in mask.iter().enumerate() {
             let m = m && !self.solid[k];
@@ -620,6 +628,7 @@ impl<const D: usize> FluidSolver<D> {
                 self.unknown[k] = u32::MAX;
             }
         }
+        self.update_pattern_spans();
         Ok(())
     }
 

@@ -1,7 +1,8 @@
 //! Steps 1 and 2 of a sub-step: the explicit momentum predictor (advection with the pore
 //! velocity u/n, viscous diffusion, gravity n g) and the point-implicit resistance.
 
-use super::{multi_index, Face, FluidSolver, SideCondition, WallKind};
+use super::band::{self, Span};
+use super::{multi_index, take_arrays, Face, FluidSolver, SideCondition, WallKind};
 use rayon::prelude::*;
 
 /// Upwind derivative of u along one direction with a minmod-limited linear reconstruction
@@ -34,7 +35,8 @@ fn limited_derivative(u: [f64; 5], v: f64, h: f64) -> f64 {
 impl<const D: usize> FluidSolver<D> {
     pub(super) fn set_boundary_velocities(&mut self, t: f64) {
         for a in 0..D {
-            for k in 0..self.faces[a].len() {
+            for &k in &self.fixed[a] {
+                let k = k as usize;
                 match self.faces[a][k] {
                     Face::Inlet(share) => self.u[a][k] = self.inlet_velocity(share, t),
                     Face::Inflow(v) => self.u[a][k] = v,
@@ -94,54 +96,70 @@ impl<const D: usize> FluidSolver<D> {
     }
 
     /// Explicit momentum (advection with u/n, viscosity, gravity n g) and the point-implicit
-    /// resistance on every face of every axis; fills `beta`.
-    pub(super) fn predictor(&mut self, h: f64) -> [Vec<f64>; D] {
-        let mut u_new: [Vec<f64>; D] = std::array::from_fn(|a| vec![0.0; self.u[a].len()]);
-        let mut beta: [Vec<f64>; D] = std::array::from_fn(|a| vec![1.0; self.u[a].len()]);
+    /// resistance on every face of the band (the others are at rest or fixed), into `u`;
+    /// fills `beta`.
+    pub(super) fn predictor(&mut self, h: f64) {
+        // The output starts at rest everywhere (`u_next`'s invariant), beta at 1 but where
+        // the band before left its values.
+        let mut u_new = take_arrays(&mut self.u_next);
+        let mut beta = take_arrays(&mut self.beta);
         for a in 0..D {
             let shape = self.cfg.grid.face_shape(a);
             let line = shape[0];
-            // Layers above the water (and its margin) stay at rest: see `active_rows`.
-            let lines = self.active_faces(a) / line;
+            band::fill(&mut beta[a], &self.prev_band.faces[a], line, 1.0);
             let this = &*self;
+            let spans: &[Span] = &self.band.faces[a];
             u_new[a]
                 .par_chunks_mut(line)
                 .zip(beta[a].par_chunks_mut(line))
-                .take(lines)
+                .zip(spans.par_iter())
                 .enumerate()
-                .for_each(|(l, (row, brow))| {
+                .for_each(|(l, ((row, brow), span))| {
+                    if span.is_empty() {
+                        return;
+                    }
+                    let (lo, hi) = (span.lo as usize, span.hi as usize);
+                    let (row, brow) = (&mut row[..hi], &mut brow[..hi]);
                     // x and z are constants (0 and D - 1): each gets its own inlined copy
                     // of the line with the axis folded in, so the stencil's `b == axis`
                     // and side tests are decided at compile time, as the 2D-only solver's
                     // separate x and z loops were (only y, in 3D, stays a variable).
                     if a == 0 {
-                        this.predict_line(0, shape, l, row, brow, h);
+                        this.predict_line(0, shape, l, lo, row, brow, h);
                     } else if a == D - 1 {
-                        this.predict_line(D - 1, shape, l, row, brow, h);
+                        this.predict_line(D - 1, shape, l, lo, row, brow, h);
                     } else {
-                        this.predict_line(a, shape, l, row, brow, h);
+                        this.predict_line(a, shape, l, lo, row, brow, h);
                     }
                 });
         }
         self.beta = beta;
-        u_new
+        // The old velocities become the next output: back to rest where they could move
+        // (the band of the sub-step that made them).
+        self.u_next = std::mem::replace(&mut self.u, u_new);
+        for a in 0..D {
+            let line = self.cfg.grid.face_shape(a)[0];
+            band::fill(&mut self.u_next[a], &self.prev_band.faces[a], line, 0.0);
+        }
     }
 
     /// The predicted velocities and resistance factors of line `l` (along x) of the faces
-    /// normal to `axis` (face shape `shape`), into `row` and `brow`.
+    /// normal to `axis` (face shape `shape`) from x index `lo` on, into `row` and `brow`.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn predict_line(
         &self,
         axis: usize,
         shape: [usize; D],
         l: usize,
+        lo: usize,
         row: &mut [f64],
         brow: &mut [f64],
         h: f64,
     ) {
         let line = shape[0];
         let mut idx = multi_index(shape, l * line);
-        for (i, (v, b)) in row.iter_mut().zip(brow.iter_mut()).enumerate() {
+        for (i, (v, b)) in row.iter_mut().zip(brow.iter_mut()).enumerate().skip(lo) {
             idx[0] = i;
             (*v, *b) = self.predict_face(axis, idx, l * line + i, h);
         }
@@ -329,7 +347,8 @@ mod tests {
         }
         let h = 0.1;
         let mut smallest_beta: f64 = 1.0;
-        let [ux, uz] = s.predictor(h);
+        s.predictor(h);
+        let [ux, uz] = s.u.clone();
         assert!(ux.iter().all(|&u| u == 0.0), "x momentum from still water");
         for j in 1..4 {
             for i in 0..nx {

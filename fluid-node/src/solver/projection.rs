@@ -2,7 +2,8 @@
 //! div(u*)` over the wet cells (ghost-fluid p = 0 at the free surface, p = 0 on outflow
 //! boundaries) and the velocity correction that makes the wet cells divergence-free.
 
-use super::{lines, step_index, strides, Face, FluidError, FluidSolver};
+use super::band;
+use super::{strides, Face, FluidError, FluidSolver};
 use crate::pressure::PressureMethod;
 
 impl<const D: usize> FluidSolver<D> {
@@ -20,43 +21,56 @@ impl<const D: usize> FluidSolver<D> {
         let cells = g.cells;
         let ncell = g.cell_count();
         let cs = strides(cells);
-        let layer = self.layer();
+        let nx = cells[0];
         let rho = self.cfg.physics.density;
         // The unknowns are a pattern of cells covering the wet ones with a margin; cells of
         // the pattern that are not wet get the identity row p = 0. The symbolic analysis
         // then survives the free surface moving by a cell, and is redone only when a wet
         // cell leaves the pattern or the pattern has grown far larger than the water.
-        let wet_count = self.wet.iter().filter(|&&w| w).count();
+        // The wet cells are in the band; the pressure is 0 but in the cells of the pattern,
+        // which were in the band before.
+        let mut wet_count = 0;
+        let mut escaped = false;
+        for (start, _, lo, hi) in band::spans(cells, &self.band.cells) {
+            for k in start + lo..start + hi {
+                if self.wet[k] {
+                    wet_count += 1;
+                    escaped |= !self.in_pattern[k];
+                }
+            }
+        }
         if wet_count == 0 {
-            self.pressure[..layer * self.active_rows]
-                .iter_mut()
-                .for_each(|p| *p = 0.0);
+            band::fill(&mut self.pressure, &self.prev_band.cells, nx, 0.0);
             return Ok(());
         }
-        let escaped = (0..ncell).any(|k| self.wet[k] && !self.in_pattern[k]);
         // The slack: four layers of cells across each axis (4 (nx + nz) in 2D).
         let slack: usize = 4 * (0..D).map(|a| ncell / cells[a]).sum::<usize>();
         if escaped || self.wet_list.len() > 2 * wet_count + slack {
-            let mut idx = [0; D];
-            for k in 0..ncell {
-                let mut near = self.wet[k];
-                for a in 0..D {
-                    near = near
-                        || (idx[a] > 0 && self.wet[k - cs[a]])
-                        || (idx[a] + 1 < cells[a] && self.wet[k + cs[a]]);
-                }
-                self.in_pattern[k] = near && !self.solid[k];
-                step_index(&mut idx, &cells);
+            // The new pattern (the wet cells and their neighbours) is in the band: clear
+            // the old one, then visit the band in grid order.
+            for &k in &self.wet_list {
+                self.in_pattern[k as usize] = false;
+                self.unknown[k as usize] = u32::MAX;
             }
             self.wet_list.clear();
-            for k in 0..ncell {
-                if self.in_pattern[k] {
-                    self.unknown[k] = self.wet_list.len() as u32;
-                    self.wet_list.push(k as u32);
-                } else {
-                    self.unknown[k] = u32::MAX;
+            for (start, mut idx, lo, hi) in band::spans(cells, &self.band.cells) {
+                for i in lo..hi {
+                    idx[0] = i;
+                    let k = start + i;
+                    let mut near = self.wet[k];
+                    for a in 0..D {
+                        near = near
+                            || (idx[a] > 0 && self.wet[k - cs[a]])
+                            || (idx[a] + 1 < cells[a] && self.wet[k + cs[a]]);
+                    }
+                    if near && !self.solid[k] {
+                        self.in_pattern[k] = true;
+                        self.unknown[k] = self.wet_list.len() as u32;
+                        self.wet_list.push(k as u32);
+                    }
                 }
             }
+            self.update_pattern_spans();
         }
         let m = self.wet_list.len();
         self.csc.clear();
@@ -150,9 +164,7 @@ impl<const D: usize> FluidSolver<D> {
                 0.0
             }
         }));
-        self.pressure[..layer * self.active_rows]
-            .iter_mut()
-            .for_each(|p| *p = 0.0);
+        band::fill(&mut self.pressure, &self.prev_band.cells, nx, 0.0);
         let rhs = std::mem::take(&mut self.rhs);
         let solved = self
             .pressure_solver
@@ -184,9 +196,9 @@ impl<const D: usize> FluidSolver<D> {
             let (sa, na) = (self.cell_strides[a], g.cells[a]);
             // Line by line, the cells beside a face from the line's first cell (see
             // `lines`): the same faces in the same order as a flat loop.
-            for (start, mut idx) in lines(shape, self.active_faces(a)) {
+            for (start, mut idx, lo, hi) in band::spans(shape, &self.band.faces[a]) {
                 let k0 = self.cell_at(idx);
-                for i in 0..shape[0] {
+                for i in lo..hi {
                     idx[0] = i;
                     let (f, k) = (start + i, k0 + i);
                     let (l, r) = ((idx[a] > 0).then(|| k - sa), (idx[a] < na).then_some(k));

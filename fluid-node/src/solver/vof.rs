@@ -2,7 +2,8 @@
 //! split donor-acceptor fluxes, Weymouth-Yue divergence correction), conserving
 //! `sum n f V` to round-off; what clipping f into [0, 1] adds or removes is measured.
 
-use super::{lines, multi_index, Face, FluidSolver, WET_THRESHOLD};
+use super::band::{self, Span};
+use super::{multi_index, take_arrays, Face, FluidSolver, WET_THRESHOLD};
 use rayon::prelude::*;
 
 impl<const D: usize> FluidSolver<D> {
@@ -92,15 +93,12 @@ impl<const D: usize> FluidSolver<D> {
     }
 
     /// Advect f with the Darcy flux, one sweep per axis (x first on even sub-steps, z
-    /// first on odd ones), conserving sum n f V.
+    /// first on odd ones), conserving sum n f V. Only the band moves (module `band`): its
+    /// faces carry every flux, its cells receive every change.
     pub(super) fn advect_fraction(&mut self, h: f64) {
         let g = self.cfg.grid;
-        let nz = g.cells[D - 1];
-        // Active layers only (see `active_rows`); the cell updates reach one layer further
-        // so that no flux across the top active face can be dropped.
-        let rows = self.active_rows;
-        let layer = self.layer();
-        let ncell = layer * (rows + 1).min(nz);
+        let cells = g.cells;
+        let nx = cells[0];
         let vol = g.cell_volume();
         // Face areas: the product of the other spacings (dz and dx in 2D).
         let area: [f64; D] = std::array::from_fn(|a| {
@@ -112,30 +110,40 @@ impl<const D: usize> FluidSolver<D> {
             }
             product.unwrap_or(1.0)
         });
+        let mut flux = take_arrays(&mut self.flux);
+        let mut change = std::mem::take(&mut self.change);
+        let mut indicator = std::mem::take(&mut self.indicator);
         // Weymouth-Yue: the cell indicator is frozen over all sweeps so the divergence
         // terms sum to the (zero) full divergence.
-        let indicator: Vec<f64> = self
-            .fraction
-            .iter()
-            .map(|&f| if f >= WET_THRESHOLD { 1.0 } else { 0.0 })
-            .collect();
+        for (start, _, lo, hi) in band::spans(cells, &self.band.cells) {
+            for k in start + lo..start + hi {
+                indicator[k] = if self.fraction[k] >= WET_THRESHOLD {
+                    1.0
+                } else {
+                    0.0
+                };
+            }
+        }
         let forward = self.substeps.is_multiple_of(2);
         for pass in 0..D {
             let axis = if forward { pass } else { D - 1 - pass };
             let na = g.cells[axis];
             let shape = g.face_shape(axis);
             let step = self.face_strides[axis][axis];
-            let nf = self.active_faces(axis);
-            let mut change = vec![0.0; g.cell_count()];
-            let mut flux = vec![0.0; self.u[axis].len()];
             let this = &*self;
             let line = shape[0];
-            flux.par_chunks_mut(line)
-                .take(nf / line)
+            let face_spans: &[Span] = &this.band.faces[axis];
+            flux[axis]
+                .par_chunks_mut(line)
+                .zip(face_spans.par_iter())
                 .enumerate()
-                .for_each(|(l, row)| {
+                .for_each(|(l, (row, span))| {
+                    if span.is_empty() {
+                        return;
+                    }
                     let mut idx = multi_index(shape, l * line);
-                    for (i, out) in row.iter_mut().enumerate() {
+                    let (lo, hi) = (span.lo as usize, span.hi as usize);
+                    for (i, out) in row[..hi].iter_mut().enumerate().skip(lo) {
                         idx[0] = i;
                         let f = l * line + i;
                         let u = this.u[axis][f];
@@ -167,13 +175,14 @@ impl<const D: usize> FluidSolver<D> {
                         };
                     }
                 });
-            let (sa, line) = (self.cell_strides[axis], shape[0]);
-            for (start, mut idx) in lines(shape, nf) {
+            let sa = self.cell_strides[axis];
+            let fluxes = &flux[axis];
+            for (start, mut idx, lo, hi) in band::spans(shape, &self.band.faces[axis]) {
                 let k0 = self.cell_at(idx);
-                for i in 0..line {
+                for i in lo..hi {
                     idx[0] = i;
                     let (f, k) = (start + i, k0 + i);
-                    let q = flux[f];
+                    let q = fluxes[f];
                     let upper_side = idx[axis] == na;
                     match self.faces[axis][f] {
                         Face::Inlet(_) | Face::Inflow(_) => {
@@ -190,36 +199,48 @@ impl<const D: usize> FluidSolver<D> {
                     }
                 }
             }
-            // The divergence terms over the active cells (one layer more along z).
-            let divergence_cells = if axis == D - 1 { ncell } else { layer * rows };
-            // A line of cells has its lower faces consecutive (stride 1 along x).
+            // The divergence terms of the cells under the indicator (a line of cells has
+            // its lower faces consecutive, stride 1 along x).
             let ua = &self.u[axis];
-            for (start, cell) in lines(g.cells, divergence_cells) {
+            for (start, cell, lo, hi) in band::spans(cells, &self.band.cells) {
                 let lo0 = self.face_at(axis, cell);
-                for i in 0..g.cells[0] {
-                    let (k, lo) = (start + i, lo0 + i);
-                    let div = (ua[lo + step] - ua[lo]) * h * area[axis];
+                for i in lo..hi {
+                    let k = start + i;
+                    if indicator[k] == 0.0 {
+                        continue;
+                    }
+                    let face = lo0 + i;
+                    let div = (ua[face + step] - ua[face]) * h * area[axis];
                     change[k] += indicator[k] * div;
                 }
             }
-            for k in 0..ncell {
-                if self.solid[k] {
-                    continue;
+            for (start, _, lo, hi) in band::spans(cells, &self.band.cells) {
+                for k in start + lo..start + hi {
+                    if self.solid[k] {
+                        continue;
+                    }
+                    self.fraction[k] += change[k] / (self.porosity[k] * vol);
                 }
-                self.fraction[k] += change[k] / (self.porosity[k] * vol);
             }
+            band::fill(&mut change, &self.band.cells, nx, 0.0);
+            band::fill(&mut flux[axis], &self.band.faces[axis], line, 0.0);
         }
         // Clip into [0, 1]; what that adds or removes is the scheme's volume error.
         let mut clipped = 0.0;
-        for k in 0..ncell {
-            let f = self.fraction[k];
-            let c = if f < 1e-12 { 0.0 } else { f.min(1.0) };
-            if c != f {
-                clipped += (c - f) * self.porosity[k] * vol;
-                self.fraction[k] = c;
+        for (start, _, lo, hi) in band::spans(cells, &self.band.cells) {
+            for k in start + lo..start + hi {
+                let f = self.fraction[k];
+                let c = if f < 1e-12 { 0.0 } else { f.min(1.0) };
+                if c != f {
+                    clipped += (c - f) * self.porosity[k] * vol;
+                    self.fraction[k] = c;
+                }
             }
         }
         self.balance.clipping += clipped;
+        self.flux = flux;
+        self.change = change;
+        self.indicator = indicator;
     }
 }
 
