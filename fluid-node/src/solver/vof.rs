@@ -81,10 +81,19 @@ impl<const D: usize> FluidSolver<D> {
         vol: f64,
     ) -> f64 {
         let (fd, fa) = (self.fraction[d], self.fraction[a]);
-        let normal_along_sweep = self.normal_axis(donor) == axis;
+        if fd.to_bits() == 0 {
+            // A dry donor gives nothing: `(..).min(water = +0).max(0)` below is +0 whatever
+            // the rest (the interface normal is not needed).
+            return 0.0;
+        }
         // Interface across the flux: take the acceptor's fraction, so the donor fills up
-        // before passing water on (Hirt and Nichols 1981); otherwise the donor's.
-        let f_ad = if normal_along_sweep { fa } else { fd };
+        // before passing water on (Hirt and Nichols 1981); otherwise the donor's. Where
+        // the two are equal (inside the water) the choice, and so the normal, is moot.
+        let f_ad = if fd.to_bits() == fa.to_bits() || self.normal_axis(donor) != axis {
+            fd
+        } else {
+            fa
+        };
         let nd = self.porosity[d];
         let water = nd * fd * vol;
         let air = nd * (1.0 - fd) * vol;
