@@ -22,6 +22,16 @@ use crate::grid::Grid;
 /// Cells of margin around the water: see the module text.
 pub(super) const BAND_MARGIN: usize = 3;
 
+/// Faces of an axis in the band from which the predictor and the VOF fluxes run on the
+/// thread pool: below, a line's work (0.1-0.3 us a face) is less than waking the pool,
+/// which on a loaded machine can take a scheduler slice. The bits do not depend on it.
+pub(super) const PARALLEL_FACES: usize = 16_384;
+
+/// Entries in the spans.
+pub(super) fn total(spans: &[Span]) -> usize {
+    spans.iter().map(|s| s.len()).sum()
+}
+
 /// A span `[lo, hi)` of indices along x; empty when `lo >= hi`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) struct Span {

@@ -32,6 +32,10 @@ fn limited_derivative(u: [f64; 5], v: f64, h: f64) -> f64 {
     }
 }
 
+/// A line of the predictor's output: its number, its velocities and resistance factors,
+/// and its span of the band.
+type LineItem<'a> = (usize, ((&'a mut [f64], &'a mut [f64]), &'a Span));
+
 impl<const D: usize> FluidSolver<D> {
     pub(super) fn set_boundary_velocities(&mut self, t: f64) {
         for a in 0..D {
@@ -109,29 +113,40 @@ impl<const D: usize> FluidSolver<D> {
             band::fill(&mut beta[a], &self.prev_band.faces[a], line, 1.0);
             let this = &*self;
             let spans: &[Span] = &self.band.faces[a];
-            u_new[a]
-                .par_chunks_mut(line)
-                .zip(beta[a].par_chunks_mut(line))
-                .zip(spans.par_iter())
-                .enumerate()
-                .for_each(|(l, ((row, brow), span))| {
-                    if span.is_empty() {
-                        return;
-                    }
-                    let (lo, hi) = (span.lo as usize, span.hi as usize);
-                    let (row, brow) = (&mut row[..hi], &mut brow[..hi]);
-                    // x and z are constants (0 and D - 1): each gets its own inlined copy
-                    // of the line with the axis folded in, so the stencil's `b == axis`
-                    // and side tests are decided at compile time, as the 2D-only solver's
-                    // separate x and z loops were (only y, in 3D, stays a variable).
-                    if a == 0 {
-                        this.predict_line(0, shape, l, lo, row, brow, h);
-                    } else if a == D - 1 {
-                        this.predict_line(D - 1, shape, l, lo, row, brow, h);
-                    } else {
-                        this.predict_line(a, shape, l, lo, row, brow, h);
-                    }
-                });
+            let line_of = |(l, ((row, brow), span)): LineItem| {
+                if span.is_empty() {
+                    return;
+                }
+                let (lo, hi) = (span.lo as usize, span.hi as usize);
+                let (row, brow) = (&mut row[..hi], &mut brow[..hi]);
+                // x and z are constants (0 and D - 1): each gets its own inlined copy
+                // of the line with the axis folded in, so the stencil's `b == axis`
+                // and side tests are decided at compile time, as the 2D-only solver's
+                // separate x and z loops were (only y, in 3D, stays a variable).
+                if a == 0 {
+                    this.predict_line(0, shape, l, lo, row, brow, h);
+                } else if a == D - 1 {
+                    this.predict_line(D - 1, shape, l, lo, row, brow, h);
+                } else {
+                    this.predict_line(a, shape, l, lo, row, brow, h);
+                }
+            };
+            // Small bands stay on this thread: waking the pool costs more than it saves.
+            if band::total(spans) >= band::PARALLEL_FACES {
+                u_new[a]
+                    .par_chunks_mut(line)
+                    .zip(beta[a].par_chunks_mut(line))
+                    .zip(spans.par_iter())
+                    .enumerate()
+                    .for_each(line_of);
+            } else {
+                u_new[a]
+                    .chunks_mut(line)
+                    .zip(beta[a].chunks_mut(line))
+                    .zip(spans.iter())
+                    .enumerate()
+                    .for_each(line_of);
+            }
         }
         self.beta = beta;
         // The old velocities become the next output: back to rest where they could move

@@ -142,48 +142,58 @@ impl<const D: usize> FluidSolver<D> {
             let this = &*self;
             let line = shape[0];
             let face_spans: &[Span] = &this.band.faces[axis];
-            flux[axis]
-                .par_chunks_mut(line)
-                .zip(face_spans.par_iter())
-                .enumerate()
-                .for_each(|(l, (row, span))| {
-                    if span.is_empty() {
-                        return;
-                    }
-                    let mut idx = multi_index(shape, l * line);
-                    let (lo, hi) = (span.lo as usize, span.hi as usize);
-                    for (i, out) in row[..hi].iter_mut().enumerate().skip(lo) {
-                        idx[0] = i;
-                        let f = l * line + i;
-                        let u = this.u[axis][f];
-                        let v = u.abs() * h * area[axis];
-                        *out = match this.faces[axis][f] {
-                            Face::Wall(_) => 0.0,
-                            Face::Inlet(_) | Face::Inflow(_) => u * h * area[axis],
-                            Face::Outflow => {
-                                let (below, above) = this.face_cells(axis, idx);
-                                match (below, above) {
-                                    (Some(d), None) if u > 0.0 => (this.fraction[d] * v)
-                                        .min(this.porosity[d] * this.fraction[d] * vol),
-                                    (None, Some(d)) if u < 0.0 => -(this.fraction[d] * v)
-                                        .min(this.porosity[d] * this.fraction[d] * vol),
-                                    _ => 0.0,
-                                }
-                            }
-                            Face::Interior => match this.face_cells(axis, idx) {
-                                (Some(l), Some(r)) if u > 0.0 => {
-                                    let mut below = idx;
-                                    below[axis] -= 1;
-                                    this.donor_acceptor((l, below), r, v, axis, vol)
-                                }
-                                (Some(l), Some(r)) if u < 0.0 => {
-                                    -this.donor_acceptor((r, idx), l, v, axis, vol)
-                                }
+            let line_of = |(l, (row, span)): (usize, (&mut [f64], &Span))| {
+                if span.is_empty() {
+                    return;
+                }
+                let mut idx = multi_index(shape, l * line);
+                let (lo, hi) = (span.lo as usize, span.hi as usize);
+                for (i, out) in row[..hi].iter_mut().enumerate().skip(lo) {
+                    idx[0] = i;
+                    let f = l * line + i;
+                    let u = this.u[axis][f];
+                    let v = u.abs() * h * area[axis];
+                    *out = match this.faces[axis][f] {
+                        Face::Wall(_) => 0.0,
+                        Face::Inlet(_) | Face::Inflow(_) => u * h * area[axis],
+                        Face::Outflow => {
+                            let (below, above) = this.face_cells(axis, idx);
+                            match (below, above) {
+                                (Some(d), None) if u > 0.0 => (this.fraction[d] * v)
+                                    .min(this.porosity[d] * this.fraction[d] * vol),
+                                (None, Some(d)) if u < 0.0 => -(this.fraction[d] * v)
+                                    .min(this.porosity[d] * this.fraction[d] * vol),
                                 _ => 0.0,
-                            },
-                        };
-                    }
-                });
+                            }
+                        }
+                        Face::Interior => match this.face_cells(axis, idx) {
+                            (Some(l), Some(r)) if u > 0.0 => {
+                                let mut below = idx;
+                                below[axis] -= 1;
+                                this.donor_acceptor((l, below), r, v, axis, vol)
+                            }
+                            (Some(l), Some(r)) if u < 0.0 => {
+                                -this.donor_acceptor((r, idx), l, v, axis, vol)
+                            }
+                            _ => 0.0,
+                        },
+                    };
+                }
+            };
+            // Small bands stay on this thread (see the predictor).
+            if band::total(face_spans) >= band::PARALLEL_FACES {
+                flux[axis]
+                    .par_chunks_mut(line)
+                    .zip(face_spans.par_iter())
+                    .enumerate()
+                    .for_each(line_of);
+            } else {
+                flux[axis]
+                    .chunks_mut(line)
+                    .zip(face_spans.iter())
+                    .enumerate()
+                    .for_each(line_of);
+            }
             let sa = self.cell_strides[axis];
             let fluxes = &flux[axis];
             for (start, mut idx, lo, hi) in band::spans(shape, &self.band.faces[axis]) {
