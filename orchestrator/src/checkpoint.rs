@@ -30,7 +30,7 @@ use std::path::{Path, PathBuf};
 pub const DIR_NAME: &str = "checkpoint";
 pub const FILE_NAME: &str = "checkpoint.cbor";
 /// Version of the checkpoint file's layout: 2, the checkpoint's CBOR inside an envelope
-/// with its SHA-256 digest ([`Envelope`]).
+/// with its SHA-256 digest (`Envelope`).
 pub const FORMAT_VERSION: u32 = 2;
 pub use crate::recorder::MARKER_TOPIC;
 
