@@ -390,7 +390,9 @@ impl Recorder {
             path: source.display().to_string(),
             message,
         };
-        crate::logread::check_log_file(source).map_err(|e| fail(e.to_string()))?;
+        // A regular file, as `logread::check_log_file` wants (the log reader depends on
+        // this module, not the other way).
+        crate::bounded::check_regular(source, u64::MAX, "log").map_err(|e| fail(e.to_string()))?;
         let buf = std::fs::read(source).map_err(|e| fail(e.to_string()))?;
         let stream = mcap::MessageStream::new_with_options(
             &buf,
@@ -555,7 +557,7 @@ pub fn for_each_message(
     path: &Path,
     mut f: impl FnMut(LoggedMessage) -> Result<bool, String>,
 ) -> Result<bool, String> {
-    crate::logread::check_log_file(path).map_err(|e| e.to_string())?;
+    crate::bounded::check_regular(path, u64::MAX, "log").map_err(|e| e.to_string())?;
     let buf = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let stream = mcap::MessageStream::new_with_options(
         &buf,
