@@ -651,7 +651,7 @@ impl Mapper {
                 if f != fc {
                     clamped_area.add((f - fc).abs() * cell_area);
                 }
-                // docs/MODEL.md 1 / issue 5: n = 1 - f (1 - n_r).
+                // docs/MODEL.md section 1: n = 1 - f (1 - n_r).
                 g.porosity.push(1.0 - fc * solid_fraction);
             }
             g.covered_area = covered_area.value();

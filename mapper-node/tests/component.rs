@@ -121,7 +121,7 @@ fn full_coupling_round_in_one_set_call() {
     assert_eq!(porosity.data.len(), cells());
     let cell_area = 0.02 * 0.02;
     let solid = mapper_node::sum::sum(porosity.data.iter().map(|n| (1.0 - n) * cell_area));
-    // Issue 5: integral of (1 - n) equals (1 - n_r) times the solid area to 1e-12.
+    // The porosity conserves the solid: integral of (1 - n) equals (1 - n_r) times the solid area to 1e-12.
     assert!(
         (solid - 0.59 * 1.9).abs() < 1e-12 * 1.9,
         "integral of (1 - n) {solid}"

@@ -1,4 +1,4 @@
-//! Solid to fluid: the porosity field conserves the solid's area (issue 5, verification).
+//! Solid to fluid: the porosity field conserves the solid's area (verification).
 
 use mapper_node::fixtures::{case_a_dam, jittered_rectangle, Rng};
 use mapper_node::sum::sum;

@@ -102,7 +102,7 @@ fn collapsing_column_conserves_area_through_remeshing() {
 /// dt = 0.01 s: the second-order area change of each Lagrangian move of a P1 field, and the
 /// alpha shape at the thinning front). Bounded at 7 % as a regression measure.
 #[test]
-#[ignore]
+#[ignore = "a size report of the raw area loss without the correction, not a check of the default"]
 fn raw_area_loss_without_correction() {
     let mut body = column(400);
     body.config.area_correction = false;

@@ -324,11 +324,10 @@ fn case_b_shoulder_slides_along_the_core_face_only() {
 /// by the model's own measure (a node displaced by more than the 3 cm threshold, B > 0)
 /// within 1 s, while with the default `tan_phi` (31 degrees on the slip planes; a finite dry
 /// face flips at about 30-31, see tests/dry_slope.rs) nothing fails (B = 0, under 1 cm).
-/// (The name is that of a reading since withdrawn, docs/MODEL.md section 2.) Long (about
-/// 20 s): behind `--ignored`.
+/// Long (about 20 s): behind `--ignored`.
 #[test]
-#[ignore]
-fn sin_phi_yield_slope_matches_mohr_coulomb() {
+#[ignore = "long (about 20 s of Case A at two yield slopes)"]
+fn sin_phi_fails_the_faces_that_tan_phi_holds_at_31_degrees() {
     let run = |slope: &str| {
         let mut p = case_a("pfem", 400);
         p["material"]["friction_angle_deg"] = json!(31.0);

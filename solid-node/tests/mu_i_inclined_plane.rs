@@ -251,7 +251,7 @@ fn no_flow_below_the_angle_of_mu_1() {
 /// The Bagnold profile's misfit converges with the mesh: measured on h / 32 (ignored:
 /// 4 times the default test's cost).
 #[test]
-#[ignore]
+#[ignore = "a refinement study on h / 32, four times the default test's cost"]
 fn the_bagnold_misfit_converges() {
     let theta = 25f64.to_radians();
     let u_top = bagnold(theta, H);

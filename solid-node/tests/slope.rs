@@ -95,7 +95,7 @@ fn slope_with_seepage_force_slides_at_41_degrees() {
 /// The three slope cases on a 4x finer mesh (1,200 triangles): the verdicts must not depend
 /// on the mesh. Long: behind `--ignored`.
 #[test]
-#[ignore]
+#[ignore = "a refinement study on a 4x finer mesh, long"]
 fn slope_verdicts_hold_on_a_finer_mesh() {
     let mut stands = slope(41.0, 1200);
     let (d, _) = run(&mut stands, 20.0, 0.1, 0.01);
@@ -116,15 +116,15 @@ fn slope_verdicts_hold_on_a_finer_mesh() {
     assert!(d > 0.10, "seepage case moved only {d} m");
 }
 
-/// Either side of the flip. The name is that of a reading since withdrawn (the model as a
-/// Mohr-Coulomb material of angle asin(tan(phi')), flipping at phi' = 29.0 degrees): the
+/// Either side of the flip. The model is not a Mohr-Coulomb material of angle asin(tan(phi')), which would
+/// flip at phi' = 29.0 degrees: the
 /// yield condition acts on the slip planes as Coulomb friction with mu = tan(phi')
 /// (docs/MODEL.md section 2), and this face, held by the wall and the no-slip toe, flips at
 /// phi' = 30.2-30.3 degrees on 300 triangles (`dry_slope.rs`, which locates the flip at three
 /// meshes). Checked either side: phi' = 27 slides, phi' = 33 stands. Long: behind `--ignored`.
 #[test]
-#[ignore]
-fn verdict_flips_where_asin_tan_phi_equals_the_slope_angle() {
+#[ignore = "long (20 s of slope at two angles); dry_slope.rs locates the flip in the default run"]
+fn dry_face_slides_at_27_and_stands_at_33_degrees() {
     let mut above = slope(33.0, 300);
     let (d_above, _) = run(&mut above, 20.0, 0.1, 0.01);
     let mut below = slope(27.0, 300);
