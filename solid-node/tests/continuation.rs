@@ -9,6 +9,9 @@ use schemas::Model;
 use solid_node::body::StepStats;
 use solid_node::component::SolidModel;
 
+mod common;
+use common::largest_speed;
+
 const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
 
 /// The recorded impact step taken once, with the numerics overridden.
@@ -26,16 +29,6 @@ fn impact_step(overrides: &[(&str, serde_json::Value)]) -> SolidModel {
     model.set_state(&state).unwrap();
     model.do_step(0.2, 0.1).unwrap();
     model
-}
-
-fn largest_speed(model: &SolidModel) -> f64 {
-    model
-        .body()
-        .unwrap()
-        .velocity
-        .iter()
-        .map(|v| v[0].hypot(v[1]))
-        .fold(0.0, f64::max)
 }
 
 fn reported(what: &str, model: &SolidModel) -> StepStats {

@@ -10,6 +10,9 @@ use solid_node::body::StepStats;
 use solid_node::component::SolidModel;
 use solid_node::fem::AttemptKind;
 
+mod common;
+use common::largest_speed;
+
 const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
 
 /// The tolerance of the issue that decided the chain: the exact Newton ends its steps at
@@ -53,16 +56,6 @@ fn step(
         );
     }
     (model, result)
-}
-
-fn largest_speed(model: &SolidModel) -> f64 {
-    model
-        .body()
-        .unwrap()
-        .velocity
-        .iter()
-        .map(|v| v[0].hypot(v[1]))
-        .fold(0.0, f64::max)
 }
 
 /// The largest difference of two bodies' nodal speeds [m/s].

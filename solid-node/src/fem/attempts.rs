@@ -266,13 +266,7 @@ fn solve_implicit(
     let auto = numerics.linear_solver == LinearSolver::Auto;
     let can_refine = numerics.pspg_tangent;
     let mut tally = Tally::new();
-    // A Newton attempt within a decade of the tolerance at its cap is worth a few more
-    // iterations rather than the next attempt from scratch.
-    let near_cap = Extension {
-        max_iterations: numerics.picard_max_iterations.saturating_mul(2),
-        contraction: 0.0,
-        near_converged: 10.0 * numerics.picard_tolerance,
-    };
+    let near_cap = Extension::near_cap(numerics);
     let mut chain: Vec<(AttemptKind, Numerics, Extension)> = Vec::with_capacity(4);
     if auto && !start.skip_ldlt {
         // The cheap attempt keeps the damping: a step that plain Newton converges in 5
@@ -446,13 +440,12 @@ fn solve_lagged(
             .saturating_mul(numerics.picard_fallback_factor),
         ..lagged
     };
-    let extension = Extension {
-        max_iterations: numerics.picard_max_iterations.saturating_mul(2),
-        contraction: 0.0,
-        near_converged: 10.0 * numerics.picard_tolerance,
-    };
     for (kind, attempt, extension) in [
-        (AttemptKind::Lagged, newton, Some(extension)),
+        (
+            AttemptKind::Lagged,
+            newton,
+            Some(Extension::near_cap(numerics)),
+        ),
         (AttemptKind::LaggedPicard, picard, None),
     ] {
         let mut result = solve_attempt(
@@ -565,6 +558,18 @@ pub(super) struct Extension {
     pub max_iterations: u32,
     pub contraction: f64,
     pub near_converged: f64,
+}
+
+impl Extension {
+    /// A Newton attempt within a decade of the tolerance at its cap is worth as many
+    /// iterations again rather than the next attempt from scratch.
+    pub(super) fn near_cap(numerics: &Numerics) -> Self {
+        Extension {
+            max_iterations: numerics.picard_max_iterations.saturating_mul(2),
+            contraction: 0.0,
+            near_converged: 10.0 * numerics.picard_tolerance,
+        }
+    }
 }
 
 /// A step converged by implicit Newton in this many iterations or fewer, without the LDLT

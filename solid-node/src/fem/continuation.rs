@@ -73,11 +73,7 @@ pub(super) fn solve_continuation(
         };
         // The last stage may take a few more iterations near its tolerance, as the plain
         // attempts do.
-        let extension = last.then_some(Extension {
-            max_iterations: numerics.picard_max_iterations.saturating_mul(2),
-            contraction: 0.0,
-            near_converged: 10.0 * numerics.picard_tolerance,
-        });
+        let extension = last.then(|| Extension::near_cap(numerics));
         let stage = Stage {
             shift,
             velocity: &velocity,

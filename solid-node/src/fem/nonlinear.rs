@@ -106,7 +106,6 @@ struct Progress {
     /// The Newton weight (`Numerics::adaptive_newton_weight`).
     weight: f64,
     best_change: f64,
-    best_at: u32,
     best_history: Vec<f64>,
 }
 
@@ -115,7 +114,6 @@ impl Progress {
     fn record_best(&mut self) {
         if self.change < self.best_change {
             self.best_change = self.change;
-            self.best_at = self.iterations;
         }
     }
 
@@ -233,7 +231,6 @@ pub(super) fn solve_attempt(
         relaxation: 1.0,
         weight: numerics.newton_weight,
         best_change: f64::INFINITY,
-        best_at: 0,
         best_history: Vec::new(),
     };
     while p.iterations < p.cap {

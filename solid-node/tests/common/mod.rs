@@ -1,4 +1,6 @@
-//! What the component tests in 2D and 3D share: Case A's section and a started component.
+//! What the solid tests share: Case A's section, a started component, a body's largest speed.
+// Each test crate that includes this module uses part of it.
+#![allow(dead_code)]
 
 use schemas::wire::Call;
 use schemas::Component;
@@ -29,4 +31,15 @@ pub fn started(params: serde_json::Value) -> Component<SolidModel> {
     .unwrap();
     c.call(Call::ExitInitialization).unwrap();
     c
+}
+
+/// The largest nodal speed of a solid's body [m/s].
+pub fn largest_speed(model: &SolidModel) -> f64 {
+    model
+        .body()
+        .unwrap()
+        .velocity
+        .iter()
+        .map(|v| v[0].hypot(v[1]))
+        .fold(0.0, f64::max)
 }
