@@ -28,11 +28,15 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
+# The orchestrator the runs use (`--orchestrator`): by default the release build; a copy of
+# it keeps a long validation on one program while the tree is rebuilt.
 ORCH = REPO / "target" / "release" / "orchestrator"
 
 # The solid mesh of each case file and the study values around it (half, default, twice).
@@ -74,58 +78,101 @@ LAWS = [
 ]
 
 
+# The study values of each convergence parameter: (short name, key, values, what). The
+# mesh values are half, the default and twice the case's (MESH).
+def convergence_studies(case):
+    t = MESH[case]
+    return [
+        ("m", "solid.material.m", ["1e3", "1e4", "1e5"], "the regularisation m [s]"),
+        ("mesh", "solid.target_triangles", [str(t // 2), str(t), str(2 * t)],
+         "the solid mesh (triangles)"),
+        ("dt", "coupling.solid_dt", ["0.1", "0.05", "0.025"],
+         "the coupling step dt_s [s], R = 10"),
+        ("threshold", "solid.failure_threshold", ["0.02", "0.03", "0.04"],
+         "the failure threshold [m]"),
+    ]
+
+
+# The value of each study key in the case files, when a study value equals it the run is
+# the case's defaults run (copied, not run again: the same case gives the same run).
+CASE_DEFAULTS = {"solid.material.m": "1e4", "coupling.solid_dt": "0.1",
+                 "solid.failure_threshold": "0.03"}
+
+
+def table_job(group, name, sub, cases, sets, what, order=None):
+    """A table: one unit per case (each into ROOT/<sub>/<case>/, in `order`), then the table
+    of all."""
+    extra = [a for x in sets for a in ("--set", x)]
+    files = [f"cases/{c}.toml" for c in cases]
+    units = [(c, f"{sub}/{c}", ["table", f"cases/{c}.toml", "--out", "{dir}", "--quiet",
+                                "--keep-completed"] + extra, c, None) for c in order or cases]
+    final = ["table"] + files + ["--out", "{dir}", "--quiet", "--from-existing"] + extra
+    return (group, name, sub, final, what, units)
+
+
+def dir_piece(v):
+    return "".join("_" if c in "/\\" or c.isspace() else c for c in v)
+
+
+def study_job(group, name, sub, case, key, values, sets, what, defaults_of=None):
+    """A study: one unit per value (each into ROOT/<sub>/study_<case>_<key>/<key>=<v>/),
+    then the study's table and plot over every value."""
+    extra = [a for x in sets for a in ("--set", x)]
+    base = f"{sub}/study_{case}_{key}"
+    units = []
+    for v in values:
+        same = defaults_of if (defaults_of and CASE_DEFAULTS.get(key) == v) else None
+        if defaults_of and key == "solid.target_triangles" and v == str(MESH[case]):
+            same = defaults_of
+        units.append((f"{key}={v}", f"{base}/{key}={dir_piece(v)}",
+                      ["study", f"cases/{case}.toml", "--param", key, "--values", v,
+                       "--out", "{dir}", "--quiet", "--keep-completed"] + extra, case, same))
+    final = ["study", f"cases/{case}.toml", "--param", key, "--values", ",".join(values),
+             "--out", "{dir}", "--quiet", "--keep-completed"] + extra
+    return (group, name, sub, final, what, units)
+
+
+ALL_CASES = sorted(p.stem for p in (REPO / "cases").glob("*.toml"))
+# The order the defaults run in: the six coupled cases first (their B is what users look at
+# first), the 3D cases last (an hour each on 2 cores).
+RUN_FIRST = ["a2_1", "b2a_1", "a2_2", "a2_3", "b2a_2", "b2a_3", "a_hydrograph"]
+RUN_LAST = ["b1a_3d", "a1_3d"]
+DEFAULTS_ORDER = RUN_FIRST + [c for c in ALL_CASES if c not in RUN_FIRST + RUN_LAST] + [
+    c for c in RUN_LAST if c in ALL_CASES]
+
+
 def jobs():
-    """Every job: (group, name, folder under ROOT, orchestrator arguments, what it is)."""
+    """Every job: (group, name, folder under ROOT, the command that makes its table, what it
+    is, its units). A unit is one run: (name, its folder under ROOT, the command that makes
+    it, the case, the defaults run it equals or None)."""
     out = [
-        ("defaults", "table", "defaults", ["table", "--out", "{dir}", "--quiet"],
-         "every case file with its defaults"),
-        ("pfem", "table", "pfem",
-         ["table", "cases/a1.toml", "cases/b1a.toml", "cases/b1b.toml", "cases/b1c.toml",
-          "--out", "{dir}", "--quiet", "--set", "solid.model=\"pfem\""],
-         "the uncoupled cases with the PFEM rockfill"),
+        table_job("defaults", "table", "defaults", ALL_CASES, [],
+                  "every case file with its defaults", DEFAULTS_ORDER),
+        table_job("pfem", "table", "pfem", ["a1", "b1a", "b1b", "b1c"],
+                  ['solid.model="pfem"'], "the uncoupled cases with the PFEM rockfill"),
     ]
     for case, sets in CONVERGENCE_CASES:
-        extra = [a for s in sets for a in ("--set", s)]
-        t = MESH[case]
-        studies = [
-            ("m", "solid.material.m", "1e3,1e4,1e5", "the regularisation m [s]"),
-            ("mesh", "solid.target_triangles", f"{t // 2},{t},{2 * t}",
-             "the solid mesh (triangles)"),
-            ("dt", "coupling.solid_dt", "0.1,0.05", "the coupling step dt_s [s], R = 10"),
-            ("threshold", "solid.failure_threshold", "0.02,0.03,0.04",
-             "the failure threshold [m]"),
-        ]
-        for short, key, values, what in studies:
-            out.append((
-                "convergence", f"{case} {short}", f"convergence/{case}_{short}",
-                ["study", f"cases/{case}.toml", "--param", key, "--values", values,
-                 "--out", "{dir}", "--quiet"] + extra,
-                f"{case}{' (PFEM)' if sets else ''}: B against {what}",
-            ))
+        for short, key, values, what in convergence_studies(case):
+            out.append(study_job(
+                "convergence", f"{case} {short}", f"convergence/{case}_{short}", case, key,
+                values, sets, f"{case}{' (PFEM)' if sets else ''}: B against {what}",
+                defaults_of=None if sets else f"defaults/{case}"))
     for case in FORMULATION_CASES:
         for slope in YIELD_SLOPES:
-            values = ",".join(f'"{e}"' for e in EXCHANGES)
-            out.append((
-                "formulation", f"{case} {slope}", f"formulation/{case}_{slope}",
-                ["study", f"cases/{case}.toml", "--param", "solid.drag_exchange",
-                 "--values", values, "--out", "{dir}", "--quiet",
-                 "--set", f'solid.material.yield_slope="{slope}"'],
-                f"{case}: the drag exchanges with yield_slope = {slope}",
-            ))
+            out.append(study_job(
+                "formulation", f"{case} {slope}", f"formulation/{case}_{slope}", case,
+                "solid.drag_exchange", [f'"{e}"' for e in EXCHANGES],
+                [f'solid.material.yield_slope="{slope}"'],
+                f"{case}: the drag exchanges with yield_slope = {slope}"))
     for case in LAW_CASES:
         for short, sets, what in LAWS:
-            extra = [a for s in sets for a in ("--set", s)]
-            out.append((
-                "laws", f"{case} {short}", f"laws/{case}_{short}",
-                ["table", f"cases/{case}.toml", "--out", "{dir}", "--quiet"] + extra,
-                f"{case} with {what}",
-            ))
+            out.append(table_job("laws", f"{case} {short}", f"laws/{case}_{short}", [case],
+                                 sets, f"{case} with {what}"))
     for name, case, sets, what in THREE_D:
-        extra = [a for s in sets for a in ("--set", s)]
-        out.append((
-            "three_d", name, f"three_d/{name}",
-            ["run", f"cases/{case}.toml", "--out", "{dir}", "--quiet"] + extra, what,
-        ))
+        extra = [a for x in sets for a in ("--set", x)]
+        cmd = ["run", f"cases/{case}.toml", "--out", "{dir}", "--quiet", "--overwrite"] + extra
+        out.append(("three_d", name, f"three_d/{name}", cmd, what,
+                    [(name, f"three_d/{name}", cmd, case, None)]))
     return out
 
 
@@ -140,15 +187,30 @@ def summaries(folder):
     return found
 
 
-def done(folder):
-    """A job is done when it wrote its table (table.md or study.md), a single run when its
-    summary says it completed (an interrupted or failed run is run again)."""
-    if any(Path(folder).rglob("table.md")) or any(Path(folder).rglob("study.md")):
-        return True
+def run_done(folder):
+    """A run is done when its summary says it completed (an interrupted or failed run is run
+    again)."""
     try:
         return json.loads((Path(folder) / "summary.json").read_text()).get("status") == "completed"
     except (OSError, json.JSONDecodeError):
         return False
+
+
+def run_ended(folder):
+    """A run has ended when it wrote a summary, completed or failed (a failed run is a result
+    to report, not to run again unless asked: `run --retry-failed`)."""
+    try:
+        return json.loads((Path(folder) / "summary.json").read_text()).get("status") is not None
+    except (OSError, json.JSONDecodeError):
+        return False
+
+
+def done(folder):
+    """A job is done when it wrote its table (table.md or study.md), a single run when its
+    summary says it ended."""
+    if any(Path(folder).rglob("table.md")) or any(Path(folder).rglob("study.md")):
+        return True
+    return run_ended(folder)
 
 
 def series(folder):
@@ -200,8 +262,8 @@ def pct(a, b):
     return f"{100 * (a - b) / b:+.2f} %" if b and abs(b) > 1e-9 else "-"
 
 
-def svg_profiles(path, curves, title):
-    """A plain SVG of head profiles: curves = [(label, colour, dashed, [(x, h)])]."""
+def svg_profiles(path, curves, title, xlabel="x [m]", ylabel="bottom head [m]"):
+    """A plain SVG of curves from zero up: curves = [(label, colour, dashed, [(x, y)])]."""
     pts = [p for _, _, _, c in curves for p in c]
     if not pts:
         return False
@@ -216,9 +278,9 @@ def svg_profiles(path, curves, title):
            f'<text x="{w / 2}" y="20" text-anchor="middle" font-size="14">{title}</text>',
            f'<line x1="{m}" y1="{h - m}" x2="{w - m}" y2="{h - m}" stroke="black"/>',
            f'<line x1="{m}" y1="{m}" x2="{m}" y2="{h - m}" stroke="black"/>',
-           f'<text x="{w / 2}" y="{h - 20}" text-anchor="middle">x [m]</text>',
+           f'<text x="{w / 2}" y="{h - 20}" text-anchor="middle">{xlabel}</text>',
            f'<text x="15" y="{h / 2}" transform="rotate(-90 15 {h / 2})" '
-           f'text-anchor="middle">bottom head [m]</text>']
+           f'text-anchor="middle">{ylabel}</text>']
     for k in range(6):
         x = x0 + k * (x1 - x0) / 5
         v = k * h1 / 5
@@ -326,23 +388,102 @@ def command_line(args, folder):
         (f"'{a}'" if any(c in a for c in ' "') else a) for a in args)
 
 
-def run(root, only, dry_run):
+# A first guess of a run's wall time on 2 cores [s], by case, until a run of that case has
+# finished here (then its mean wall time is the guess): the ETA printed between runs.
+FIRST_GUESS_S = {"a1": 300, "a1_3d": 3600, "a2_1": 900, "a2_2": 900, "a2_3": 900,
+                 "a_hydrograph": 1200, "b1a": 300, "b1a_3d": 1800, "b1b": 300, "b1c": 300,
+                 "b2a_1": 400, "b2a_2": 600, "b2a_3": 900}
+
+
+def wall_guesses(root):
+    """{case: mean wall time [s] of its completed runs under root}."""
+    walls = {}
+    for s in summaries(root).values():
+        if s.get("status") == "completed" and s.get("case") and s.get("wall_time_s"):
+            walls.setdefault(s["case"].split("/")[-1], []).append(s["wall_time_s"])
+    return {c: sum(v) / len(v) for c, v in walls.items()}
+
+
+def loadavg():
+    try:
+        return float(Path("/proc/loadavg").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def argv_of(args, folder):
+    return [str(ORCH)] + [a.replace("{dir}", str(folder)) for a in args]
+
+
+def hours(s):
+    return f"{s / 3600:.1f} h" if s >= 5400 else f"{s / 60:.0f} min"
+
+
+def run(root, only, dry_run, n_jobs, retry_failed):
+    """Every unit not ended yet, up to n_jobs side by side; each job's table once all its
+    units have ended. A unit equal to a defaults run is a copy of it."""
     if not ORCH.is_file():
         sys.exit(f"{ORCH} is missing: cargo build --release --workspace --bins")
-    for group, name, sub, args, _ in jobs():
-        if only and group not in only:
+    selected = [j for j in jobs() if not only or j[0] in only]
+    pending = []
+    for group, name, sub, final, what, units in selected:
+        for uname, usub, uargs, case, same in units:
+            folder = root / usub
+            if run_done(folder) or (run_ended(folder) and not retry_failed):
+                continue
+            pending.append((group, name, uname, folder, uargs, case, same, root / sub))
+    print(f"validation: {len(pending)} runs to go", file=sys.stderr)
+    running = []  # (Popen, unit, start time, start load)
+
+    def eta():
+        guess = {**FIRST_GUESS_S, **wall_guesses(root)}
+        left = sum(guess.get(u[5], 900) for u in pending)
+        left += sum(max(guess.get(u[5], 900) - (time.time() - t0), 60)
+                    for _, u, t0, _ in running)
+        return left / max(n_jobs, 1)
+
+    def finish(p, u, t0, load0):
+        group, name, uname, folder = u[:4]
+        (folder / "validation-run.json").write_text(json.dumps({
+            "exit_code": p.returncode, "wall_s": time.time() - t0,
+            "load_at_start": load0, "load_at_end": loadavg()}) + "\n")
+        print(f"validation: {group} {name} {uname}: ended (exit {p.returncode}) after "
+              f"{hours(time.time() - t0)}; about {hours(eta())} left", file=sys.stderr)
+
+    while pending or running:
+        while pending and len(running) < n_jobs:
+            u = pending.pop(0)
+            group, name, uname, folder, uargs, case, same, out_root = u
+            if same and run_done(root / same):
+                print(f"validation: {group} {name} {uname}: the same as {same}, copied",
+                      file=sys.stderr)
+                if not dry_run:
+                    if folder.exists():
+                        shutil.rmtree(folder)
+                    shutil.copytree(root / same, folder, ignore=shutil.ignore_patterns("run.lock"))
+                continue
+            print(f"validation: {group} {name} {uname}: {command_line(uargs, out_root)} "
+                  f"(about {hours(eta())} left)", file=sys.stderr)
+            if dry_run:
+                continue
+            out_root.mkdir(parents=True, exist_ok=True)
+            p = subprocess.Popen(argv_of(uargs, out_root), cwd=REPO)
+            running.append((p, u, time.time(), loadavg()))
+        if not running:
+            break
+        time.sleep(5)
+        for r in list(running):
+            if r[0].poll() is not None:
+                running.remove(r)
+                finish(*r)
+    # Each job's table once every unit of it has ended (failed units give failed rows).
+    for group, name, sub, final, what, units in selected:
+        if dry_run or not all(run_ended(root / u[1]) for u in units):
             continue
-        folder = root / sub
-        if done(folder):
-            print(f"validation: {group} {name}: done already ({folder})", file=sys.stderr)
+        if sub.startswith("three_d/"):
             continue
-        argv = [str(ORCH)] + [a.replace("{dir}", str(folder)) for a in args]
-        print(f"validation: {group} {name}: {command_line(args, folder)}", file=sys.stderr)
-        if dry_run:
-            continue
-        folder.mkdir(parents=True, exist_ok=True)
-        # A failed case still writes its table row; the exit code says only that one failed.
-        subprocess.run(argv, cwd=REPO)
+        subprocess.run(argv_of(final, root / sub), cwd=REPO,
+                       stdout=subprocess.DEVNULL)
 
 
 def machine():
@@ -452,11 +593,18 @@ def main():
                     choices=["defaults", "pfem", "convergence", "formulation", "laws",
                              "three_d"])
     ap.add_argument("--dry-run", action="store_true", help="print the commands only")
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="runs side by side (2 on 2 cores halves the speed of each)")
+    ap.add_argument("--retry-failed", action="store_true",
+                    help="run again the runs that ended failed (default: a failure is a result)")
     ap.add_argument("--output", default=str(REPO / "docs" / "VALIDATION.md"))
+    ap.add_argument("--orchestrator", type=Path, default=ORCH,
+                    help="the orchestrator binary the runs use (default: the release build)")
     a = ap.parse_args()
+    globals()["ORCH"] = a.orchestrator.resolve()
     root = a.root if a.root.is_absolute() else REPO / a.root
     if a.action == "run":
-        run(root, a.only, a.dry_run)
+        run(root, a.only, a.dry_run, a.jobs, a.retry_failed)
     else:
         write(root, a.output)
 

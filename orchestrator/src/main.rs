@@ -71,8 +71,12 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
         /// Build the table from the existing ROOT/<case name>/summary.json, without running.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "keep_completed")]
         from_existing: bool,
+        /// Keep each case whose ROOT/<case name>/ holds a completed run and run the others,
+        /// so an interrupted table goes on where it stopped (delete a folder to run it again).
+        #[arg(long)]
+        keep_completed: bool,
         #[arg(long, default_value = "zstd", value_parser = ["zstd", "none"])]
         log_compression: String,
         /// No progress display inside each run (the line per case stays).
@@ -94,6 +98,14 @@ enum Command {
         /// Override a key of the case for every run (before the parameter's keys).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Make study.csv, study.md and study.svg from the runs' existing summary.json,
+        /// without running.
+        #[arg(long, conflicts_with = "keep_completed")]
+        from_existing: bool,
+        /// Keep each run whose folder holds a completed run and run the others, so an
+        /// interrupted study goes on where it stopped (delete a folder to run it again).
+        #[arg(long)]
+        keep_completed: bool,
         #[arg(long, default_value = "zstd", value_parser = ["zstd", "none"])]
         log_compression: String,
         /// No progress display inside each run (the line per run stays).
@@ -230,11 +242,13 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             out,
             set,
             from_existing,
+            keep_completed,
             log_compression,
             quiet,
         }) => {
             let settings = settings(&set, &[], &log_compression, quiet);
-            table_command(cases, &out, &settings, from_existing)
+            let existing = existing_runs(from_existing, keep_completed);
+            table_command(cases, &out, &settings, existing)
         }
         Some(Command::Study {
             case,
@@ -242,11 +256,14 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             values,
             out,
             set,
+            from_existing,
+            keep_completed,
             log_compression,
             quiet,
         }) => {
             let settings = settings(&set, &[], &log_compression, quiet);
-            study_command(&case, &param, &values, &out, &settings)
+            let existing = existing_runs(from_existing, keep_completed);
+            study_command(&case, &param, &values, &out, &settings, existing)
         }
         Some(Command::Inspect { log, json }) => {
             let i = inspect::inspect(&log).map_err(anyhow::Error::msg)?;
@@ -347,18 +364,29 @@ fn cases_dir() -> PathBuf {
         .join("cases")
 }
 
+/// What `table` and `study` do with the runs already in their folders.
+fn existing_runs(from_existing: bool, keep_completed: bool) -> table::Existing {
+    if from_existing {
+        table::Existing::Read
+    } else if keep_completed {
+        table::Existing::KeepCompleted
+    } else {
+        table::Existing::Rerun
+    }
+}
+
 fn table_command(
     cases: Vec<PathBuf>,
     root: &Path,
     settings: &RunSettings,
-    from_existing: bool,
+    existing: table::Existing,
 ) -> Result<ExitCode> {
     let paths = if cases.is_empty() {
         table::case_files_in(&cases_dir())?
     } else {
         cases
     };
-    let rows = table::run_cases(&paths, root, settings, from_existing);
+    let rows = table::run_cases(&paths, root, settings, existing);
     let t = table::runs_table(&rows, None);
     print!("{}", table::render_text(&t));
     table::write_table(root, "table", &t)?;
@@ -381,11 +409,19 @@ fn study_command(
     values: &str,
     root: &Path,
     settings: &RunSettings,
+    existing: table::Existing,
 ) -> Result<ExitCode> {
     let param = study::Parameter::parse(param)?;
     let values = study::split_values(values)?;
     let (dir, runs) = study::plan(path, &param, &values, &settings.overrides, root)?;
-    study::check_components(path, &param, &runs)?;
+    let to_run = |r: &study::StudyRun| match existing {
+        table::Existing::Rerun => true,
+        table::Existing::Read => false,
+        table::Existing::KeepCompleted => !table::holds_completed_run(&r.out_dir),
+    };
+    if runs.iter().any(to_run) {
+        study::check_components(path, &param, &runs)?;
+    }
     let label = param.label();
     let n = runs.len();
     let mut rows = Vec::new();
@@ -403,16 +439,28 @@ fn study_command(
             ));
             continue;
         }
+        let keep = !to_run(&run);
         eprintln!(
-            "[{}/{n}] {label} = {}: --set {} -> {}",
+            "[{}/{n}] {label} = {}: {}--set {} -> {}",
             i + 1,
             run.value,
+            match (keep, existing) {
+                (false, _) => "",
+                (true, table::Existing::Read) => "reading ",
+                (true, _) => "keeping the completed run of ",
+            },
             run.sets.join(" --set "),
             run.out_dir.display()
         );
-        let row = match runner::run_loaded_case(run.case, path, run.out_dir.clone(), settings) {
-            Ok(done) => table::row_from_summary_file(&facts, &done.out_dir.join("summary.json")),
-            Err(e) => table::RunRow::without_result(&facts, "failed", e.to_string()),
+        let row = if keep {
+            table::row_from_summary_file(&facts, &run.out_dir.join("summary.json"))
+        } else {
+            match runner::run_loaded_case(run.case, path, run.out_dir.clone(), settings) {
+                Ok(done) => {
+                    table::row_from_summary_file(&facts, &done.out_dir.join("summary.json"))
+                }
+                Err(e) => table::RunRow::without_result(&facts, "failed", e.to_string()),
+            }
         };
         eprintln!(
             "[{}/{n}] {label} = {}: {}",

@@ -502,13 +502,38 @@ pub fn row_from_summary_file(facts: &CaseFacts, path: &Path) -> RunRow {
     }
 }
 
-/// Run (or, `from_existing`, read) one case into `out_dir`; whatever happens, a row.
+/// What `table` and `study` do with a run's folder that already holds outputs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Existing {
+    /// Run every case again (the folder's outputs are replaced).
+    Rerun,
+    /// Run nothing: read each folder's summary.json (`table --from-existing`).
+    Read,
+    /// Keep a run whose summary says it completed, run the others (`--keep-completed`): an
+    /// interrupted table or study goes on where it stopped, losing no finished run.
+    KeepCompleted,
+}
+
+/// Whether `dir` holds the summary of a completed run (a failed, interrupted or unreadable
+/// one does not count).
+pub fn holds_completed_run(dir: &Path) -> bool {
+    crate::bounded::read_text(
+        &dir.join("summary.json"),
+        crate::bounded::SUMMARY_LIMIT,
+        "summary",
+    )
+    .ok()
+    .and_then(|t| serde_json::from_str::<Summary>(&t).ok())
+    .is_some_and(|s| s.status == "completed")
+}
+
+/// Run (or read, as `existing` says) one case into `out_dir`; whatever happens, a row.
 pub fn case_row(
     case: Result<Case, String>,
     path: &Path,
     out_dir: impl FnOnce(&Case) -> PathBuf,
     settings: &RunSettings,
-    from_existing: bool,
+    existing: Existing,
 ) -> RunRow {
     let case = match case {
         Ok(c) => c,
@@ -516,7 +541,8 @@ pub fn case_row(
     };
     let facts = CaseFacts::of(&case);
     let dir = out_dir(&case);
-    if from_existing {
+    let keep = existing == Existing::KeepCompleted && holds_completed_run(&dir);
+    if existing == Existing::Read || keep {
         return row_from_summary_file(&facts, &dir.join("summary.json"));
     }
     match runner::run_loaded_case(case, path, dir, settings) {
@@ -549,7 +575,7 @@ pub fn run_cases(
     paths: &[PathBuf],
     root: &Path,
     settings: &RunSettings,
-    from_existing: bool,
+    existing: Existing,
 ) -> Vec<RunRow> {
     let n = paths.len();
     let mut rows = Vec::new();
@@ -574,16 +600,20 @@ pub fn run_cases(
         eprintln!(
             "[{}/{n}] {name}: {} {}",
             i + 1,
-            if from_existing { "reading" } else { "running" },
+            match existing {
+                Existing::Read => "reading",
+                Existing::KeepCompleted
+                    if case
+                        .as_ref()
+                        .is_ok_and(|c| holds_completed_run(&root.join(&c.case.name))) =>
+                {
+                    "keeping the completed run of"
+                }
+                _ => "running",
+            },
             path.display()
         );
-        let row = case_row(
-            case,
-            path,
-            |c| root.join(&c.case.name),
-            settings,
-            from_existing,
-        );
+        let row = case_row(case, path, |c| root.join(&c.case.name), settings, existing);
         eprintln!("[{}/{n}] {}", i + 1, row_line(&row));
         rows.push(row);
     }
