@@ -1,13 +1,20 @@
 #!/usr/bin/env python3
 """docs/VALIDATION.md from runs of the laboratory cases, never by hand.
 
-    python3 tools/validation.py run   [--root runs/validation] [--only GROUP ...] [--dry-run]
+    python3 tools/validation.py run   [--root runs/validation] [--only GROUP ...] [--jobs N]
+                                      [--orchestrator BIN] [--retry-failed] [--dry-run]
     python3 tools/validation.py write [--root runs/validation] [--output docs/VALIDATION.md]
 
-`run` runs every job of the groups below whose outputs are not there yet (so an interrupted
-validation continues where it stopped: delete a job's folder to run it again), with the
-release orchestrator (`cargo build --release --workspace --bins` first). `write` makes the
-document from what is under ROOT; a job not run is listed as such, never filled in.
+`run` makes every run of the groups below that has not ended yet, up to N side by side,
+printing the estimated time left after each; each run writes its folder when it ends, so an
+interrupted validation continues where it stopped and loses no finished run (delete a run's
+folder to run it again; a failed run is a result, run again only with --retry-failed). A
+study value equal to the case file's own is a copy of the case's defaults run. Each job's
+table is made from its runs once all have ended. `--orchestrator` takes a copy of the
+release binary (with a COMMIT file beside it naming its commit), so a validation of many
+hours runs one program while the tree is rebuilt. `write` makes the document from what is
+under ROOT; a section whose runs are not there keeps what the previous document said, marked
+as made by an earlier version, or says it is not run yet; it is never filled in.
 
 Groups:
   defaults     every case file with its defaults (`orchestrator table`)
@@ -17,6 +24,8 @@ Groups:
   formulation  (drag exchange) x (yield slope) for A2.1-A2.3 and B2a.1-B2a.3
   laws         A2.1 and B2a.1 with the optional rockfill laws (Barton-Kjaernsli, mu(I), both),
                illustrative parameters (solid-node README, "The optional laws")
+  sensitivity  A1's steady heads against the cell size, the porosity and D50 (the source's
+               Figs. 10-13), one profile plot per study
   three_d      A1 and B1a in 3D beside their 2D runs: the 2D-against-3D heads during the
                filling and at the steady state, the three sensor lines, B1a 3D at 5, 4, 3 cm
 
@@ -35,6 +44,7 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
+ORCH_COMMIT = "unknown"
 # The orchestrator the runs use (`--orchestrator`): by default the release build; a copy of
 # it keeps a long validation on one program while the tree is rebuilt.
 ORCH = REPO / "target" / "release" / "orchestrator"
@@ -50,6 +60,14 @@ FORMULATION_CASES = ["a2_1", "a2_2", "a2_3", "b2a_1", "b2a_2", "b2a_3"]
 EXCHANGES = ["momentum_consistent", "source"]
 YIELD_SLOPES = ["tan_phi", "sin_phi"]
 LAW_CASES = ["a2_1", "b2a_1"]
+# A1's sensitivities as the source reports them (its Figs. 10-13): (study parameter, values,
+# what). The porosity across the range and finely around the source's 0.38.
+SENSITIVITY = [
+    ("resolution", ["0.04", "0.02", "0.01"], "the cell size [m]"),
+    ("porosity", ["0.30", "0.33", "0.36", "0.37", "0.38", "0.39", "0.41", "0.45"],
+     "the porosity n"),
+    ("d50", ["0.01", "0.02", "0.03", "0.05", "0.08"], "the grain size D50 [m]"),
+]
 # The 3D runs: (name, case, --set values, what). B1a's mesh study at the source's sizes.
 THREE_D = [
     ("a1", "a1", [], "A1 in 2D (2 cm cells)"),
@@ -168,6 +186,9 @@ def jobs():
         for short, sets, what in LAWS:
             out.append(table_job("laws", f"{case} {short}", f"laws/{case}_{short}", [case],
                                  sets, f"{case} with {what}"))
+    for short, values, what in SENSITIVITY:
+        out.append(study_job("sensitivity", f"a1 {short}", f"sensitivity/a1_{short}", "a1",
+                             short, values, [], f"a1: the steady heads against {what}"))
     for name, case, sets, what in THREE_D:
         extra = [a for x in sets for a in ("--set", x)]
         cmd = ["run", f"cases/{case}.toml", "--out", "{dir}", "--quiet", "--overwrite"] + extra
@@ -445,7 +466,7 @@ def run(root, only, dry_run, n_jobs, retry_failed):
     def finish(p, u, t0, load0):
         group, name, uname, folder = u[:4]
         (folder / "validation-run.json").write_text(json.dumps({
-            "exit_code": p.returncode, "wall_s": time.time() - t0,
+            "commit": ORCH_COMMIT, "exit_code": p.returncode, "wall_s": time.time() - t0,
             "load_at_start": load0, "load_at_end": loadavg()}) + "\n")
         print(f"validation: {group} {name} {uname}: ended (exit {p.returncode}) after "
               f"{hours(time.time() - t0)}; about {hours(eta())} left", file=sys.stderr)
@@ -512,6 +533,25 @@ def commit():
         return "unknown"
 
 
+def unit_facts(folders):
+    """The commit and the machine load of the runs in folders (validation-run.json of each),
+    as a phrase."""
+    commits, loads = set(), []
+    for f in folders:
+        try:
+            r = json.loads((Path(f) / "validation-run.json").read_text())
+        except (OSError, json.JSONDecodeError):
+            continue
+        commits.add(r.get("commit") or "unknown")
+        loads += [x for x in (r.get("load_at_start"), r.get("load_at_end")) if x is not None]
+    if not commits:
+        return ""
+    text = "commit " + ", ".join(sorted(commits))
+    if loads:
+        text += f"; machine load {min(loads):.1f}-{max(loads):.1f} on 2 cores"
+    return text
+
+
 def failure_lines(summary_by_run):
     """The failure's measurements of each run that reports them."""
     keys = [
@@ -521,8 +561,9 @@ def failure_lines(summary_by_run):
         ("failure_depth_m", "depth [m]"),
         ("failed_area_m2", "failed area [m2/m]"),
         ("toe_advance_m", "toe advance [m]"),
-        ("coupling.solid_fallbacks", "solid fallbacks"),
+        ("coupling.solid_fallbacks", "lagged answers"),
         ("coupling.solid_halved_steps", "halved solid steps"),
+        ("coupling.solid_substeps", "solid sub-steps"),
         ("wall_time_s", "wall [s]"),
     ]
     rows = []
@@ -542,15 +583,112 @@ def failure_lines(summary_by_run):
     return [head, "|---" * (len(keys) + 1) + "|"] + rows
 
 
+# The cross-section area of each case's dam [m2/m] (docs/CASES.md): with the triangles, the
+# solid mesh's spacing, the resolution with which B is measured.
+DAM_AREA_M2 = {"a1": 1.9, "a2_1": 1.9, "b2a_1": 1.05}
+# The six coupled cases whose B(t) is drawn together.
+COUPLED = ["a2_1", "a2_2", "a2_3", "b2a_1", "b2a_2", "b2a_3"]
+COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"]
+
+
+def mesh_step(case, triangles):
+    """The spacing of an equilateral mesh of `triangles` over the dam [m]."""
+    return (4 * DAM_AREA_M2[case] / (3 ** 0.5 * triangles)) ** 0.5
+
+
+def verdict(case, short, values, runs):
+    """The convergence verdict of a study: the two finest levels' B within 5 % or one mesh
+    step, or not. runs = {value: summary}; `values` in the study's order, finest last."""
+    bs = [(v, runs.get(v, {}).get("advance_of_failure_m")) for v in values]
+    if any(b is None for _, b in bs):
+        return "Verdict: not reached (a run gave no B: see its row)."
+    listed = ", ".join(f"{b:.3f} m at {v}" for v, b in bs)
+    if short == "threshold":
+        spread = max(b for _, b in bs) - min(b for _, b in bs)
+        return (f"Verdict: a measurement, not a discretisation: B = {listed}; it moves by "
+                f"{spread:.3f} m across the thresholds.")
+    (v1, b1), (v2, b2) = bs[-2], bs[-1]
+    tri = MESH[case] * (2 if short == "mesh" and v1 == str(2 * MESH[case]) else 1)
+    if short == "mesh":
+        tri = int(v1)
+    h = mesh_step(case, tri)
+    diff = abs(b2 - b1)
+    rel = diff / max(abs(b1), abs(b2)) if max(abs(b1), abs(b2)) > 0 else 0.0
+    ok = rel <= 0.05 or diff <= h
+    return (f"Verdict: {'converged' if ok else 'not converged'}: B = {listed}; the two finest "
+            f"levels differ by {diff:.3f} m ({100 * rel:.1f} %; one mesh step of B's "
+            f"measurement is {h:.3f} m).")
+
+
+def old_sections(path):
+    """{### heading: its lines} of an existing VALIDATION.md, to carry a section over when its
+    runs are not on this machine."""
+    out, key = {}, None
+    try:
+        text = Path(path).read_text().splitlines()
+    except OSError:
+        return out
+    for line in text:
+        if line.startswith("## ") or line.startswith("#### "):
+            key = None
+        elif line.startswith("### "):
+            key = line[4:].strip()
+            out[key] = []
+        elif key is not None:
+            out[key].append(line)
+    return out
+
+
+def figures(root):
+    """B(t) of the six coupled cases in one plot, and each one's last failure map, into
+    docs/figures/; the lines that link them."""
+    fig = REPO / "docs" / "figures"
+    fig.mkdir(parents=True, exist_ok=True)
+    curves, maps = [], []
+    for k, case in enumerate(COUPLED):
+        d = root / "defaults" / case
+        if not run_ended(d) or not (d / "timeseries.csv").is_file():
+            continue
+        header, rows = series(d)
+        if "advance_of_failure_m" not in header:
+            continue
+        i = header.index("advance_of_failure_m")
+        curves.append((case, COLOURS[k], case.startswith("b"),
+                       [(r[0], r[i]) for r in rows if r[i] == r[i]]))
+        pngs = sorted((d / "plots").glob("failure_*.png"),
+                      key=lambda p: float(p.stem.split("_")[1].rstrip("s")))
+        if pngs:
+            shutil.copyfile(pngs[-1], fig / f"failure_{case}.png")
+            maps.append(f"[{case}](figures/failure_{case}.png)")
+    out = []
+    if curves and svg_profiles(fig / "b_of_t.svg", curves,
+                               "B(t) of the coupled cases with their defaults (B dams dashed)",
+                               xlabel="t [s]", ylabel="advance of failure B [m]"):
+        out += ["B(t) of the coupled cases: [docs/figures/b_of_t.svg](figures/b_of_t.svg).", ""]
+    if maps:
+        out += ["Each case's failure map at its end (what failed, over the water): " +
+                ", ".join(maps) + ".", ""]
+    return out
+
+
 def write(root, output):
+    old = old_sections(output)
+    old_commit = None
+    try:
+        head = Path(output).read_text()[:2000]
+        if "Commit " in head:
+            old_commit = head.split("Commit ", 1)[1].split(",", 1)[0].strip()
+    except OSError:
+        pass
     lines = [
         "# Validation: what the laboratory cases give",
         "",
         "Made by `python3 tools/validation.py run` (the runs, hours on 2 cores) and",
         "`python3 tools/validation.py write` (this file, from the runs' outputs); never edited by",
-        f"hand. Commit {commit()}, on {machine()}. Each section names the command that made",
-        "it; a job not yet run is listed as such. Wall times depend on what else ran beside.",
-        "The results of earlier versions are in `CHANGELOG.md`.",
+        f"hand, on {machine()}. Each section names the command that made it and the commit",
+        "and machine load of its runs; wall times depend on what else ran beside. A section",
+        "whose runs were made by an earlier version and not yet repeated says so. The results",
+        "of earlier versions are in `CHANGELOG.md`.",
         "",
     ]
     titles = {
@@ -559,30 +697,142 @@ def write(root, output):
         "convergence": "Convergence of B",
         "formulation": "Drag exchange x yield slope",
         "laws": "The optional rockfill laws",
+        "sensitivity": "A1's sensitivities (the source's Figs. 10-13)",
         "three_d": "The water in 3D",
     }
     current = None
-    for group, name, sub, args, what in jobs():
+    for group, name, sub, final, what, units in jobs():
         if group != current:
             lines += [f"## {titles[group]}", ""]
+            if group == "defaults":
+                lines += figures(root)
+            if group == "laws":
+                lines += ["The Barton-Kjaernsli envelope and mu(I) have no defaults: their "
+                          "parameters for this rockfill cannot be cited, so these rows are a "
+                          "sensitivity of B to illustrative values, not the model.", ""]
             current = group
         folder = root / sub
         shown = folder.relative_to(REPO) if folder.is_relative_to(REPO) else folder
-        lines += [f"### {what}", "", "    " + command_line(args, shown), ""]
-        if not done(folder):
-            lines += ["Not run yet.", ""]
+        # The command a user types to make the section's runs (the tool itself assembles the
+        # table from them with --from-existing).
+        shown_cmd = [("--keep-completed" if a == "--from-existing" else a) for a in final]
+        lines += [f"### {what}", "", "    " + command_line(shown_cmd, shown), ""]
+        ended = [u for u in units if run_ended(root / u[1])]
+        if not ended:
+            if old.get(what) and any(l.strip() and not l.startswith("    orchestrator")
+                                     and not l.startswith("Not run yet")
+                                     and not l.startswith("Made by an earlier version")
+                                     for l in old[what]):
+                body = [l for l in old[what] if not l.startswith("    orchestrator")]
+                if not any(l.startswith("Made by an earlier version") for l in body):
+                    body = ["", "Made by an earlier version" +
+                            (f" (commit {old_commit})" if old_commit else "") +
+                            ", whose solid could fall back to lagged answers; not yet "
+                            "repeated with the current defaults."] + body
+                lines += [l for l in body if l is not None]
+                while lines and lines[-1] == "":
+                    lines.pop()
+                lines.append("")
+            else:
+                lines += [f"Not run yet: `python3 tools/validation.py run --only {group}`.", ""]
             continue
-        for table in sorted(list(folder.rglob("table.md")) + list(folder.rglob("study.md"))):
-            lines += [table.read_text().rstrip(), ""]
+        facts = unit_facts(root / u[1] for u in ended)
+        if len(ended) < len(units):
+            lines += [f"Partly run: {len(ended)} of {len(units)} runs ended ({facts}); the "
+                      f"others run with `python3 tools/validation.py run --only {group}`.", ""]
+        elif facts:
+            lines += [f"Runs: {facts}.", ""]
+        if len(ended) == len(units):
+            for table in sorted(list(folder.rglob("table.md")) + list(folder.rglob("study.md"))):
+                lines += [table.read_text().rstrip(), ""]
         if group == "three_d":
             lines += [run_facts(folder) + ".", ""]
             continue
-        fl = failure_lines(summaries(folder))
+        if group == "sensitivity" and len(ended) == len(units):
+            lines += sensitivity_lines(root, name.split(" ")[1], units)
+            continue
+        by_run = {str((root / u[1]).relative_to(folder)): json.loads(
+            (root / u[1] / "summary.json").read_text()) for u in ended}
+        fl = failure_lines(by_run)
         if fl:
             lines += ["The failure of each run:", ""] + fl + [""]
-    lines += three_d_lines(root)
-    Path(output).write_text("\n".join(lines))
+        if group == "convergence" and len(ended) == len(units):
+            case, short = name.split(" ")
+            values = [u[0].split("=", 1)[1] for u in units]
+            runs = {u[0].split("=", 1)[1]: by_run[str((root / u[1]).relative_to(folder))]
+                    for u in units}
+            if case in DAM_AREA_M2:
+                lines += [verdict(case, short, values, runs), ""]
+    three = three_d_lines(root)
+    if three:
+        lines += three
+    else:
+        lines += carried_three_d(output)
+    tidy = []
+    for line in lines:
+        if line == "" and tidy and tidy[-1] == "":
+            continue
+        tidy.append(line)
+    Path(output).write_text("\n".join(tidy).rstrip("\n") + "\n")
     print(f"validation: wrote {output}", file=sys.stderr)
+
+
+def sensitivity_lines(root, short, units):
+    """One profile plot of the steady bottom heads per value, and what the source found:
+    heads rise at every sensor as the porosity falls; D50 above 5 cm barely matters."""
+    profiles = {}
+    for uname, usub, _, _, _ in units:
+        v = uname.split("=", 1)[1]
+        s = json.loads((root / usub / "summary.json").read_text())
+        if s.get("status") != "completed":
+            continue
+        profiles[v] = {float(h["name"][1:]): h.get("head_mean_m", h.get("head_m"))
+                       for h in s.get("sensors", []) if h["name"].startswith("x")}
+    colours = COLOURS + ["#e377c2", "#7f7f7f", "#bcbd22", "#17becf"]
+    curves = [(f"{short} = {v}", colours[k % len(colours)], False,
+               sorted((x, h) for x, h in p.items() if h is not None))
+              for k, (v, p) in enumerate(profiles.items())]
+    fig = REPO / "docs" / "figures" / f"a1_{short}.svg"
+    out = []
+    if svg_profiles(fig, curves, f"A1: steady bottom heads against {short}"):
+        out += [f"Plotted: [docs/figures/a1_{short}.svg](figures/a1_{short}.svg).", ""]
+    vals = sorted(profiles, key=float)
+    xs = sorted(set.intersection(*(set(p) for p in profiles.values()))) if profiles else []
+    if short == "porosity" and len(vals) > 1 and xs:
+        # Upstream of the dam's exit every head should rise as n falls.
+        falls = [(x, all((profiles[a][x] or 0) >= (profiles[b][x] or 0) - 1e-4
+                         for a, b in zip(vals, vals[1:]))) for x in xs]
+        bad = [x for x, ok in falls if not ok]
+        out += ["The source found the heads rising uniformly as the porosity falls. Here: " +
+                ("so at every sensor." if not bad else
+                 "not at x = " + ", ".join(f"{x:.2f}" for x in bad) + " m.") +
+                f" Largest rise from n = {vals[-1]} to {vals[0]}: "
+                f"{max((profiles[vals[0]][x] or 0) - (profiles[vals[-1]][x] or 0) for x in xs):.4f} m.", ""]
+    if short == "d50" and "0.05" in profiles and "0.08" in profiles and xs:
+        d = max(abs((profiles["0.08"][x] or 0) - (profiles["0.05"][x] or 0)) for x in xs)
+        d1 = max(abs((profiles[vals[1]][x] or 0) - (profiles[vals[0]][x] or 0)) for x in xs)
+        out += [f"The source found D50 above 5 cm barely mattering. Here the steady heads at "
+                f"5 and 8 cm differ by at most {d:.4f} m, against {d1:.4f} m between "
+                f"{vals[0]} and {vals[1]} m.", ""]
+    return out
+
+
+def carried_three_d(path):
+    """The 2D-against-3D tables (#### sections after "The water in 3D") of an existing
+    VALIDATION.md, when their runs are not on this machine."""
+    try:
+        text = Path(path).read_text().splitlines()
+    except OSError:
+        return []
+    out, keep = [], False
+    for line in text:
+        if line.startswith("#### "):
+            keep = True
+        elif line.startswith("## ") or line.startswith("### "):
+            keep = False
+        if keep:
+            out.append(line)
+    return out + [""] if out else []
 
 
 def main():
@@ -591,7 +841,7 @@ def main():
     ap.add_argument("--root", default="runs/validation", type=Path)
     ap.add_argument("--only", nargs="*", default=[],
                     choices=["defaults", "pfem", "convergence", "formulation", "laws",
-                             "three_d"])
+                             "sensitivity", "three_d"])
     ap.add_argument("--dry-run", action="store_true", help="print the commands only")
     ap.add_argument("--jobs", type=int, default=1,
                     help="runs side by side (2 on 2 cores halves the speed of each)")
@@ -602,6 +852,9 @@ def main():
                     help="the orchestrator binary the runs use (default: the release build)")
     a = ap.parse_args()
     globals()["ORCH"] = a.orchestrator.resolve()
+    # The commit the binary was built from: COMMIT beside a frozen copy, else the tree's.
+    marker = ORCH.parent / "COMMIT"
+    globals()["ORCH_COMMIT"] = (marker.read_text().strip() if marker.is_file() else commit())
     root = a.root if a.root.is_absolute() else REPO / a.root
     if a.action == "run":
         run(root, a.only, a.dry_run, a.jobs, a.retry_failed)

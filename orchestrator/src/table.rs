@@ -727,6 +727,25 @@ note: b1a: the case file marks no sensor `published` (docs/CASES.md publishes no
     }
 
     #[test]
+    fn only_a_completed_summary_is_kept_by_keep_completed() {
+        let dir = tempfile::tempdir().unwrap();
+        let summary = dir.path().join("summary.json");
+        assert!(!holds_completed_run(dir.path()), "no summary");
+        std::fs::write(&summary, B1A_FAILED).unwrap();
+        assert!(
+            !holds_completed_run(dir.path()),
+            "a failed run is run again"
+        );
+        std::fs::write(&summary, &A1[..A1.len() / 2]).unwrap();
+        assert!(
+            !holds_completed_run(dir.path()),
+            "a cut summary is run again"
+        );
+        std::fs::write(&summary, A1).unwrap();
+        assert!(holds_completed_run(dir.path()));
+    }
+
+    #[test]
     fn the_table_shows_the_window_mean_head_when_the_summary_has_one() {
         let with_mean = A1.replace(
             r#""head_m":0.31234}"#,
