@@ -117,13 +117,14 @@ CASE_DEFAULTS = {"solid.material.m": "1e4", "coupling.solid_dt": "0.1",
                  "solid.failure_threshold": "0.03"}
 
 
-def table_job(group, name, sub, cases, sets, what, order=None):
+def table_job(group, name, sub, cases, sets, what, order=None, defaults_run=False):
     """A table: one unit per case (each into ROOT/<sub>/<case>/, in `order`), then the table
-    of all."""
+    of all. `defaults_run`: each run is the case's defaults run (no --set), copied."""
     extra = [a for x in sets for a in ("--set", x)]
     files = [f"cases/{c}.toml" for c in cases]
     units = [(c, f"{sub}/{c}", ["table", f"cases/{c}.toml", "--out", "{dir}", "--quiet",
-                                "--keep-completed"] + extra, c, None) for c in order or cases]
+                                "--keep-completed"] + extra, c,
+              f"defaults/{c}" if defaults_run and not sets else None) for c in order or cases]
     final = ["table"] + files + ["--out", "{dir}", "--quiet", "--from-existing"] + extra
     return (group, name, sub, final, what, units)
 
@@ -185,7 +186,7 @@ def jobs():
     for case in LAW_CASES:
         for short, sets, what in LAWS:
             out.append(table_job("laws", f"{case} {short}", f"laws/{case}_{short}", [case],
-                                 sets, f"{case} with {what}"))
+                                 sets, f"{case} with {what}", defaults_run=True))
     for short, values, what in SENSITIVITY:
         out.append(study_job("sensitivity", f"a1 {short}", f"sensitivity/a1_{short}", "a1",
                              short, values, [], f"a1: the steady heads against {what}"))
