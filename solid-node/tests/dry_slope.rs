@@ -25,7 +25,7 @@
 //! Between the two (*neither*) the face creeps faster than unyielded material can without
 //! failing within T: a band about half a degree of phi' wide just above the flip.
 //!
-//! Measured (`scan_of_the_verdict`, phi' in steps of 0.25 degrees, `tan_phi`):
+//! Measured (a scan of phi' in steps of 0.25 degrees, `tan_phi`, with `verdict` below):
 //!
 //! | triangles | slides up to | neither | stands from |
 //! |---|---|---|---|
@@ -222,33 +222,55 @@ fn the_dry_face_flips_between_the_two_readings_and_towards_atan_k_with_refinemen
     );
 }
 
-/// Study: the verdict over a range of angles, to locate the flip; it prints and asserts
-/// nothing. The range and mesh come from `SCAN` = "yield_slope from to step triangles"
-/// (default: both yield slopes, 1 degree apart, 300 triangles).
+/// The verdict over a range of angles, 1 degree apart at 300 triangles, under both yield
+/// slopes: as phi' rises it changes once, from slides through at most one band of neither to
+/// stands, never back (a face that stands at some angle stands at every steeper friction),
+/// and the flip, stated as k, lies between sin(beta) and tan(beta) under either mapping
+/// from phi' to k (the model sees only k).
 #[test]
-#[ignore = "study: prints the verdicts of a scan (SCAN), asserts nothing"]
-fn scan_of_the_verdict() {
-    let plan: Vec<(String, f64, f64, f64, usize)> = match std::env::var("SCAN") {
-        Ok(s) => {
-            let w: Vec<&str> = s.split_whitespace().collect();
-            let num = |i: usize| w[i].parse::<f64>().expect("SCAN: a number");
-            vec![(w[0].to_string(), num(1), num(2), num(3), num(4) as usize)]
-        }
-        Err(_) => vec![
-            ("tan_phi".into(), 27.0, 36.0, 1.0, 300),
-            ("sin_phi".into(), 31.0, 44.0, 1.0, 300),
-        ],
-    };
-    for (yield_slope, from, to, step, triangles) in plan {
-        let mut phi = from;
+#[ignore = "a scan of 24 angles, about a minute in release"]
+fn the_verdict_changes_once_as_phi_rises() {
+    for (yield_slope, from, to) in [("tan_phi", 27.0, 36.0), ("sin_phi", 31.0, 44.0)] {
+        let mut verdicts = Vec::new();
+        let mut phi: f64 = from;
         while phi <= to + 1e-9 {
-            let (v, d, t) = verdict(phi, &yield_slope, triangles);
-            eprintln!(
-                "scan {yield_slope} {triangles} phi' {phi:.2}: {v:?}, {d:.3e} m at {t:.1} s (readings: {:.2}, {:.2})",
-                mohr_circle_angle(&yield_slope),
-                coulomb_angle(&yield_slope)
-            );
-            phi += step;
+            let (v, d, t) = verdict(phi, yield_slope, 300);
+            eprintln!("{yield_slope} phi' {phi:.1}: {v:?}, {d:.3e} m at {t:.1} s");
+            verdicts.push((phi, v));
+            phi += 1.0;
         }
+        let rank = |v: Verdict| match v {
+            Verdict::Slides => 0,
+            Verdict::Neither => 1,
+            Verdict::Stands => 2,
+        };
+        for w in verdicts.windows(2) {
+            assert!(
+                rank(w[1].1) >= rank(w[0].1),
+                "{yield_slope}: {:?} at {} degrees, then {:?} at {}",
+                w[0].1,
+                w[0].0,
+                w[1].1,
+                w[1].0
+            );
+        }
+        let last_slide = verdicts.iter().rfind(|(_, v)| *v == Verdict::Slides);
+        let first_stand = verdicts.iter().find(|(_, v)| *v == Verdict::Stands);
+        let (Some(&(lo, _)), Some(&(hi, _))) = (last_slide, first_stand) else {
+            panic!("{yield_slope}: the scan does not bracket the flip: {verdicts:?}");
+        };
+        let k = |phi: f64| match yield_slope {
+            "sin_phi" => phi.to_radians().sin(),
+            _ => phi.to_radians().tan(),
+        };
+        let beta = BETA_DEG.to_radians();
+        assert!(
+            k(hi) > beta.sin() && k(lo) < beta.tan(),
+            "{yield_slope}: the flip between k = {:.3} and {:.3} is outside sin(beta) = {:.3} .. tan(beta) = {:.3}",
+            k(lo),
+            k(hi),
+            beta.sin(),
+            beta.tan()
+        );
     }
 }

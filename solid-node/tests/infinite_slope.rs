@@ -214,32 +214,6 @@ fn verdict(
     (v, d, t)
 }
 
-/// Study: the verdict at given factors of safety of the formula with mu = k, to locate where
-/// the box flips; it prints and asserts nothing. `SCAN` = "water triangles fs1 fs2 ..."
-/// (water: dry or seepage; default "dry 1600 0.9 0.95 1.05"), `WALLS=0` without the end walls.
-#[test]
-#[ignore = "study: prints the verdicts of a scan (SCAN, WALLS), asserts nothing"]
-fn scan_of_the_verdict() {
-    let spec = std::env::var("SCAN").unwrap_or_else(|_| "dry 1600 0.9 0.95 1.05".into());
-    let w: Vec<&str> = spec.split_whitespace().collect();
-    let water = if w[0] == "dry" {
-        Water::Dry
-    } else {
-        Water::SeepageExit
-    };
-    let triangles: usize = w[1].parse().expect("triangles");
-    let walls = std::env::var("WALLS").map_or(true, |v| v != "0");
-    for fs in w[2..].iter().map(|v| v.parse::<f64>().expect("FS")) {
-        let k = fs / factor_of_safety(water, 1.0);
-        let phi = k.atan().to_degrees();
-        let (v, d, t) = verdict(phi, "tan_phi", water, triangles, walls);
-        eprintln!(
-            "scan {water:?} {triangles} walls {walls} FS(mu = k) {fs:.3} phi' {phi:.3} (k {k:.4}): {v:?}, middle {d:.3e} m at {t:.1} s; FS(tan(asin k)) {}",
-            if k < 1.0 { format!("{:.3}", factor_of_safety(water, k.asin().tan())) } else { "infinite".into() }
-        );
-    }
-}
-
 /// The model's stress field in the middle third of the layer, below half its thickness:
 /// area-weighted means over the triangles of the shear stress on slope-parallel planes
 /// tau = s_xz, the effective normal stress on them sigma'_n = p' - s_zz, the difference
@@ -303,47 +277,6 @@ fn middle_stress(m: &mut SolidModel, k: f64) -> MiddleStress {
         sigma_n: sn / a_sum,
         normal_difference: diff / a_sum,
         own_factor_of_safety: fs / a_sum,
-    }
-}
-
-/// Study: the stress field of a standing layer step by step, `PROBE` = "water fs steps
-/// [triangles]" (default "dry 1.05 10 1600"); it prints and asserts nothing.
-#[test]
-#[ignore = "study: prints the stress field of a standing layer (PROBE), asserts nothing"]
-fn probe_of_the_stress_field() {
-    let spec = std::env::var("PROBE").unwrap_or_else(|_| "dry 1.05 10 1600".into());
-    let w: Vec<&str> = spec.split_whitespace().collect();
-    let water = if w[0] == "dry" {
-        Water::Dry
-    } else {
-        Water::SeepageExit
-    };
-    let fs: f64 = w[1].parse().expect("fs");
-    let steps: usize = w[2].parse().expect("steps");
-    let triangles: usize = w
-        .get(3)
-        .map_or(TRIANGLES, |v| v.parse().expect("triangles"));
-    let k = fs / factor_of_safety(water, 1.0);
-    let phi = k.atan().to_degrees();
-    let mut m = tilted_box(phi, "tan_phi", water, triangles, true);
-    m.enter_initialization(0.0, DURATION).expect("enter");
-    load(&mut m, water);
-    m.exit_initialization().expect("exit");
-    let beta = water.beta();
-    let load_ratio = 1.0 / factor_of_safety(water, 1.0); // F_t / F_n
-    for s in 0..steps {
-        load(&mut m, water);
-        m.do_step(s as f64 * DT, DT).expect("step");
-        let ms = middle_stress(&mut m, k);
-        eprintln!(
-            "probe {water:?} FS(k) {fs} phi' {phi:.2} beta {:.2} t {:.1}: tau/sigma_n {:.4} (F_t/F_n {load_ratio:.4}), (s_xx - s_zz)/sigma_n {:.4}, k p'/tau_eq {:.4}, middle displacement {:.2e}",
-            beta.to_degrees(),
-            (s + 1) as f64 * DT,
-            ms.tau / ms.sigma_n,
-            ms.normal_difference / ms.sigma_n,
-            ms.own_factor_of_safety,
-            middle_displacement(&mut m)
-        );
     }
 }
 
