@@ -7,7 +7,8 @@
 
 `run` makes every run of the groups below that has not ended yet, up to N side by side,
 printing the estimated time left after each; each run writes its folder when it ends, so an
-interrupted validation continues where it stopped and loses no finished run (delete a run's
+interrupted validation continues where it stopped and loses no finished run (a run cut
+short goes on from its last checkpoint, `run --resume`) (delete a run's
 folder to run it again; a failed run is a result, run again only with --retry-failed). A
 study value equal to the case file's own is a copy of the case's defaults run. Each job's
 table is made from its runs once all have ended. `--orchestrator` takes a copy of the
@@ -489,7 +490,14 @@ def run(root, only, dry_run, n_jobs, retry_failed):
             if dry_run:
                 continue
             out_root.mkdir(parents=True, exist_ok=True)
-            p = subprocess.Popen(argv_of(uargs, out_root), cwd=REPO)
+            argv = argv_of(uargs, out_root)
+            if (folder / "checkpoint" / "checkpoint.cbor").is_file():
+                # An interrupted run goes on from its last checkpoint (same case, same
+                # binary: the orchestrator refuses any other).
+                argv = [str(ORCH), "run", "--resume", str(folder), "--quiet"]
+                print(f"validation: {group} {name} {uname}: resumed from its checkpoint",
+                      file=sys.stderr)
+            p = subprocess.Popen(argv, cwd=REPO)
             running.append((p, u, time.time(), loadavg()))
         if not running:
             break
