@@ -648,6 +648,32 @@ def old_sections(path):
     return out
 
 
+def deflated_png(src, dst):
+    """Copy a PNG with its image data deflated at level 9 (the failure maps are written with
+    stored blocks by older builds: 1.7 MB instead of about 0.1 MB)."""
+    import struct
+    import zlib
+    data = Path(src).read_bytes()
+    sig, pos, chunks, idat = data[:8], 8, [], b""
+    while pos + 8 <= len(data):
+        n, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        body = data[pos + 8:pos + 8 + n]
+        pos += 12 + n
+        if kind == b"IDAT":
+            idat += body
+            if not any(k == b"IDAT" for k, _ in chunks):
+                chunks.append((b"IDAT", None))
+        else:
+            chunks.append((kind, body))
+    out = bytearray(sig)
+    for kind, body in chunks:
+        if kind == b"IDAT":
+            body = zlib.compress(zlib.decompress(idat), 9)
+        out += struct.pack(">I", len(body)) + kind + body
+        out += struct.pack(">I", zlib.crc32(kind + body) & 0xFFFFFFFF)
+    Path(dst).write_bytes(bytes(out))
+
+
 def figures(root):
     """B(t) of the six coupled cases in one plot, and each one's last failure map, into
     docs/figures/; the lines that link them."""
@@ -667,7 +693,7 @@ def figures(root):
         pngs = sorted((d / "plots").glob("failure_*.png"),
                       key=lambda p: float(p.stem.split("_")[1].rstrip("s")))
         if pngs:
-            shutil.copyfile(pngs[-1], fig / f"failure_{case}.png")
+            deflated_png(pngs[-1], fig / f"failure_{case}.png")
             maps.append(f"[{case}](figures/failure_{case}.png)")
     out = []
     if curves and svg_profiles(fig / "b_of_t.svg", curves,
