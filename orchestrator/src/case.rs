@@ -232,6 +232,12 @@ pub struct Launch {
     /// Endpoints to connect to for an attached component, e.g. `tcp/127.0.0.1:7447`.
     #[serde(default)]
     pub connect: Vec<String>,
+    /// An FMI 3.0 Co-Simulation FMU to serve as this role (relative to the case's folder).
+    #[serde(default)]
+    pub fmu: Option<std::path::PathBuf>,
+    /// With `fmu`: the role's variable names mapped to the FMU's, where they differ.
+    #[serde(default)]
+    pub variables: BTreeMap<String, String>,
 }
 
 /// One transfer of the coupling loop: `from = "role.variable"` to `to = "role.variable"`.
@@ -562,6 +568,18 @@ impl Case {
                 return bad(
                     &format!("components.{role}"),
                     "either `command` or `attach`, not both".into(),
+                );
+            }
+            if l.fmu.is_some() && (l.attach || l.command.is_some()) {
+                return bad(
+                    &format!("components.{role}.fmu"),
+                    "an FMU is served by the orchestrator: no `command` or `attach` with it".into(),
+                );
+            }
+            if l.fmu.is_none() && !l.variables.is_empty() {
+                return bad(
+                    &format!("components.{role}.variables"),
+                    "maps the role's variables to an FMU's: needs `fmu`".into(),
                 );
             }
             if let Some(cmd) = &l.command {

@@ -127,9 +127,12 @@ pub fn spawn(
     log_dir: &Path,
     case_dir: &Path,
 ) -> Result<ChildComponent, String> {
-    let mut command = match launch.and_then(|l| l.command.clone()) {
-        Some(c) => c,
-        None => default_command(role),
+    let mut command = match launch {
+        Some(l @ Launch { fmu: Some(fmu), .. }) => crate::fmu::host_command(l, fmu, case_dir),
+        _ => match launch.and_then(|l| l.command.clone()) {
+            Some(c) => c,
+            None => default_command(role),
+        },
     };
     // A relative program path in a case file is relative to the case file.
     if let Some(prog) = command.first_mut() {

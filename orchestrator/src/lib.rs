@@ -8,6 +8,7 @@ pub mod checkpoint;
 pub mod csv_text;
 pub mod export;
 pub mod failure_map;
+pub mod fmu;
 pub mod fonts;
 pub mod foxglove;
 pub mod hydrograph;

@@ -137,6 +137,30 @@ enum Command {
         #[arg(long, value_name = "S", default_value_t = 0.5)]
         every: f64,
     },
+    /// Write ROLE.fmu: a built-in component (fluid, solid, mapper) as an FMI 3.0
+    /// Co-Simulation FMU for the case's parameters, to run in another tool (docs/FMI.md).
+    Fmu {
+        role: String,
+        /// The case whose parameters the FMU carries (its arrays have the case's sizes).
+        #[arg(long, default_value = DEFAULT_CASE)]
+        case: PathBuf,
+        /// Override a case key with a TOML value, as for `run`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Output folder of ROLE.fmu.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
+    /// Serve an FMU as a role on the bus (what `[components.ROLE] fmu` starts).
+    #[command(name = "fmu-host", hide = true)]
+    FmuHost {
+        fmu: PathBuf,
+        /// ROLE_VARIABLE=FMU_VARIABLE, where the names differ.
+        #[arg(long = "map")]
+        map: Vec<String>,
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
     /// Serve one of the built-in components (what the orchestrator starts when the sibling
     /// binary is missing): `orchestrator component fluid --run RUN --connect EP`.
     #[command(hide = true)]
@@ -333,6 +357,17 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             }
         }
         Some(Command::Component { role, args }) => Ok(serve_builtin(&role, args)),
+        Some(Command::Fmu {
+            role,
+            case,
+            set,
+            out,
+        }) => {
+            let path = orchestrator::fmu::export(&role, &case, &set, &out)?;
+            println!("{}", path.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Some(Command::FmuHost { fmu, map, args }) => Ok(orchestrator::fmu::serve(&fmu, &map, args)),
     }
 }
 
