@@ -183,7 +183,7 @@ mod tests {
         let zip = write_zip(&entries).unwrap();
         assert_eq!(read_zip(&zip).unwrap(), entries);
         let mut broken = zip.clone();
-        broken[40] ^= 1; // inside the first entry's data
+        broken[30 + 20 + 2] ^= 1; // inside the first entry's data (after its header and name)
         assert!(read_zip(&broken).is_err());
         assert!(read_zip(b"not a zip at all, not at all").is_err());
     }
