@@ -113,7 +113,11 @@ pub fn serve(fmu: &Path, maps: &[String], args: Vec<String>) -> ExitCode {
             schemas::bus::component_main_with_args(&role, move || model, args)
         }
         Err(e) => {
-            eprintln!("{}: {e}", fmu.display());
+            match &e {
+                // The error names the file already.
+                dam_fmu::FmuError::Io { path, .. } if path == fmu => eprintln!("{e}"),
+                _ => eprintln!("{}: {e}", fmu.display()),
+            }
             ExitCode::from(2)
         }
     }
