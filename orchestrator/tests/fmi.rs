@@ -90,23 +90,29 @@ fn fmpy_validates_the_three_fmus() {
     }
 }
 
+fn drive(role: &str, fmu: &Path, log: &Path, n: usize) -> std::process::Output {
+    Command::new(python())
+        .arg(script())
+        .arg(role)
+        .arg(fmu)
+        .arg(log)
+        .arg(n.to_string())
+        .output()
+        .unwrap()
+}
+
 /// FMPy drives the fluid FMU on Case A1 (the rigid dam's porosity from the mapper's first
-/// reply of a recorded run) and the solid FMU on Case A2.1 (the recorded loads): the
-/// fluid's pressure after 200 steps and the solid's nodes after 10 equal the recorded run's.
+/// reply of a recorded run), the solid FMU on Case A2.1 (the recorded loads) and the mapper
+/// FMU on A2.1 (the recorded mesh and fluid fields): the fluid's pressure after 200 steps,
+/// the solid's nodes after 10 and the mapper's porosity at its 10th reply equal the recorded
+/// run's. The same script fails the A1 fluid against the A2.1 log (other parameters).
 #[test]
-fn fmpy_drives_the_fluid_and_solid_fmus_as_the_recorded_runs() {
+fn fmpy_drives_the_fmus_as_the_recorded_runs() {
     let dir = tempfile::tempdir().unwrap();
     let a1 = dir.path().join("a1");
     run(&case("a1.toml"), &a1, 2.0);
     let fluid = export("fluid", &case("a1.toml"), dir.path());
-    let done = Command::new(python())
-        .arg(script())
-        .args(["fluid"])
-        .arg(&fluid)
-        .arg(a1.join("run.mcap"))
-        .arg("200")
-        .output()
-        .unwrap();
+    let done = drive("fluid", &fluid, &a1.join("run.mcap"), 200);
     let text = ok(&done, "driving the fluid FMU");
     assert!(
         text.contains("after 200 steps") && text.contains("bit for bit: True"),
@@ -116,14 +122,7 @@ fn fmpy_drives_the_fluid_and_solid_fmus_as_the_recorded_runs() {
     let a21 = dir.path().join("a2_1");
     run(&case("a2_1.toml"), &a21, 1.0);
     let solid = export("solid", &case("a2_1.toml"), dir.path());
-    let done = Command::new(python())
-        .arg(script())
-        .args(["solid"])
-        .arg(&solid)
-        .arg(a21.join("run.mcap"))
-        .arg("10")
-        .output()
-        .unwrap();
+    let done = drive("solid", &solid, &a21.join("run.mcap"), 10);
     let text = ok(&done, "driving the solid FMU");
     assert!(
         text.contains("after 10 steps") && text.contains("bit for bit: True"),

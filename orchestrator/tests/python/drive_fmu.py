@@ -4,12 +4,15 @@ bit for bit.
     python3 drive_fmu.py validate X.fmu [Y.fmu ...]     # fmpy.validation: no problem
     python3 drive_fmu.py fluid fluid.fmu run.mcap N     # the fluid, N steps
     python3 drive_fmu.py solid solid.fmu run.mcap N     # the solid, N steps
+    python3 drive_fmu.py mapper mapper.fmu run.mcap N   # the mapper, N replies
 
 fluid: the porosity is the mapper's first reply in the log (the rigid dam's: every later
 porosity the fluid was sent must equal it); the fluid steps with the recorded (t, dt); its
 pressure after N steps must equal the recorded fluid's, every bit.
 solid: the loads (node pressure and drag) are the recorded ones, set before each recorded
 step; the node positions after N steps must equal the recorded solid's, every bit.
+mapper: the recorded solid mesh and fluid fields (with their mesh versions) are set as
+recorded; its porosity at its N-th reply must equal the recorded mapper's, every bit.
 Prints one line per check; exits 1 on any difference.
 """
 
@@ -104,9 +107,15 @@ def check_params(fmu, call):
     return same
 
 
+OUTPUT = {"fluid": "pressure", "solid": "nodes", "mapper": "porosity"}
+
+
 def drive(role, path, log, n_steps):
+    """Replay the role's recorded calls into the FMU; compare its output after n_steps steps
+    (the mapper, which does not step: at its n_steps-th reply with the output)."""
     pairs = calls_and_replies(log, role)
     fmu = Fmu(path, role)
+    name = OUTPUT[role]
     ok = True
     first_porosity = None
     if role == "fluid":
@@ -115,7 +124,7 @@ def drive(role, path, log, n_steps):
                 first_porosity = f64(m["ok"]["values"]["porosity"])
                 break
         assert first_porosity is not None, "no mapper reply with a porosity in the log"
-    steps, compared, fmu_start = 0, False, {}
+    steps, gets, compared, start = 0, 0, False, None
     for call, reply in pairs:
         op = call["op"]
         if op == "instantiate":
@@ -124,42 +133,51 @@ def drive(role, path, log, n_steps):
             fmu.slave.enterInitializationMode(startTime=call["start_time"], stopTime=call["stop_time"])
         elif op == "exit_initialization":
             fmu.slave.exitInitializationMode()
-            # What the output was at the start: a comparison of values that never changed
-            # would prove little.
-            name = "pressure" if role == "fluid" else "nodes"
-            fmu_start[name] = fmu.get(name)
+            if role != "mapper":
+                # What the output was at the start: a comparison of values that never
+                # changed would prove little.
+                start = fmu.get(name)
         elif op == "set":
-            for name, value in call["values"].items():
-                if role == "fluid" and name == "porosity":
+            for var, value in call["values"].items():
+                if value["kind"] in ("field", "indices"):
+                    version = f"{value['location']}_mesh_version"
+                    if version in fmu.vr:
+                        fmu.slave.setUInt64([fmu.vr[version]], [value["mesh_version"]])
+                if role == "fluid" and var == "porosity":
                     if not bits_equal(f64(value), first_porosity):
                         print("the log sets another porosity than the mapper's first: not a rigid dam")
                         return False
-                    fmu.set(name, first_porosity)
+                    fmu.set(var, first_porosity)
                 elif value["kind"] == "field":
-                    fmu.set(name, f64(value))
+                    fmu.set(var, f64(value))
+                elif value["kind"] == "indices":
+                    data = np.frombuffer(value["data"], "<u4")
+                    fmu.slave.setUInt32([fmu.vr[var]], [int(i) for i in data])
                 else:
-                    raise SystemExit(f"{role}: a recorded set of {name} ({value['kind']}) is not replayed here")
+                    raise SystemExit(f"{role}: a recorded set of {var} ({value['kind']}) is not replayed here")
         elif op == "do_step":
             if steps == n_steps:
                 break
             fmu.slave.doStep(call["t"], call["dt"])
             steps += 1
-        elif op == "get" and steps == n_steps:
-            name = "pressure" if role == "fluid" else "nodes"
-            values = reply.get("ok", {}).get("values", {})
-            if name in values:
-                mine, theirs = fmu.get(name), f64(values[name])
+        elif op == "get" and name in reply.get("ok", {}).get("values", {}):
+            gets += 1
+            if role == "mapper" and start is None:
+                start = fmu.get(name)
+            if (role == "mapper" and gets == n_steps) or (role != "mapper" and steps == n_steps):
+                mine, theirs = fmu.get(name), f64(reply["ok"]["values"][name])
                 same = bits_equal(mine, theirs)
                 diff = int(np.count_nonzero(mine != theirs)) if mine.shape == theirs.shape else -1
-                moved = int(np.count_nonzero(theirs != fmu_start[name])) if name in fmu_start else -1
-                print(f"{role} {name} after {steps} steps: {theirs.size} values ({moved} changed since"
+                moved = int(np.count_nonzero(theirs != start)) if start is not None else -1
+                when = f"at its reply {gets}" if role == "mapper" else f"after {steps} steps"
+                print(f"{role} {name} {when}: {theirs.size} values ({moved} changed since"
                       f" the start), bit for bit: {same} (differing: {diff})")
                 ok &= moved != 0
                 ok &= same
                 compared = True
                 break
     if not compared:
-        print(f"{role}: the log has no {n_steps} steps followed by a get to compare with")
+        print(f"{role}: the log has no {n_steps} steps followed by a get of {name} to compare with")
         return False
     fmu.slave.terminate()
     fmu.slave.freeInstance()
