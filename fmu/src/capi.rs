@@ -157,11 +157,17 @@ impl Inst {
         Ok((v.ty, values))
     }
 
-    /// The mesh version for an input at `loc`: the importer's, else that of the model's
-    /// own output at the same location, else 0 (a grid).
+    /// The mesh version for an input at `loc`: the importer's, else (at a solid location)
+    /// that of the model's own output at the same location, else 0 (the fixed grid).
     fn version_for(&mut self, loc: Location) -> u64 {
         if let Some(v) = self.versions.get(&loc) {
             return *v;
+        }
+        if !matches!(
+            loc,
+            Location::SolidNodes | Location::SolidTriangles | Location::SolidTetrahedra
+        ) {
+            return 0;
         }
         let output = self.comp.info().variables.iter().find(|v| {
             v.location == loc
