@@ -168,3 +168,36 @@ fn an_fmu_refuses_what_it_was_not_exported_for() {
         .to_string();
     assert!(e.contains("zip"), "{e}");
 }
+
+/// The same export gives the same bytes; its description says the arrays as FMI 3.0 does:
+/// the cell count a structural parameter, a vector's components a fixed dimension.
+#[test]
+fn an_export_is_reproducible_and_its_arrays_are_dimensioned() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let first = std::fs::read(fluid_fmu(a.path())).unwrap();
+    assert!(first == std::fs::read(fluid_fmu(b.path())).unwrap());
+    let entries = dam_fmu::archive::read_zip(&first).unwrap();
+    let (_, xml) = entries
+        .iter()
+        .find(|(n, _)| n == "modelDescription.xml")
+        .unwrap();
+    let xml = String::from_utf8_lossy(xml);
+    assert!(
+        xml.contains(r#"<UInt64 name="n_grid_cells" valueReference="10" causality="structuralParameter" variability="fixed""#)
+            && xml.contains(r#"start="120""#),
+        "{xml}"
+    );
+    let velocity = xml
+        .lines()
+        .find(|l| l.contains(r#"name="velocity""#))
+        .unwrap();
+    assert!(
+        velocity.contains(r#"unit="m/s""#)
+            && velocity.contains(r#"<Dimension valueReference="10"/><Dimension start="2"/>"#),
+        "{velocity}"
+    );
+    assert!(
+        xml.contains(r#"canGetAndSetFMUState="true""#) && !xml.contains("velocity_faces_y"),
+        "{xml}"
+    );
+}
