@@ -15,12 +15,16 @@ pub const HOST_SUBCOMMAND: &str = "fmu-host";
 /// Write `<out>/<role>.fmu` for the case at `case_path` (with `--set` overrides).
 pub fn export(role: &str, case_path: &Path, sets: &[String], out: &Path) -> Result<PathBuf> {
     if ![FLUID, SOLID, MAPPER].contains(&role) {
+        let near = schemas::nearest(role, &schemas::roles::ALL)
+            .map(|n| format!("did you mean `{n}`? "))
+            .unwrap_or_default();
         bail!(
-            "`{role}`: no built-in component of this name (roles: {})",
+            "`{role}`: no built-in component of this name ({near}roles: {})",
             schemas::roles::ALL.join(", ")
         );
     }
-    let case = case::load(case_path, sets).with_context(|| format!("{}", case_path.display()))?;
+    // The case's errors name its file.
+    let case = case::load(case_path, sets)?;
     let exe = std::env::current_exe().context("finding this program")?;
     let library = dam_fmu::export::find_library(&exe).with_context(|| {
         format!(
