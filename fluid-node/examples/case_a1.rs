@@ -68,7 +68,7 @@ fn main() -> anyhow::Result<()> {
         cells as f64 * run.substeps as f64 / run.wall_seconds
     );
     if let Some(path) = args.get(4) {
-        fluid_node::vtk::write_legacy_vtk(s, std::path::Path::new(path))?;
+        fluid_node::vtk::write_vti(s, std::path::Path::new(path))?;
         println!("fields written to {path}");
     }
     Ok(())

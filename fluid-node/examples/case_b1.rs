@@ -57,7 +57,7 @@ fn main() -> anyhow::Result<()> {
         run.wall_seconds, run.substeps
     );
     if let Some(path) = args.get(4) {
-        fluid_node::vtk::write_legacy_vtk(s, std::path::Path::new(path))?;
+        fluid_node::vtk::write_vti(s, std::path::Path::new(path))?;
     }
     Ok(())
 }

@@ -427,42 +427,6 @@ fn filling_a_3d_reservoir_stores_the_inflow_to_round_off() {
     );
 }
 
-#[test]
-fn the_3d_fields_are_written_as_a_vtk_volume() {
-    // A 5 x 4 x 2 box with a velocity along each axis: the file must carry the three
-    // point counts, every cell once and three velocity components per cell, in cell order.
-    let g = grid3([0.0, 0.0, 0.0], [0.5, 0.4, 0.2], [5, 4, 2]);
-    let mut s = solver3(
-        g,
-        Physics::default(),
-        boxed(SideCondition::Outflow, None),
-        &[[0.0, 0.0]],
-        vec![],
-        PressureMethod::Multigrid,
-    );
-    for (a, value) in [0.1, 0.2, 0.3].into_iter().enumerate() {
-        s.u[a].iter_mut().for_each(|u| *u = value);
-    }
-    let path = std::env::temp_dir().join(format!("fluid3d_vtk_{}.vtk", std::process::id()));
-    fluid_node::vtk::write_legacy_vtk(&s, &path).expect("write");
-    let text = std::fs::read_to_string(&path).expect("read");
-    std::fs::remove_file(&path).ok();
-    assert!(text.contains("DIMENSIONS 6 5 3\n"), "{text}");
-    assert!(text.contains("SPACING 0.1 0.1 0.1\n"), "{text}");
-    assert!(text.contains("CELL_DATA 40\n"), "{text}");
-    let vectors: Vec<&str> = text
-        .split("VECTORS darcy_velocity double\n")
-        .nth(1)
-        .expect("vectors")
-        .lines()
-        .collect();
-    assert_eq!(vectors.len(), 40);
-    assert!(
-        vectors.iter().all(|l| *l == "1e-1 2e-1 3e-1"),
-        "{vectors:?}"
-    );
-}
-
 /// A water column collapsing in a closed box onto a porous block, everything symmetric
 /// about the box's mid-width: the state after `t_end` on a pool of `threads` threads.
 fn collapsing_column(threads: usize, t_end: f64) -> FluidSolver<3> {

@@ -1,7 +1,6 @@
 //! `orchestrator export LOG.mcap --vtk DIR [--every S]`: the fields of a run as a VTK time
-//! series for ParaView, from the log alone. (Written by the hand-written XML writers of
-//! [`crate::vtk`]; moving them to the `vtkio` crate is not done yet: its `bytemuck` feature
-//! rebuilds the solvers' dependencies.)
+//! series for ParaView, from the log alone, written by [`crate::vtk`] (the workspace's VTK
+//! writer, `vtk-files`).
 //!
 //! The log holds every value the loop moved: the replies to `get` (a component's outputs)
 //! and the `set` calls (its inputs). Reading it in order, the exporter keeps each role's
@@ -98,16 +97,15 @@ pub fn export_vtk(log: &Path, dir: &Path, every: f64) -> Result<Exported, Export
         if let (Some(g), Some(f)) = (grid, roles.get_mut(FLUID)) {
             if f.fresh {
                 let name = format!("fluid_{k:05}.vti");
-                vtk::write_text(&dir.join(&name), &vtk::fluid_vti(g, &f.all()))?;
+                vtk::write_fluid(&dir.join(&name), g, &f.all())?;
                 out.fluid.push((t, name));
                 f.fresh = false;
             }
         }
         if let Some(s) = roles.get_mut(SOLID) {
             if s.fresh {
-                if let Some(mesh) = vtk::solid_vtu(&s.all()) {
-                    let name = format!("solid_{k:05}.vtu");
-                    vtk::write_text(&dir.join(&name), &mesh)?;
+                let name = format!("solid_{k:05}.vtu");
+                if vtk::write_solid(&dir.join(&name), &s.all())? {
                     out.solid.push((t, name));
                 }
                 s.fresh = false;

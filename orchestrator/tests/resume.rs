@@ -13,6 +13,7 @@ use orchestrator::recorder::read_log;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+use vtk_files::read_back::read_back;
 
 const SETS: [&str; 9] = [
     "case.end_time=1.6",
@@ -254,8 +255,10 @@ fn check_python_reads_the_compact_log(log: &Path, dir: &Path) {
     assert_eq!(at, bytes.len(), "Python decoded more messages");
 }
 
-/// `export --vtk`: every solid frame reads in meshio (ParaView's formats as a Python user
-/// reads them), every fluid frame has the pressure of every cell.
+/// `export --vtk`: every frame read by readers written elsewhere (vtk-files/tests/read_vtk.py):
+/// the fluid series (`fluid.pvd`) by Kitware's VTK, each frame the pressure of every cell;
+/// every solid frame by meshio, the mesh and its effective pressure at every node, the last
+/// (the end fields) with the displacement.
 fn check_export(log: &Path, dir: &Path) {
     let done = orchestrator()
         .args(["export"])
@@ -270,54 +273,40 @@ fn check_export(log: &Path, dir: &Path) {
         "{}",
         String::from_utf8_lossy(&done.stderr)
     );
-    let pvd = std::fs::read_to_string(dir.join("solid.pvd")).unwrap();
-    let files: Vec<&str> = pvd
-        .split("file=\"")
-        .skip(1)
-        .filter_map(|s| s.split('"').next())
-        .collect();
     // 0, 0.4, 0.8, 1.2, 1.6 s and the end fields.
-    assert!(files.len() >= 5, "{pvd}");
-    // Each fluid frame holds the pressure of every cell (65 x 20), in ImageData.
-    let fluid = std::fs::read_to_string(dir.join("fluid.pvd")).unwrap();
-    let fluid_files: Vec<&str> = fluid
-        .split("file=\"")
-        .skip(1)
-        .filter_map(|s| s.split('"').next())
-        .collect();
-    assert!(fluid_files.len() >= 5, "{fluid}");
-    for f in &fluid_files {
-        let text = std::fs::read_to_string(dir.join(f)).unwrap();
-        assert!(
-            text.contains("<ImageData WholeExtent=\"0 65 0 20 0 0\""),
-            "{f}"
-        );
-        let pressure = text
-            .split("Name=\"pressure\"")
-            .nth(1)
-            .and_then(|s| s.split('>').nth(1))
-            .and_then(|s| s.split('<').next())
-            .unwrap_or_else(|| panic!("{f}: no pressure"));
-        let values: Vec<f64> = pressure
-            .split_whitespace()
-            .map(|v| v.parse().unwrap())
-            .collect();
-        assert_eq!(values.len(), 65 * 20, "{f}");
+    let fluid = read_back("pressure", &[dir.join("fluid.pvd")]).unwrap();
+    assert!(fluid.len() >= 5, "{fluid:?}");
+    for (k, frame) in fluid.iter().enumerate() {
+        assert_eq!(frame.cells, 65 * 20, "{}", frame.file);
+        let p = frame
+            .field
+            .as_ref()
+            .unwrap_or_else(|| panic!("{}: no pressure", frame.file));
+        assert_eq!(p.len(), 65 * 20, "{}", frame.file);
+        assert!(p.iter().all(|v| v.is_finite()), "{}", frame.file);
+        if k > 0 {
+            assert!(frame.timestep >= fluid[k - 1].timestep, "{}", frame.file);
+        }
     }
-    let last = dir.join(files[files.len() - 1]);
-    // meshio reads every solid frame; the last (the end fields) has the displacement.
-    let script = "import sys, meshio\nfor f in sys.argv[1:]:\n    m = meshio.read(f)\n    assert len(m.points) > 100 and len(m.cells[0].data) > 100, f\nprint(sorted(m.point_data))";
-    let read = Command::new(python())
-        .args(["-c", script])
-        .args(files.iter().map(|f| dir.join(f)))
-        .arg(&last)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&read.stdout);
-    assert!(
-        read.status.success(),
-        "{}",
-        String::from_utf8_lossy(&read.stderr)
+    let series = read_back("effective_pressure", &[dir.join("solid.pvd")]).unwrap();
+    assert!(series.len() >= 5, "{series:?}");
+    let files: Vec<PathBuf> = series.iter().map(|f| dir.join(&f.file)).collect();
+    let solid = read_back("effective_pressure", &files).unwrap();
+    for (frame, by_vtk) in solid.iter().zip(&series) {
+        assert!(frame.points > 100 && frame.cells > 100, "{}", frame.file);
+        assert_eq!(
+            frame.cell_types.as_deref(),
+            Some(&["triangle".to_string()][..])
+        );
+        // meshio and VTK read the same mesh and values.
+        assert_eq!((frame.points, frame.cells), (by_vtk.points, by_vtk.cells));
+        assert_eq!(frame.field.as_ref().map(Vec::len), Some(frame.points));
+        assert_eq!(frame.field, by_vtk.field, "{}", frame.file);
+    }
+    let last = read_back("displacement", &files[files.len() - 1..]).unwrap();
+    assert_eq!(
+        last[0].field.as_ref().map(Vec::len),
+        Some(3 * last[0].points),
+        "the end fields have the displacement"
     );
-    assert!(text.contains("displacement"), "{text}");
 }

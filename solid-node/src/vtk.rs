@@ -1,144 +1,62 @@
-//! The body as an XML VTK unstructured grid (`.vtu`, ASCII), readable by ParaView and meshio:
-//! points, triangles (tetrahedra in 3D), and the nodal and element fields of the component.
+//! The body as a VTK UnstructuredGrid file (`.vtu`) for ParaView and meshio, through the
+//! workspace's one VTK writer ([`vtk_files`]): points, triangles (tetrahedra in 3D), and the
+//! nodal and element fields of the component.
 
 use crate::body::Body;
 use crate::component::Rigid3d;
-use std::fmt::Write as _;
 use std::path::Path;
+use vtk_files::{CellKind, Field, Mesh, VtkError};
 
-/// The `.vtu` document of the body's current state.
-pub fn vtu_string(body: &Body) -> String {
-    let n = body.nodes.len();
-    let nt = body.triangles.len();
-    let mut s = header(n, nt);
-    for p in &body.nodes {
-        let _ = writeln!(s, "{:e} {:e} 0", p[0], p[1]);
-    }
-    let _ = writeln!(s, "</DataArray></Points>");
-    cells(&mut s, &body.triangles, 5);
-    let _ = writeln!(s, "<PointData>");
-    vectors(&mut s, "velocity", &body.velocity);
-    vectors(&mut s, "displacement", &body.displacement());
-    scalars(&mut s, "effective_pressure", &body.pressure);
-    scalars(&mut s, "water_pressure", &body.water_pressure);
-    let _ = writeln!(s, "</PointData>");
-    let _ = writeln!(s, "<CellData>");
-    scalars(&mut s, "apparent_viscosity", &body.viscosity);
-    let yielded: Vec<f64> = body
+/// Write the 2D body's current state to `path`: node velocity \[m/s\], displacement \[m\],
+/// effective and water pressure \[Pa\]; element apparent viscosity \[Pa s\] and yielded (0/1).
+pub fn write_vtu(body: &Body, path: &Path) -> Result<(), VtkError> {
+    let mesh = Mesh::from_points(
+        &body.nodes,
+        body.triangles.iter().flatten().copied().collect(),
+        CellKind::Triangle,
+    );
+    let flat = |v: &[[f64; 2]]| v.iter().flatten().copied().collect::<Vec<f64>>();
+    let points = [
+        Field::vectors("velocity", 2, &flat(&body.velocity)),
+        Field::vectors("displacement", 2, &flat(&body.displacement())),
+        Field::scalars("effective_pressure", body.pressure.clone()),
+        Field::scalars("water_pressure", body.water_pressure.clone()),
+    ];
+    let yielded = body
         .yielded()
         .iter()
         .map(|&y| f64::from(u8::from(y)))
         .collect();
-    scalars(&mut s, "yielded", &yielded);
-    let _ = writeln!(s, "</CellData>");
-    let _ = writeln!(s, "</Piece></UnstructuredGrid></VTKFile>");
-    s
+    let cells = [
+        Field::scalars("apparent_viscosity", body.viscosity.clone()),
+        Field::scalars("yielded", yielded),
+    ];
+    vtk_files::write_mesh(path, &mesh, &points, &cells)
 }
 
-pub fn write_vtu(body: &Body, path: &Path) -> std::io::Result<()> {
-    std::fs::write(path, vtu_string(body))
-}
-
-/// The `.vtu` document of the rigid 3D body: its tetrahedra (VTK type 10) and nodal and
-/// element fields (the velocity and displacement are zero: the body is held rigid).
-pub fn vtu_string_tets(body: &Rigid3d) -> String {
-    let (n, nt) = (body.mesh.nodes.len(), body.mesh.tets.len());
-    let mut s = header(n, nt);
-    for p in &body.mesh.nodes {
-        let _ = writeln!(s, "{:e} {:e} {:e}", p[0], p[1], p[2]);
-    }
-    let _ = writeln!(s, "</DataArray></Points>");
-    cells(&mut s, &body.mesh.tets, 10);
-    let zero = vec![[0.0; 3]; n];
-    let _ = writeln!(s, "<PointData>");
-    vectors(&mut s, "velocity", &zero);
-    vectors(&mut s, "displacement", &zero);
-    scalars(&mut s, "effective_pressure", &body.pressure);
-    scalars(&mut s, "water_pressure", &body.water_pressure);
-    vectors(&mut s, "darcy_force", &body.darcy_force);
-    let _ = writeln!(s, "</PointData>");
-    let _ = writeln!(s, "<CellData>");
-    scalars(&mut s, "apparent_viscosity", &body.viscosity);
-    scalars(&mut s, "yielded", &body.yielded());
-    let _ = writeln!(s, "</CellData>");
-    let _ = writeln!(s, "</Piece></UnstructuredGrid></VTKFile>");
-    s
-}
-
-pub fn write_vtu_tets(body: &Rigid3d, path: &Path) -> std::io::Result<()> {
-    std::fs::write(path, vtu_string_tets(body))
-}
-
-/// The `<Cells>` block of elements of N nodes each, of VTK cell type `vtk_type`
-/// (5 triangle, 10 tetrahedron).
-fn cells<const N: usize>(s: &mut String, elements: &[[usize; N]], vtk_type: u8) {
-    let _ = writeln!(s, "<Cells>");
-    let _ = writeln!(
-        s,
-        r#"<DataArray type="Int64" Name="connectivity" format="ascii">"#
+/// Write the rigid 3D body to `path`: its tetrahedra, and the fields of [`write_vtu`] (the
+/// velocity and displacement zero: the body is held rigid) with the nodal Darcy force \[N\].
+pub fn write_vtu_tets(body: &Rigid3d, path: &Path) -> Result<(), VtkError> {
+    let n = body.mesh.nodes.len();
+    let mesh = Mesh::from_points(
+        &body.mesh.nodes,
+        body.mesh.tets.iter().flatten().copied().collect(),
+        CellKind::Tetrahedron,
     );
-    for e in elements {
-        let ids: Vec<String> = e.iter().map(usize::to_string).collect();
-        let _ = writeln!(s, "{}", ids.join(" "));
-    }
-    let _ = writeln!(s, "</DataArray>");
-    let _ = writeln!(
-        s,
-        r#"<DataArray type="Int64" Name="offsets" format="ascii">"#
-    );
-    for k in 1..=elements.len() {
-        let _ = write!(s, "{} ", N * k);
-    }
-    let _ = writeln!(s, "\n</DataArray>");
-    let _ = writeln!(s, r#"<DataArray type="UInt8" Name="types" format="ascii">"#);
-    let _ = writeln!(s, "{}", format!("{vtk_type} ").repeat(elements.len()));
-    let _ = writeln!(s, "</DataArray></Cells>");
-}
-
-/// The document's opening up to the points' values: `n` points, `nt` cells.
-fn header(n: usize, nt: usize) -> String {
-    let mut s = String::new();
-    let _ = writeln!(s, r#"<?xml version="1.0"?>"#);
-    let _ = writeln!(
-        s,
-        r#"<VTKFile type="UnstructuredGrid" version="0.1" byte_order="LittleEndian">"#
-    );
-    let _ = writeln!(
-        s,
-        r#"<UnstructuredGrid><Piece NumberOfPoints="{n}" NumberOfCells="{nt}">"#
-    );
-    let _ = writeln!(
-        s,
-        r#"<Points><DataArray type="Float64" NumberOfComponents="3" format="ascii">"#
-    );
-    s
-}
-
-/// A point or cell field of 3-vectors; a 2D vector's third component is written as 0.
-fn vectors<const D: usize>(s: &mut String, name: &str, v: &[[f64; D]]) {
-    let _ = writeln!(
-        s,
-        r#"<DataArray type="Float64" Name="{name}" NumberOfComponents="3" format="ascii">"#
-    );
-    for u in v {
-        for (k, x) in u.iter().enumerate() {
-            let _ = write!(s, "{}{x:e}", if k == 0 { "" } else { " " });
-        }
-        let _ = writeln!(s, "{}", if D == 2 { " 0" } else { "" });
-    }
-    let _ = writeln!(s, "</DataArray>");
-}
-
-/// A point or cell field of scalars.
-fn scalars(s: &mut String, name: &str, v: &[f64]) {
-    let _ = writeln!(
-        s,
-        r#"<DataArray type="Float64" Name="{name}" format="ascii">"#
-    );
-    for x in v {
-        let _ = write!(s, "{x:e} ");
-    }
-    let _ = writeln!(s, "\n</DataArray>");
+    let zero = vec![0.0; 3 * n];
+    let force: Vec<f64> = body.darcy_force.iter().flatten().copied().collect();
+    let points = [
+        Field::vectors("velocity", 3, &zero),
+        Field::vectors("displacement", 3, &zero),
+        Field::scalars("effective_pressure", body.pressure.clone()),
+        Field::scalars("water_pressure", body.water_pressure.clone()),
+        Field::vectors("darcy_force", 3, &force),
+    ];
+    let cells = [
+        Field::scalars("apparent_viscosity", body.viscosity.clone()),
+        Field::scalars("yielded", body.yielded()),
+    ];
+    vtk_files::write_mesh(path, &mesh, &points, &cells)
 }
 
 #[cfg(test)]
@@ -146,16 +64,28 @@ mod tests {
     use super::*;
     use crate::body::BodyConfig;
     use crate::mesh::mesh_polygon;
+    use vtk_files::read_back::read_back;
 
+    /// meshio reads every point and triangle of the body, and the water pressure of every
+    /// node as it was written (binary Float64: exact).
     #[test]
-    fn vtu_lists_every_point_and_cell() {
+    fn meshio_reads_every_point_triangle_and_node_value() {
         let mesh = mesh_polygon(&[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]], 20).unwrap();
         let (n, nt) = (mesh.nodes.len(), mesh.triangles.len());
-        let body = Body::new(mesh, BodyConfig::reference()).unwrap();
-        let s = vtu_string(&body);
-        assert!(s.contains(&format!(r#"NumberOfPoints="{n}" NumberOfCells="{nt}""#)));
-        // Points 1, cells 3 (connectivity, offsets, types), point data 4, cell data 2.
-        assert_eq!(s.matches("<DataArray").count(), 1 + 3 + 4 + 2);
-        assert!(s.contains(&format!("{} ", 3 * nt)));
+        let mut body = Body::new(mesh, BodyConfig::reference()).unwrap();
+        body.water_pressure = (0..n).map(|k| 9810.0 * (1.0 - body.nodes[k][1])).collect();
+        let path = std::env::temp_dir().join(format!("solid_vtu_{}.vtu", std::process::id()));
+        write_vtu(&body, &path).unwrap();
+        let read = read_back("water_pressure", std::slice::from_ref(&path)).unwrap();
+        std::fs::remove_file(&path).ok();
+        assert_eq!((read[0].points, read[0].cells), (n, nt));
+        assert_eq!(
+            read[0].cell_types.as_deref(),
+            Some(&["triangle".to_string()][..])
+        );
+        assert_eq!(
+            read[0].field.as_deref(),
+            Some(body.water_pressure.as_slice())
+        );
     }
 }

@@ -7,6 +7,7 @@ use serde_json::json;
 use solid_node::mesh3d::signed_volume;
 use solid_node::SolidModel;
 use std::collections::BTreeMap;
+use vtk_files::read_back::read_back;
 
 mod common;
 use common::{case_a, started};
@@ -523,7 +524,7 @@ fn the_3d_state_round_trips_byte_exact() {
     assert!(matches!(e, ModelError::BadState(_)), "{e}");
 }
 
-/// The `.vtu` snapshots in 3D: tetrahedra (VTK type 10) with the node positions.
+/// The `.vtu` snapshots in 3D, read by meshio: tetrahedra with the node positions.
 #[test]
 fn the_3d_vtk_snapshot_has_tetrahedra() {
     let dir = std::env::temp_dir().join(format!("solid3d_vtk_{}", std::process::id()));
@@ -535,19 +536,17 @@ fn the_3d_vtk_snapshot_has_tetrahedra() {
     let n = field(&mut c, "nodes").data.len() / 3;
     let nt = tets(&mut c).data.len() / 4;
     c.call(Call::DoStep { t: 0.0, dt: 0.1 }).unwrap();
-    let s = std::fs::read_to_string(dir.join("solid_000001.vtu")).unwrap();
+    let read = read_back("effective_pressure", &[dir.join("solid_000001.vtu")]).unwrap();
     let _ = std::fs::remove_dir_all(&dir);
-    assert!(s.contains(&format!(r#"NumberOfPoints="{n}" NumberOfCells="{nt}""#)));
-    assert!(s.contains(&format!("{} \n</DataArray>", 4 * nt)));
-    let types = s.split(r#"Name="types" format="ascii">"#).nth(1).unwrap();
-    let types = types.split("</DataArray>").next().unwrap();
-    assert_eq!(types.split_whitespace().filter(|&t| t == "10").count(), nt);
-    assert_eq!(types.split_whitespace().count(), nt);
-    // The last point is on the far wall, y = W.
-    let pts = s.split("</DataArray></Points>").next().unwrap();
-    let last = pts.lines().last().unwrap();
-    let y: f64 = last.split_whitespace().nth(1).unwrap().parse().unwrap();
-    assert_eq!(y, W);
+    // As meshio reads it: every node and tetrahedron, one value of the field per node.
+    assert_eq!((read[0].points, read[0].cells), (n, nt));
+    assert_eq!(
+        read[0].cell_types.as_deref(),
+        Some(&["tetra".to_string()][..])
+    );
+    assert_eq!(read[0].field.as_ref().map(Vec::len), Some(n));
+    // The far wall is at y = W.
+    assert_eq!(read[0].bounds[4], W);
 }
 
 /// Case A's dam at the case's resolution (3400 triangles) across the 4 cm grid's 62 layers:

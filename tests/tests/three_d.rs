@@ -9,6 +9,7 @@ mod common;
 use common::{run_orchestrator, summary};
 use std::collections::BTreeMap;
 use std::path::Path;
+use vtk_files::read_back::read_back;
 
 const WIDTH: f64 = 2.46;
 
@@ -118,13 +119,21 @@ fn a1_in_3d_uniform_across_the_flume_is_the_2d_answer_on_every_sensor_line() {
     assert_eq!(s["coupling"]["fluid_steps"], 2500);
     assert_eq!(s["sensors"][17]["y_m"], 1.23);
     assert!(summary(&out2)["sensors"][0].get("y_m").is_none());
-    let vti = std::fs::read_to_string(out3.join("vtk/fluid_end.vti")).unwrap();
-    assert!(
-        vti.contains("WholeExtent=\"0 65 0 3 0 16\""),
+    // The end fields as VTK and meshio read them: the 65 x 3 x 16 grid's pressure in every
+    // cell; the rockfill as tetrahedra.
+    let fluid = read_back("pressure", &[out3.join("vtk/fluid.pvd")]).unwrap();
+    assert_eq!(
+        (fluid[0].cells, fluid[0].points),
+        (65 * 3 * 16, 66 * 4 * 17),
         "3D ImageData"
     );
-    let vtu = std::fs::read_to_string(out3.join("vtk/solid_end.vtu")).unwrap();
-    assert!(vtu.contains("10 10 10"), "tetrahedra (VTK type 10)");
+    assert_eq!(fluid[0].field.as_ref().map(Vec::len), Some(65 * 3 * 16));
+    let solid = read_back("effective_pressure", &[out3.join("vtk/solid_end.vtu")]).unwrap();
+    assert_eq!(
+        solid[0].cell_types.as_deref(),
+        Some(&["tetra".to_string()][..])
+    );
+    assert_eq!(solid[0].field.as_ref().map(Vec::len), Some(solid[0].points));
     let profiles = std::fs::read_to_string(out3.join("plots/pressure_head_profiles.csv")).unwrap();
     assert!(profiles.starts_with("time_s,discharge_l_s,sensor,x_m,y_m,"));
 }

@@ -92,7 +92,7 @@ fn a_failed_node_is_drawn_in_the_failed_colour() {
     assert!(svg.contains("B = 0.50 m"), "the SVG names B");
     let png = std::fs::read(dir.path().join("failure_12.5s.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
-    assert_eq!(png, png_bytes(&rgb, (w, h)));
+    assert_eq!(png, png_bytes(&rgb, (w, h)).unwrap());
     // The animation: two frames a simulated second apart.
     let mut writer = MapWriter::start(MapSettings {
         dir: dir.path().to_path_buf(),
