@@ -3,9 +3,16 @@
 //! `solid.failure_threshold`, docs/MODEL.md section 4) marked in [`FAILED`], the outline of
 //! the body at its initial position (its nodes moved back by their displacement), the
 //! porous region and the water as the fluid sees them (cells with porosity under 1, wet
-//! cells shaded by their wet fraction, the free surface as the wet fraction's 0.5
-//! contour), and B as the distance from the initial toe, in metres on both axes at one
+//! cells shaded by their wet fraction in quarters, the free surface as the wet fraction's
+//! 0.5 contour), and B as the distance from the initial toe, in metres on both axes at one
 //! scale.
+//!
+//! A cell whose wet fraction is above 0 but under [`TRACE`] is not water a reader should
+//! see: the volume-of-fluid advection leaves round-off residue in cells the water has swept
+//! or brushed (in A2.1's air above the reservoir and over the crest, 1e-12 to 1e-8, where
+//! no cell of the flow has more than 1e-6 without a neighbour over one half). Shaded as the
+//! first quarter of water, these read as drops in the air; they are drawn as small grey
+//! dots, and the legend says what they are.
 //!
 //! Written as `plots/failure_<t>s.svg` and `.png` at the end of each discharge step and of
 //! the run, and as the frames of `plots/run.gif`, on a thread of its own while the run goes
@@ -28,6 +35,11 @@ pub const FAILED: RGBColor = RGBColor(230, 0, 0);
 const WATER: RGBColor = RGBColor(30, 110, 230);
 const FREE_SURFACE: RGBColor = RGBColor(0, 40, 150);
 const POROUS: RGBColor = RGBColor(236, 226, 200);
+/// The dot of a cell holding a trace of water (under [`TRACE`]).
+pub const TRACE_DOT: RGBColor = RGBColor(120, 120, 120);
+/// The wet fraction under which a cell's water is a trace (round-off residue of the
+/// advection), not drawn as water: a film 1e-3 of a cell thick (20 um in 2 cm cells).
+pub const TRACE: f64 = 1e-3;
 /// Width of a map \[px\]; the height follows from the section's proportions.
 pub const WIDTH: u32 = 1200;
 /// Width of an animation frame \[px\].
@@ -185,11 +197,13 @@ pub fn image_size(frame: &MapFrame<'_>, width: u32) -> (u32, u32) {
 const LEFT: u32 = 70;
 const RIGHT: u32 = 30;
 const TOP: u32 = 45;
-const BOTTOM: u32 = 95;
+const BOTTOM: u32 = 120;
 
 /// The pixels of the solid's nodes on a drawn map (for tests and checks).
 pub struct Drawn {
     pub node_pixels: Vec<(i32, i32)>,
+    /// The centres of the cells drawn as a trace of water.
+    pub trace_pixels: Vec<(i32, i32)>,
 }
 
 fn err(e: impl std::fmt::Display) -> String {
@@ -247,6 +261,7 @@ pub fn draw<DB: DrawingBackend>(
             })
             .map(|f| f.data.as_slice())
     };
+    let mut traces: Vec<(f64, f64)> = Vec::new();
     if let Some(g) = frame.grid {
         let (dx, dz) = (g.spacing[0], g.spacing[1]);
         let cols = |a: f64, b: f64| {
@@ -310,13 +325,32 @@ pub fn draw<DB: DrawingBackend>(
             draw_mesh(&mut chart, m)?;
         }
         if let Some(f) = cell_field("wet_fraction", g) {
-            // Four shades of the wet fraction; a dry cell is not drawn.
-            let wet = runs(&|c| (f[c].clamp(0.0, 1.0) * 4.0).ceil() as u8);
+            // Four shades of the wet fraction; a dry cell, or one with a trace, is not drawn
+            // as water.
+            let wet = runs(&|c| water_shade(f[c]));
             chart
                 .draw_series(
                     wet.iter().map(|r| {
                         Rectangle::new(rect(r), WATER.mix(0.12 * f64::from(r.3)).filled())
                     }),
+                )
+                .map_err(err)?;
+            traces = rows
+                .clone()
+                .flat_map(|j| cols(x0, x1).map(move |i| (i, j)))
+                .filter(|&(i, j)| is_trace(f[i + g.cells[0] * j]))
+                .map(|(i, j)| {
+                    (
+                        g.origin[0] + (i as f64 + 0.5) * dx,
+                        g.origin[1] + (j as f64 + 0.5) * dz,
+                    )
+                })
+                .collect();
+            chart
+                .draw_series(
+                    traces
+                        .iter()
+                        .map(|p| Circle::new(*p, 1, TRACE_DOT.filled())),
                 )
                 .map_err(err)?;
             let segments = contour(f, g, 0.5);
@@ -332,6 +366,7 @@ pub fn draw<DB: DrawingBackend>(
         draw_mesh(&mut chart, m)?;
     }
     let mut node_pixels = Vec::new();
+    let trace_pixels = traces.iter().map(|p| chart.backend_coord(p)).collect();
     if let Some(m) = &m {
         // The outline at the start, dashed.
         for (a, b) in boundary_edges(m.triangles) {
@@ -380,7 +415,25 @@ pub fn draw<DB: DrawingBackend>(
     }
     draw_legend(&legend, m.as_ref(), frame.failure_threshold, font)?;
     root.present().map_err(err)?;
-    Ok(Drawn { node_pixels })
+    Ok(Drawn {
+        node_pixels,
+        trace_pixels,
+    })
+}
+
+/// The shade of a cell's water: 1 to 4, the quarter of the wet fraction it is in; 0 for a
+/// dry cell or a trace (under [`TRACE`]).
+fn water_shade(f: f64) -> u8 {
+    if f.is_nan() || f < TRACE {
+        0
+    } else {
+        (f.min(1.0) * 4.0).ceil() as u8
+    }
+}
+
+/// Whether a cell holds a trace of water: above 0, under [`TRACE`].
+fn is_trace(f: f64) -> bool {
+    f > 0.0 && f < TRACE
 }
 
 type Chart<'a, DB> = ChartContext<
@@ -438,14 +491,28 @@ fn draw_legend<DB: DrawingBackend>(
         style.clone(),
     ))
     .map_err(err)?;
-    area.draw(&Rectangle::new(
-        [(key_x, bar_y + 22), (key_x + 14, bar_y + 34)],
-        WATER.mix(0.48).filled(),
+    // The four shades of water, lightest (wet fraction up to 1/4) to darkest (over 3/4).
+    for q in 0..4 {
+        area.draw(&Rectangle::new(
+            [
+                (key_x + 12 * q, bar_y + 22),
+                (key_x + 12 * q + 12, bar_y + 34),
+            ],
+            WATER.mix(0.12 * f64::from(q as u8 + 1)).filled(),
+        ))
+        .map_err(err)?;
+    }
+    area.draw(&Text::new(
+        "water, wet fraction by quarters",
+        (key_x + 54, bar_y + 20),
+        style.clone(),
     ))
     .map_err(err)?;
+    area.draw(&Circle::new((key_x + 7, bar_y + 50), 2, TRACE_DOT.filled()))
+        .map_err(err)?;
     area.draw(&Text::new(
-        "water (shade: wet fraction; line: free surface)",
-        (key_x + 20, bar_y + 20),
+        format!("wet fraction under {TRACE}: residue, no water"),
+        (key_x + 20, bar_y + 42),
         style.clone(),
     ))
     .map_err(err)?;
@@ -466,8 +533,23 @@ fn draw_legend<DB: DrawingBackend>(
         POROUS.filled(),
     ))
     .map_err(err)?;
-    area.draw(&Text::new("porous region", (key2 + 20, bar_y + 20), style))
-        .map_err(err)?;
+    area.draw(&Text::new(
+        "porous region",
+        (key2 + 20, bar_y + 20),
+        style.clone(),
+    ))
+    .map_err(err)?;
+    area.draw(&PathElement::new(
+        vec![(key2, bar_y + 50), (key2 + 25, bar_y + 50)],
+        FREE_SURFACE.stroke_width(2),
+    ))
+    .map_err(err)?;
+    area.draw(&Text::new(
+        "free surface (wet fraction 0.5)",
+        (key2 + 30, bar_y + 42),
+        style,
+    ))
+    .map_err(err)?;
     Ok(())
 }
 

@@ -56,9 +56,12 @@ fn a_failed_node_is_drawn_in_the_failed_colour() {
     let grid = Grid2::new([-1.0, 0.0], [3.0, 2.0], [40, 20]).unwrap();
     let mut fluid = BTreeMap::new();
     // Water up to z = 1.2 m everywhere.
-    let wet: Vec<f64> = (0..grid.cells[0] * grid.cells[1])
+    let mut wet: Vec<f64> = (0..grid.cells[0] * grid.cells[1])
         .map(|c| if (c / grid.cells[0]) < 12 { 1.0 } else { 0.0 })
         .collect();
+    // A trace in the air above the water and the block (cell x = 0.2 .. 0.3, z = 1.2 ..
+    // 1.3 m), as the advection leaves: drawn as a dot, not as water.
+    wet[12 + grid.cells[0] * 12] = 1e-9;
     fluid.insert(
         "wet_fraction".into(),
         Value::Field(Field::scalar(Location::GridCells, 0, wet)),
@@ -85,6 +88,19 @@ fn a_failed_node_is_drawn_in_the_failed_colour() {
     assert_eq!(pixel(drawn.node_pixels[failed]), FAILED);
     assert_ne!(pixel(drawn.node_pixels[moved]), FAILED);
     assert_ne!(pixel(drawn.node_pixels[node(1, 1) as usize]), FAILED);
+    // The trace: one grey dot at its cell's centre, the rest of the cell left white (a cell
+    // is about 27 px wide: 6 px off the centre is inside it).
+    assert_eq!(drawn.trace_pixels.len(), 1);
+    let (cx, cy) = drawn.trace_pixels[0];
+    assert_eq!(pixel((cx, cy)), TRACE_DOT);
+    for (ox, oy) in [(6, 0), (-6, 0), (0, -6), (6, -6)] {
+        assert_eq!(pixel((cx + ox, cy + oy)), WHITE, "{ox} {oy}");
+    }
+    // A wet fraction's shade: a trace and a dry cell none, then its quarter.
+    assert_eq!(
+        [0.0, 1e-9, 0.001, 0.25, 0.26, 0.9, 1.2, f64::NAN].map(water_shade),
+        [0, 0, 1, 1, 2, 4, 4, 0]
+    );
     // The SVG and PNG files.
     let dir = tempfile::tempdir().unwrap();
     write_map(dir.path(), &frame).unwrap();
