@@ -1,7 +1,8 @@
-//! Consistent interpolation of cell-centred fluid fields at the solid's nodes.
+//! Consistent interpolation of cell-centred fluid fields at the solid's nodes, one source
+//! for 2D and 3D (the dimension a const parameter).
 //!
-//! Bilinear between the four cell centres around the node, so that linear fields are
-//! reproduced exactly. Within half a cell of the grid's boundary the same formula is used with
+//! Multilinear between the 2^D cell centres around the node (bilinear in 2D, trilinear in
+//! 3D), so that linear fields are reproduced exactly. Within half a cell of the grid's boundary the same formula is used with
 //! the outermost pair of cells (linear extrapolation), which keeps linear fields exact up to
 //! the boundary: the hydrostatic pressure at a bottom node at z = z_min is exact, not the
 //! value half a cell higher. Nodes outside the grid (beyond `OUTSIDE_TOLERANCE` cells) get 0.
@@ -11,16 +12,20 @@
 //!
 //! The grid is uniform, so the cell of a node is found by one division: no search structure.
 
+// Loops over the axes index several arrays with one index; iterators would hide that.
+#![allow(clippy::needless_range_loop)]
+
 use crate::error::MapError;
-use crate::grid::Grid;
 use crate::mesh::SolidMesh;
+use crate::tet_mesh::TetMesh;
+use schemas::grid::Grid;
 
 /// A node closer than this fraction of a cell to the grid's boundary counts as on it (nodes
 /// fixed on the flume bottom may carry round-off).
 pub const OUTSIDE_TOLERANCE: f64 = 1e-9;
 
 /// The cells and weights of every node's stencil: N = 4 (bilinear, 2D) or 8 (trilinear,
-/// 3D, [`crate::interp3`]); one table and one interpolation for both.
+/// 3D); one table and one interpolation for both.
 #[derive(Debug, Clone)]
 pub struct Stencils<const N: usize> {
     /// Cells of the grid the stencils were built on.
@@ -57,8 +62,37 @@ pub enum Placed<const N: usize> {
 
 /// The four cells and weights of every node of a triangle mesh.
 pub type NodeWeights = Stencils<4>;
+/// The eight cells and weights of every node of a tetrahedral mesh.
+pub type NodeWeights3 = Stencils<8>;
 /// Where a node falls on a 2D grid: the four cells (i0 j0, i1 j0, i0 j1, i1 j1).
 pub type Placement = Placed<4>;
+/// Where a node falls on a 3D grid: the eight cells (bit 0 of the corner index is x, bit 1 y,
+/// bit 2 z).
+pub type Placement3 = Placed<8>;
+
+/// The nodes of a mesh, as points of D coordinates \[m\].
+pub trait MeshNodes<const D: usize> {
+    fn node_count(&self) -> usize;
+    fn node(&self, k: usize) -> [f64; D];
+}
+
+impl MeshNodes<2> for SolidMesh {
+    fn node_count(&self) -> usize {
+        SolidMesh::node_count(self)
+    }
+    fn node(&self, k: usize) -> [f64; 2] {
+        SolidMesh::node(self, k)
+    }
+}
+
+impl MeshNodes<3> for TetMesh {
+    fn node_count(&self) -> usize {
+        TetMesh::node_count(self)
+    }
+    fn node(&self, k: usize) -> [f64; 3] {
+        TetMesh::node(self, k)
+    }
+}
 
 impl<const N: usize> Stencils<N> {
     /// The stencils of `nodes` nodes on a grid of `grid_cells` cells, `place(k)` node k's.
@@ -117,18 +151,28 @@ impl<const N: usize> Stencils<N> {
     }
 }
 
-impl Stencils<4> {
-    /// Weights of each node of the mesh; `blocked[c]` marks cells left out (obstacles).
-    pub fn build(grid: &Grid, mesh: &SolidMesh, blocked: &[bool]) -> Self {
-        let mut w = NodeWeights::default();
+impl<const N: usize> Stencils<N> {
+    /// The stencils of every node of `mesh` on `grid` (N = 2^D cells each); `blocked[c]`
+    /// marks cells left out (obstacles).
+    pub fn build<const D: usize>(
+        grid: &Grid<D>,
+        mesh: &impl MeshNodes<D>,
+        blocked: &[bool],
+    ) -> Self {
+        let mut w = Stencils::default();
         w.rebuild(grid, mesh, blocked);
         w
     }
 
-    /// [`NodeWeights::build`] into the buffers of a previous build.
-    pub fn rebuild(&mut self, grid: &Grid, mesh: &SolidMesh, blocked: &[bool]) {
+    /// [`Stencils::build`] into the buffers of a previous build.
+    pub fn rebuild<const D: usize>(
+        &mut self,
+        grid: &Grid<D>,
+        mesh: &impl MeshNodes<D>,
+        blocked: &[bool],
+    ) {
         self.fill(grid.cell_count(), mesh.node_count(), |k| {
-            node_weights(grid, mesh.node(k), blocked)
+            stencil(grid, mesh.node(k), blocked)
         });
     }
 }
@@ -143,26 +187,51 @@ pub(crate) fn axis(s: f64, n: usize) -> (usize, usize, f64) {
     (i0 as usize, i0 as usize + 1, s - i0)
 }
 
-/// The bilinear stencil of point `p` \[m\].
-pub fn node_weights(grid: &Grid, p: [f64; 2], blocked: &[bool]) -> Placement {
-    let (dx, dz) = (grid.spacing[0], grid.spacing[1]);
-    let sx = (p[0] - grid.origin[0]) / dx;
-    let sz = (p[1] - grid.origin[1]) / dz;
-    let tol = OUTSIDE_TOLERANCE;
-    if sx < -tol || sx > grid.cells[0] as f64 + tol || sz < -tol || sz > grid.cells[1] as f64 + tol
-    {
-        return Placement::Outside;
+/// The multilinear weights of the 2^D corners at local coordinates `t`: corner c takes
+/// `t[a]` along the axes a whose bit is set in c, `1 - t[a]` along the others, multiplied
+/// in axis order (in 2D the bilinear `(1 - t) (1 - u), t (1 - u), (1 - t) u, t u`).
+fn multilinear<const D: usize, const N: usize>(t: [f64; D]) -> [f64; N] {
+    std::array::from_fn(|corner| {
+        (0..D)
+            .map(|a| {
+                if corner >> a & 1 == 0 {
+                    1.0 - t[a]
+                } else {
+                    t[a]
+                }
+            })
+            .product()
+    })
+}
+
+/// The multilinear stencil of point `p` \[m\]: N = 2^D cells.
+pub fn stencil<const D: usize, const N: usize>(
+    grid: &Grid<D>,
+    p: [f64; D],
+    blocked: &[bool],
+) -> Placed<N> {
+    const { assert!(N == 1 << D, "a stencil has 2^D cells") };
+    let mut s = [0.0; D];
+    for a in 0..D {
+        s[a] = (p[a] - grid.origin[a]) / grid.spacing[a];
+        // NaN fails this test too.
+        let tol = OUTSIDE_TOLERANCE;
+        if !(s[a] >= -tol && s[a] <= grid.cells[a] as f64 + tol) {
+            return Placed::Outside;
+        }
     }
-    let (i0, i1, t) = axis(sx - 0.5, grid.cells[0]);
-    let (j0, j1, u) = axis(sz - 0.5, grid.cells[1]);
-    let cells = [
-        grid.cell_index([i0, j0]),
-        grid.cell_index([i1, j0]),
-        grid.cell_index([i0, j1]),
-        grid.cell_index([i1, j1]),
-    ];
-    let bilinear = |t: f64, u: f64| [(1.0 - t) * (1.0 - u), t * (1.0 - u), (1.0 - t) * u, t * u];
-    let mut w = bilinear(t, u);
+    let ax: [(usize, usize, f64); D] = std::array::from_fn(|a| axis(s[a] - 0.5, grid.cells[a]));
+    let cells: [usize; N] = std::array::from_fn(|corner| {
+        grid.cell_index(std::array::from_fn(|a| {
+            if corner >> a & 1 == 0 {
+                ax[a].0
+            } else {
+                ax[a].1
+            }
+        }))
+    });
+    let t: [f64; D] = std::array::from_fn(|a| ax[a].2);
+    let mut w: [f64; N] = multilinear(t);
     let any_blocked = cells
         .iter()
         .zip(&w)
@@ -170,7 +239,7 @@ pub fn node_weights(grid: &Grid, p: [f64; 2], blocked: &[bool]) -> Placement {
     if any_blocked {
         // No extrapolation next to an obstacle: the weights stay positive, so that
         // renormalising them over the open cells cannot blow up.
-        w = bilinear(t.clamp(0.0, 1.0), u.clamp(0.0, 1.0));
+        w = multilinear(t.map(|ti| ti.clamp(0.0, 1.0)));
         for (wc, &c) in w.iter_mut().zip(&cells) {
             if blocked.get(c) == Some(&true) {
                 *wc = 0.0;
@@ -178,13 +247,23 @@ pub fn node_weights(grid: &Grid, p: [f64; 2], blocked: &[bool]) -> Placement {
         }
         let sum: f64 = w.iter().sum();
         if sum <= 0.0 {
-            return Placement::Blocked;
+            return Placed::Blocked;
         }
         for wc in &mut w {
             *wc /= sum;
         }
     }
-    Placement::Inside(cells.map(|c| c as u32), w)
+    Placed::Inside(cells.map(|c| c as u32), w)
+}
+
+/// The bilinear stencil of point `p` \[m\] on a 2D grid.
+pub fn node_weights(grid: &Grid<2>, p: [f64; 2], blocked: &[bool]) -> Placement {
+    stencil(grid, p, blocked)
+}
+
+/// The trilinear stencil of point `p` \[m\] on a 3D grid.
+pub fn node_weights3(grid: &Grid<3>, p: [f64; 3], blocked: &[bool]) -> Placement3 {
+    stencil(grid, p, blocked)
 }
 
 #[cfg(test)]

@@ -1,13 +1,19 @@
-//! Cell-triangle overlaps: every piece of every triangle inside every grid cell, by exact
-//! clipping. They give the porosity (solid to fluid) and the conservative nodal forces
-//! (fluid to solid); both depend only on the mesh, so they are built once per mesh.
+//! Cell-element overlaps: every piece of every triangle (2D) or tetrahedron (3D,
+//! [`crate::overlap3`]) inside every grid cell, by exact clipping. They give the porosity
+//! (solid to fluid) and the conservative nodal forces (fluid to solid); both depend only on
+//! the mesh, so they are built once per mesh. The cut of one element into its pieces is one
+//! source for both dimensions ([`clip_element`]); what differs is the shape ([`Simplex`]:
+//! [`Polygon`] or [`crate::clip3::Polyhedron`]) and the mesh ([`SimplexMesh`]).
+
+// Loops over the axes index several arrays with one index; iterators would hide that.
+#![allow(clippy::needless_range_loop)]
 
 use crate::clip::Polygon;
 use crate::error::MapError;
-use crate::grid::Grid;
 use crate::mesh::SolidMesh;
 use crate::pieces::{Chunk, Pieces};
-use crate::sweep::Sweep;
+use crate::grid::Grid;
+use crate::sweep::{Convex, Sweep};
 
 /// The pieces of the solid mesh on the grid, grouped by triangle in mesh order.
 #[derive(Debug, Clone, Default)]
@@ -42,7 +48,8 @@ impl Overlaps {
             mesh.node_count(),
             grid.cell_count(),
             CHUNK,
-            |chunk, first, end| fill(chunk, grid, mesh, first, end),
+            // A triangle of about a cell in size cuts four to six cells.
+            |chunk, first, end| fill::<2, 3, Polygon>(chunk, grid, mesh, first, end, 6),
         )?;
         self.solid_area = solid;
         self.inside_area = inside;
@@ -90,21 +97,77 @@ impl Overlaps {
     }
 }
 
-/// The pieces of triangles `first..end`, sequentially, into one chunk's buffers.
-fn fill(
-    chunk: &mut Chunk<3>,
-    grid: &Grid,
-    mesh: &SolidMesh,
+/// An element shape the sweep cuts: a triangle as a [`Polygon`] (D = 2, N = 3 nodes) or a
+/// tetrahedron as a [`crate::clip3::Polyhedron`] (D = 3, N = 4).
+pub(crate) trait Simplex<const D: usize, const N: usize>: Convex {
+    /// Make this shape the element of vertices `v`.
+    fn set_element(&mut self, v: [[f64; D]; N]);
+    /// The element's signed measure [m2 or m3], `self` holding it (set by `set_element`).
+    fn element_measure(&self, v: &[[f64; D]; N]) -> f64;
+    /// The element's barycentric coordinates (the linear shape functions) at `p`, for an
+    /// element of vertices `v` and measure `measure`; equal shares if it has none.
+    fn shape(v: &[[f64; D]; N], measure: f64, p: [f64; D]) -> [f64; N];
+    /// A piece's measure and centroid.
+    fn measure_and_centroid(&self) -> (f64, [f64; D]);
+}
+
+impl Simplex<2, 3> for Polygon {
+    fn set_element(&mut self, [a, b, c]: [[f64; 2]; 3]) {
+        self.set_triangle(a, b, c);
+    }
+    fn element_measure(&self, _: &[[f64; 2]; 3]) -> f64 {
+        self.area_and_centroid().0
+    }
+    fn shape([la, lb, lc]: &[[f64; 2]; 3], area: f64, p: [f64; 2]) -> [f64; 3] {
+        let twice_area = 2.0 * area;
+        if twice_area <= 0.0 {
+            return [1.0 / 3.0; 3];
+        }
+        let cross = |u: [f64; 2], v: [f64; 2], w: [f64; 2]| {
+            (v[0] - u[0]) * (w[1] - u[1]) - (v[1] - u[1]) * (w[0] - u[0])
+        };
+        let na = cross(p, *lb, *lc) / twice_area;
+        let nb = cross(p, *lc, *la) / twice_area;
+        [na, nb, 1.0 - na - nb]
+    }
+    fn measure_and_centroid(&self) -> (f64, [f64; 2]) {
+        self.area_and_centroid()
+    }
+}
+
+/// A mesh of simplices of N nodes in D dimensions.
+pub(crate) trait SimplexMesh<const D: usize, const N: usize>: Sync {
+    fn element_nodes(&self, t: usize) -> [usize; N];
+    /// The vertex positions of element `t` [m].
+    fn element(&self, t: usize) -> [[f64; D]; N];
+}
+
+impl SimplexMesh<2, 3> for SolidMesh {
+    fn element_nodes(&self, t: usize) -> [usize; 3] {
+        self.triangle_nodes(t)
+    }
+    fn element(&self, t: usize) -> [[f64; 2]; 3] {
+        self.triangle(t)
+    }
+}
+
+/// The pieces of elements `first..end`, sequentially, into one chunk's buffers (`hint`:
+/// pieces expected per element).
+pub(crate) fn fill<const D: usize, const N: usize, P: Simplex<D, N>>(
+    chunk: &mut Chunk<N>,
+    grid: &schemas::grid::Grid<D>,
+    mesh: &impl SimplexMesh<D, N>,
     first: usize,
     end: usize,
+    hint: usize,
 ) -> Result<(), MapError> {
-    // A triangle of about a cell in size cuts four to six cells.
-    chunk.reset(end - first, 6);
-    let mut sweep = Sweep::default();
+    chunk.reset(end - first, hint);
+    let mut sweep = Sweep::<P>::default();
     for t in first..end {
-        let [a, b, c] = mesh.triangle_nodes(t);
-        chunk.element_nodes.push([a as u32, b as u32, c as u32]);
-        clip_triangle(grid, mesh.triangle(t), chunk, &mut sweep)?;
+        chunk
+            .element_nodes
+            .push(mesh.element_nodes(t).map(|k| k as u32));
+        clip_element(grid, mesh.element(t), chunk, &mut sweep)?;
         chunk.start.push(chunk.cell.len());
     }
     Ok(())
@@ -122,92 +185,61 @@ pub(crate) fn floor(x: f64) -> f64 {
     }
 }
 
-/// Cut one triangle into cell pieces: split off one column at a time by the vertical cell
-/// edges, then each column into cells by the horizontal edges. Coordinates are relative to
-/// the corner of the first cell the triangle touches, so that the arithmetic is on numbers
-/// of the cell's size, not of the domain's.
-fn clip_triangle(
-    grid: &Grid,
-    tri: [[f64; 2]; 3],
-    o: &mut Chunk<3>,
-    sweep: &mut Sweep<Polygon>,
+/// Cut one element into cell pieces: along axis 0 one slab per cell face, each slab along
+/// axis 1 (a column in 2D), and so on down to the cells ([`Sweep`]). Coordinates are
+/// relative to the corner of the first cell the element touches, so that the arithmetic is
+/// on numbers of the cell's size, not of the domain's.
+fn clip_element<const D: usize, const N: usize, P: Simplex<D, N>>(
+    grid: &schemas::grid::Grid<D>,
+    element: [[f64; D]; N],
+    o: &mut Chunk<N>,
+    sweep: &mut Sweep<P>,
 ) -> Result<(), MapError> {
-    let poly = sweep.element();
-    let (dx, dz) = (grid.spacing[0], grid.spacing[1]);
-    let x_lo = tri[0][0].min(tri[1][0]).min(tri[2][0]);
-    let x_hi = tri[0][0].max(tri[1][0]).max(tri[2][0]);
-    let z_lo = tri[0][1].min(tri[1][1]).min(tri[2][1]);
-    let z_hi = tri[0][1].max(tri[1][1]).max(tri[2][1]);
-    let (nx, nz) = (grid.cells[0] as f64, grid.cells[1] as f64);
-    // Cell coordinates of the bounding box (may be outside 0..n).
-    let (ci_lo, ci_hi) = (
-        floor((x_lo - grid.origin[0]) / dx),
-        floor((x_hi - grid.origin[0]) / dx),
-    );
-    let (cj_lo, cj_hi) = (
-        floor((z_lo - grid.origin[1]) / dz),
-        floor((z_hi - grid.origin[1]) / dz),
-    );
-
-    let i0 = ci_lo.clamp(0.0, nx - 1.0) as usize;
-    let i1 = ci_hi.clamp(0.0, nx - 1.0) as usize;
-    let j0 = cj_lo.clamp(0.0, nz - 1.0) as usize;
-    let j1 = cj_hi.clamp(0.0, nz - 1.0) as usize;
-    let origin = grid.cell_corner([i0, j0]);
-    let local = |p: [f64; 2]| [p[0] - origin[0], p[1] - origin[1]];
-    let (la, lb, lc) = (local(tri[0]), local(tri[1]), local(tri[2]));
-    poly.set_triangle(la, lb, lc);
-    let (tri_area, _) = poly.area_and_centroid();
-    o.sums[0].add(tri_area);
-
-    let inside_x = ci_lo >= 0.0 && x_hi <= grid.upper[0];
-    let inside_z = cj_lo >= 0.0 && z_hi <= grid.upper[1];
-    let inside = inside_x && inside_z;
-    if inside {
-        o.sums[1].add(tri_area);
+    let mut lo = [0.0; D];
+    let mut hi = [0.0; D];
+    let mut c_lo = [0.0; D];
+    let mut first = [0usize; D];
+    let mut last = [0usize; D];
+    for a in 0..D {
+        lo[a] = element.iter().map(|p| p[a]).fold(f64::INFINITY, f64::min);
+        hi[a] = element
+            .iter()
+            .map(|p| p[a])
+            .fold(f64::NEG_INFINITY, f64::max);
+        let n = grid.cells[a] as f64;
+        // Cell coordinates of the bounding box (may be outside 0..n).
+        c_lo[a] = floor((lo[a] - grid.origin[a]) / grid.spacing[a]);
+        let c_hi = floor((hi[a] - grid.origin[a]) / grid.spacing[a]);
+        first[a] = c_lo[a].clamp(0.0, n - 1.0) as usize;
+        last[a] = c_hi.clamp(0.0, n - 1.0) as usize;
     }
-    if x_hi < grid.origin[0]
-        || x_lo > grid.upper[0]
-        || z_hi < grid.origin[1]
-        || z_lo > grid.upper[1]
-    {
+    let origin = grid.cell_corner(first);
+    let local = element.map(|p| std::array::from_fn(|a| p[a] - origin[a]));
+    let shape = sweep.element();
+    shape.set_element(local);
+    let measure = shape.element_measure(&local);
+    o.sums[0].add(measure);
+    let inside = (0..D).all(|a| c_lo[a] >= 0.0 && hi[a] <= grid.upper[a]);
+    if inside {
+        o.sums[1].add(measure);
+    }
+    if (0..D).any(|a| hi[a] < grid.origin[a] || lo[a] > grid.upper[a]) {
         return Ok(());
     }
-
-    // Barycentric coordinates of a point of the triangle, for the nodal shares.
-    let twice_area = 2.0 * tri_area;
-    let shape = |p: [f64; 2]| -> [f64; 3] {
-        if twice_area <= 0.0 {
-            return [1.0 / 3.0; 3];
+    sweep.run(grid, first, last, c_lo, &mut |piece, cell| {
+        let (m, centroid) = piece.measure_and_centroid();
+        if m == 0.0 {
+            return Ok(());
         }
-        let cross = |u: [f64; 2], v: [f64; 2], w: [f64; 2]| {
-            (v[0] - u[0]) * (w[1] - u[1]) - (v[1] - u[1]) * (w[0] - u[0])
-        };
-        let na = cross(p, lb, lc) / twice_area;
-        let nb = cross(p, lc, la) / twice_area;
-        [na, nb, 1.0 - na - nb]
-    };
-
-    sweep.run(
-        grid,
-        [i0, j0],
-        [i1, j1],
-        [ci_lo, cj_lo],
-        &mut |piece, [i, j]| {
-            let (a, centroid) = piece.area_and_centroid();
-            if a == 0.0 {
-                return Ok(());
-            }
-            let n = shape(centroid);
-            o.cell.push(grid.cell_index([i, j]) as u32);
-            o.measure.push(a);
-            o.share.push([a * n[0], a * n[1], a * n[2]]);
-            if inside {
-                o.sums[2].add(a);
-            }
-            Ok(())
-        },
-    )
+        let n = P::shape(&local, measure, centroid);
+        o.cell.push(grid.cell_index(cell) as u32);
+        o.measure.push(m);
+        o.share.push(n.map(|nk| m * nk));
+        if inside {
+            o.sums[2].add(m);
+        }
+        Ok(())
+    })
 }
 
 #[cfg(test)]

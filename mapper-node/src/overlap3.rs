@@ -1,18 +1,14 @@
 //! Cell-tetrahedron overlaps: every piece of every tetrahedron inside every grid cell, by
-//! exact clipping (the 3D sibling of [`crate::overlap`]). They give the porosity (solid to
-//! fluid) and the conservative nodal forces (fluid to solid); both depend only on the mesh,
-//! so they are built once per mesh.
-
-// Loops over the three axes and the vertex slots index several arrays with one index;
-// iterators would hide that.
-#![allow(clippy::needless_range_loop)]
+//! exact clipping, through the cut of [`crate::overlap`] (one source for both dimensions)
+//! with the tetrahedron's shape and mesh. They give the porosity (solid to fluid) and the
+//! conservative nodal forces (fluid to solid); both depend only on the mesh, so they are
+//! built once per mesh.
 
 use crate::clip3::Polyhedron;
 use crate::error::MapError;
-use crate::overlap::floor;
-use crate::pieces::{Chunk, Pieces};
+use crate::overlap::{fill, Simplex, SimplexMesh};
+use crate::pieces::Pieces;
 use crate::sum::Sum;
-use crate::sweep::Sweep;
 use crate::tet_mesh::{six_volume, TetMesh};
 use schemas::grid::Grid3;
 
@@ -48,7 +44,8 @@ impl Overlaps3 {
             mesh.node_count(),
             grid.cell_count(),
             CHUNK,
-            |chunk, first, end| fill(chunk, grid, mesh, first, end),
+            // A tetrahedron of about a cell in size cuts some ten cells.
+            |chunk, first, end| fill::<3, 4, Polyhedron>(chunk, grid, mesh, first, end, 10),
         )?;
         self.solid_volume = solid;
         self.inside_volume = inside;
@@ -122,89 +119,33 @@ pub fn porosity_from_covered(
     (porosity, covered_total.value(), clamped.value())
 }
 
-/// The pieces of tetrahedra `first..end`, sequentially, into one chunk's buffers.
-fn fill(
-    chunk: &mut Chunk<4>,
-    grid: &Grid3,
-    mesh: &TetMesh,
-    first: usize,
-    end: usize,
-) -> Result<(), MapError> {
-    // A tetrahedron of about a cell in size cuts some ten cells.
-    chunk.reset(end - first, 10);
-    let mut sweep = Sweep::default();
-    for t in first..end {
-        let [a, b, c, d] = mesh.tet_nodes(t);
-        chunk
-            .element_nodes
-            .push([a as u32, b as u32, c as u32, d as u32]);
-        clip_tet(grid, mesh.tet(t), chunk, &mut sweep)?;
-        chunk.start.push(chunk.cell.len());
+impl Simplex<3, 4> for Polyhedron {
+    fn set_element(&mut self, [a, b, c, d]: [[f64; 3]; 4]) {
+        self.set_tetrahedron(a, b, c, d);
     }
-    Ok(())
-}
-
-/// Cut one tetrahedron into cell pieces: slabs by the x faces, columns by the y faces, cells
-/// by the z faces, in coordinates relative to the corner of the first cell it touches (the
-/// arithmetic on numbers of the cell's size, not of the domain's).
-fn clip_tet(
-    grid: &Grid3,
-    tet: [[f64; 3]; 4],
-    o: &mut Chunk<4>,
-    sweep: &mut Sweep<Polyhedron>,
-) -> Result<(), MapError> {
-    let mut lo = [0.0; 3];
-    let mut hi = [0.0; 3];
-    let mut c_lo = [0.0; 3];
-    let mut first = [0usize; 3];
-    let mut last = [0usize; 3];
-    for a in 0..3 {
-        lo[a] = tet.iter().map(|p| p[a]).fold(f64::INFINITY, f64::min);
-        hi[a] = tet.iter().map(|p| p[a]).fold(f64::NEG_INFINITY, f64::max);
-        let n = grid.cells[a] as f64;
-        c_lo[a] = floor((lo[a] - grid.origin[a]) / grid.spacing[a]);
-        let c_hi = floor((hi[a] - grid.origin[a]) / grid.spacing[a]);
-        first[a] = c_lo[a].clamp(0.0, n - 1.0) as usize;
-        last[a] = c_hi.clamp(0.0, n - 1.0) as usize;
+    fn element_measure(&self, [a, b, c, d]: &[[f64; 3]; 4]) -> f64 {
+        six_volume(*a, *b, *c, *d) / 6.0
     }
-    let origin = grid.cell_corner(first);
-    let local = tet.map(|p| crate::tet_mesh::sub(p, origin));
-    let [la, lb, lc, ld] = local;
-    let six = six_volume(la, lb, lc, ld);
-    let volume = six / 6.0;
-    o.sums[0].add(volume);
-    let inside = (0..3).all(|a| c_lo[a] >= 0.0 && hi[a] <= grid.upper[a]);
-    if inside {
-        o.sums[1].add(volume);
-    }
-    if (0..3).any(|a| hi[a] < grid.origin[a] || lo[a] > grid.upper[a]) {
-        return Ok(());
-    }
-    sweep.element().set_tetrahedron(la, lb, lc, ld);
-
-    // Barycentric coordinates of a point of the tetrahedron, for the nodal shares.
-    let shape = |p: [f64; 3]| -> [f64; 4] {
+    fn shape([la, lb, lc, ld]: &[[f64; 3]; 4], _: f64, p: [f64; 3]) -> [f64; 4] {
+        let six = six_volume(*la, *lb, *lc, *ld);
         if six <= 0.0 {
             return [0.25; 4];
         }
-        let na = six_volume(p, lb, lc, ld) / six;
-        let nb = six_volume(la, p, lc, ld) / six;
-        let nc = six_volume(la, lb, p, ld) / six;
+        let na = six_volume(p, *lb, *lc, *ld) / six;
+        let nb = six_volume(*la, p, *lc, *ld) / six;
+        let nc = six_volume(*la, *lb, p, *ld) / six;
         [na, nb, nc, 1.0 - na - nb - nc]
-    };
+    }
+    fn measure_and_centroid(&self) -> (f64, [f64; 3]) {
+        self.volume_and_centroid()
+    }
+}
 
-    sweep.run(grid, first, last, c_lo, &mut |piece, cell| {
-        let (v, centroid) = piece.volume_and_centroid();
-        if v == 0.0 {
-            return Ok(());
-        }
-        let n = shape(centroid);
-        o.cell.push(grid.cell_index(cell) as u32);
-        o.measure.push(v);
-        o.share.push([v * n[0], v * n[1], v * n[2], v * n[3]]);
-        if inside {
-            o.sums[2].add(v);
-        }
-        Ok(())
-    })
+impl SimplexMesh<3, 4> for TetMesh {
+    fn element_nodes(&self, t: usize) -> [usize; 4] {
+        self.tet_nodes(t)
+    }
+    fn element(&self, t: usize) -> [[f64; 3]; 4] {
+        self.tet(t)
+    }
 }

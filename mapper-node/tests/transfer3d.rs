@@ -4,7 +4,7 @@
 
 use mapper_node::fixtures::{dam_section, Rng};
 use mapper_node::fixtures3::{extruded, jittered_box};
-use mapper_node::interp3::{node_weights3, Placement3};
+use mapper_node::interp::{node_weights3, Placement3};
 use mapper_node::sum::sum;
 use mapper_node::{flume_grid3, NodeWeights3, Overlaps3, TetMesh};
 use schemas::grid::Grid3;

@@ -18,8 +18,7 @@
 
 use crate::error::MapError;
 use crate::grid::{Grid, GridParams};
-use crate::interp::NodeWeights;
-use crate::interp3::NodeWeights3;
+use crate::interp::{NodeWeights, NodeWeights3};
 use crate::mesh::{check_nodes, validate, SolidMesh};
 use crate::obstacle::{blocked_cells, obstacle_fraction, Obstacle};
 use crate::overlap::Overlaps;
