@@ -1,8 +1,8 @@
 //! The 2D results pinned bit for bit: the solver is one source for 2D and 3D (the dimension
 //! a const parameter), and its 2D instantiation must do the same floating-point operations
 //! in the same order as the 2D-only solver it replaced. The hashes below were produced by
-//! that 2D-only solver (commit e37d73a) through this same code path (the component, in
-//! process); any change of a bit in any field, the balance or the saved state fails here.
+//! that 2D-only solver through this same code path (the component, in process); any change
+//! of a bit in any field, the balance or the saved state fails here.
 
 use fluid_node::cases::{case_a, case_b, CoreDam};
 use fluid_node::{FluidModel, FluidParams};
