@@ -257,8 +257,8 @@ fn check_python_reads_the_compact_log(log: &Path, dir: &Path) {
 
 /// `export --vtk`: every frame read by readers written elsewhere (vtk-files/tests/read_vtk.py):
 /// the fluid series (`fluid.pvd`) by Kitware's VTK, each frame the pressure of every cell;
-/// every solid frame by meshio, the mesh and its effective pressure at every node, the last
-/// (the end fields) with the displacement.
+/// every solid frame by meshio and by VTK, the mesh and the displacement of every node, and
+/// the mapper's water pressure at every node (the input set every coupling step).
 fn check_export(log: &Path, dir: &Path) {
     let done = orchestrator()
         .args(["export"])
@@ -288,11 +288,12 @@ fn check_export(log: &Path, dir: &Path) {
             assert!(frame.timestep >= fluid[k - 1].timestep, "{}", frame.file);
         }
     }
-    let series = read_back("effective_pressure", &[dir.join("solid.pvd")]).unwrap();
+    let series = read_back("displacement", &[dir.join("solid.pvd")]).unwrap();
     assert!(series.len() >= 5, "{series:?}");
     let files: Vec<PathBuf> = series.iter().map(|f| dir.join(&f.file)).collect();
-    let solid = read_back("effective_pressure", &files).unwrap();
-    for (frame, by_vtk) in solid.iter().zip(&series) {
+    let solid = read_back("displacement", &files).unwrap();
+    let mapped = read_back("node_pressure", &files).unwrap();
+    for (k, (frame, by_vtk)) in solid.iter().zip(&series).enumerate() {
         assert!(frame.points > 100 && frame.cells > 100, "{}", frame.file);
         assert_eq!(
             frame.cell_types.as_deref(),
@@ -300,13 +301,13 @@ fn check_export(log: &Path, dir: &Path) {
         );
         // meshio and VTK read the same mesh and values.
         assert_eq!((frame.points, frame.cells), (by_vtk.points, by_vtk.cells));
-        assert_eq!(frame.field.as_ref().map(Vec::len), Some(frame.points));
+        assert_eq!(frame.field.as_ref().map(Vec::len), Some(3 * frame.points));
         assert_eq!(frame.field, by_vtk.field, "{}", frame.file);
+        // The mapper's water pressure at every node, from the first coupling step on (the
+        // frame at t = 0 is written before the mapper's first `set`).
+        if k > 0 {
+            let p = mapped[k].field.as_ref();
+            assert_eq!(p.map(Vec::len), Some(frame.points), "{}", frame.file);
+        }
     }
-    let last = read_back("displacement", &files[files.len() - 1..]).unwrap();
-    assert_eq!(
-        last[0].field.as_ref().map(Vec::len),
-        Some(3 * last[0].points),
-        "the end fields have the displacement"
-    );
 }

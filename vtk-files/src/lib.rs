@@ -3,9 +3,11 @@
 //! and cell data), and a time series of either as a collection (`.pvd`).
 //!
 //! The `.vti` and `.vtu` files are VTK XML written by `vtkio`, their arrays in binary
-//! (base64, little-endian Float64 / UInt64): about half the size of the same numbers in
-//! ASCII, every value exact. vtkio 0.6 writes no appended section and its compressors need
-//! the system's liblzma, so the arrays are inline and uncompressed. The `.pvd` collection,
+//! (base64, little-endian Float64 / UInt64), every value exact. Not smaller than ASCII
+//! everywhere: a full-precision value takes half the characters, but fields of mostly 0 and
+//! 1 print shorter in ASCII (docs/OUTPUTS.md gives A2.1's sizes). vtkio 0.6 writes neither
+//! ASCII XML nor an appended section, and compresses only with its `compression` feature,
+//! which links the system's liblzma; so the arrays are inline and uncompressed. The `.pvd` collection,
 //! which vtkio does not write, goes through the XML writer vtkio uses (quick-xml), so that
 //! a file name is escaped as XML wants.
 //!
