@@ -10,9 +10,9 @@
 
 use crate::clip::Polygon;
 use crate::error::MapError;
+use crate::grid::Grid;
 use crate::mesh::SolidMesh;
 use crate::pieces::{Chunk, Pieces};
-use crate::grid::Grid;
 use crate::sweep::{Convex, Sweep};
 
 /// The pieces of the solid mesh on the grid, grouped by triangle in mesh order.
