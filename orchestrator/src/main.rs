@@ -379,12 +379,8 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             case,
             set,
             out,
-        }) => {
-            let path = orchestrator::fmu::export(&role, &case, &set, &out)?;
-            println!("{}", path.display());
-            Ok(ExitCode::SUCCESS)
-        }
-        Some(Command::FmuHost { fmu, map, args }) => Ok(orchestrator::fmu::serve(&fmu, &map, args)),
+        }) => export_fmu(&role, &case, &set, &out),
+        Some(Command::FmuHost { fmu, map, args }) => Ok(serve_fmu(&fmu, &map, args)),
     }
 }
 
@@ -614,6 +610,32 @@ fn run(
         );
         Ok(ExitCode::from(1))
     }
+}
+
+#[cfg(feature = "builtin")]
+fn export_fmu(role: &str, case: &Path, set: &[String], out: &Path) -> Result<ExitCode> {
+    let path = orchestrator::fmu::export(role, case, set, out)?;
+    println!("{}", path.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(not(feature = "builtin"))]
+fn export_fmu(_role: &str, _case: &Path, _set: &[String], _out: &Path) -> Result<ExitCode> {
+    bail!("this orchestrator was built without its models (no feature `builtin`): it cannot write an FMU")
+}
+
+#[cfg(feature = "builtin")]
+fn serve_fmu(fmu: &Path, map: &[String], args: Vec<String>) -> ExitCode {
+    orchestrator::fmu::serve(fmu, map, args)
+}
+
+#[cfg(not(feature = "builtin"))]
+fn serve_fmu(fmu: &Path, _map: &[String], _args: Vec<String>) -> ExitCode {
+    eprintln!(
+        "{}: this orchestrator was built without feature `builtin`, which hosts FMUs",
+        fmu.display()
+    );
+    ExitCode::from(2)
 }
 
 #[cfg(feature = "builtin")]
