@@ -153,33 +153,6 @@ pub struct FluidParams {
     /// absent key from the default.
     #[serde(default)]
     pub pressure_solver: PressureMethod,
-    /// Fluid steps one `do_step(t, dt)` takes, each of dt / steps_per_call, default 1. The
-    /// orchestrator sets it to R with `coupling.fluid_steps_per_call = R`, and reads back
-    /// `last_call_steps` (schemas/WIRE.md "Several fluid steps per call").
-    #[serde(default = "default_steps_per_call", skip_serializing_if = "is_one")]
-    pub steps_per_call: u32,
-}
-
-fn default_steps_per_call() -> u32 {
-    1
-}
-fn is_one(n: &u32) -> bool {
-    *n == 1
-}
-
-/// The parameter `steps_per_call`, checked by hand so that the error names it (serde's
-/// would not): an integer from 1 to u32::MAX, or absent (1).
-fn check_steps_per_call(params: &Params) -> Result<(), ModelError> {
-    match params.get("steps_per_call") {
-        None => Ok(()),
-        Some(v) => match v.as_u64() {
-            Some(n) if n >= 1 && n <= u64::from(u32::MAX) => Ok(()),
-            _ => Err(ModelError::BadParameter(format!(
-                "steps_per_call must be an integer from 1 to {} (fluid steps per do_step), got {v}",
-                u32::MAX
-            ))),
-        },
-    }
 }
 
 impl FluidParams {
@@ -323,38 +296,6 @@ macro_rules! each_solver {
 pub struct FluidModel {
     params: Option<FluidParams>,
     solver: Option<Solver>,
-    /// The start time of `enter_initialization` \[s\]: with `steps_per_call` > 1 the steps'
-    /// times are those of the orchestrator's loop, counted from it ([`step_times`]).
-    start_time: f64,
-    /// Fluid steps the last `do_step` completed (the output `last_call_steps`; 0 before
-    /// the first and after `set_state`).
-    last_call_steps: u32,
-}
-
-/// The start time of each of the `r` steps of dt / r that one `do_step(t, dt)` takes with
-/// `steps_per_call = r`, bit for bit those of the `r` calls the orchestrator's loop makes
-/// without the option: its coupling step k starts at t0 = start + k dt, its calls at
-/// t0 + j dt_f, dt_f = dt / r, and the contract's wrapper hands the model the time reached,
-/// the previous call's t plus dt_f (schemas/src/component.rs). A `t` off that grid (another
-/// master) gets t + j dt_f, the steps' sum then equal to dt up to rounding.
-fn step_times(start: f64, t: f64, dt: f64, r: u32) -> Vec<f64> {
-    let dt_f = dt / r as f64;
-    let k = ((t - start) / dt).round();
-    let t0 = start + k * dt;
-    // The wrapper's own tolerance on a step's start.
-    let on_grid = k >= 0.0 && (t0 - t).abs() <= 1e-9 * t.abs().max(1.0);
-    if !on_grid {
-        return (0..r).map(|j| t + j as f64 * dt_f).collect();
-    }
-    // The first step starts where the previous coupling step's last call ended.
-    let first = if k == 0.0 {
-        t
-    } else {
-        (start + (k - 1.0) * dt + (r - 1) as f64 * dt_f) + dt_f
-    };
-    std::iter::once(first)
-        .chain((1..r).map(|j| (t0 + (j - 1) as f64 * dt_f) + dt_f))
-        .collect()
 }
 
 /// The first bytes of a saved state, by dimension: a state restores only into a fluid of
@@ -760,20 +701,14 @@ impl Model for FluidModel {
                     "m/s",
                     "largest |u|/n over the faces",
                 ),
-                VariableInfo::scalar(
-                    "last_call_steps",
-                    Output,
-                    "1",
-                    "fluid steps of dt / steps_per_call the last do_step completed (0 before the first)",
-                ),
             ],
             can_get_and_set_state: true,
             needs_fixed_step: false,
+            batch: false,
         }
     }
 
     fn instantiate(&mut self, params: &Params) -> Result<(), ModelError> {
-        check_steps_per_call(params)?;
         let mut p: FluidParams = params_into(params)?;
         let dimension = p
             .grid
@@ -824,9 +759,8 @@ impl Model for FluidModel {
         }
     }
 
-    fn enter_initialization(&mut self, start: f64, _stop: f64) -> Result<(), ModelError> {
+    fn enter_initialization(&mut self, _start: f64, _stop: f64) -> Result<(), ModelError> {
         self.solver_mut()?;
-        self.start_time = start;
         Ok(())
     }
 
@@ -857,9 +791,6 @@ impl Model for FluidModel {
     }
 
     fn get(&mut self, name: &str) -> Result<Value, ModelError> {
-        if name == "last_call_steps" {
-            return Ok(Value::f64(f64::from(self.last_call_steps)));
-        }
         let solver = self.solver_ref()?;
         let sensors = self
             .params
@@ -870,32 +801,13 @@ impl Model for FluidModel {
     }
 
     fn do_step(&mut self, t: f64, dt: f64) -> Result<StepOutcome, ModelError> {
-        let r = self.params.as_ref().map_or(1, |p| p.steps_per_call);
-        let start = self.start_time;
-        self.last_call_steps = 0;
         let solver = self
             .solver
             .as_mut()
             .ok_or_else(|| ModelError::OutOfOrder("the fluid is not instantiated".into()))?;
-        if r == 1 {
-            let report = each_solver!(solver, s => s.advance(t, dt)).map_err(step_error)?;
-            self.last_call_steps = 1;
-            let mut out = StepOutcome::completed(t + dt, report.substeps);
-            out.note = format!("smallest sub-step {:.3e} s", report.smallest_substep);
-            return Ok(out);
-        }
-        // Exactly what r calls do_step(t_j, dt / r) would do, one after the other.
-        let dt_f = dt / r as f64;
-        let mut substeps = 0u32;
-        let mut smallest = f64::INFINITY;
-        for tj in step_times(start, t, dt, r) {
-            let report = each_solver!(solver, s => s.advance(tj, dt_f)).map_err(step_error)?;
-            self.last_call_steps += 1;
-            substeps = substeps.saturating_add(report.substeps);
-            smallest = smallest.min(report.smallest_substep);
-        }
-        let mut out = StepOutcome::completed(t + dt, substeps);
-        out.note = format!("{r} steps of {dt_f:.3e} s, smallest sub-step {smallest:.3e} s");
+        let report = each_solver!(solver, s => s.advance(t, dt)).map_err(step_error)?;
+        let mut out = StepOutcome::completed(t + dt, report.substeps);
+        out.note = format!("smallest sub-step {:.3e} s", report.smallest_substep);
         Ok(out)
     }
 
@@ -905,7 +817,6 @@ impl Model for FluidModel {
     }
 
     fn set_state(&mut self, state: &[u8]) -> Result<(), ModelError> {
-        self.last_call_steps = 0;
         let solver = self.solver_mut()?;
         each_solver!(solver, s => restore(&mut **s, state))
     }

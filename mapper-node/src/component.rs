@@ -855,6 +855,7 @@ impl Model for Mapper {
             variables,
             can_get_and_set_state: true,
             needs_fixed_step: false,
+            batch: false,
         }
     }
 

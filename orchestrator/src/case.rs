@@ -41,9 +41,6 @@ const WHOLE_STEPS_SLACK: f64 = 1e-6;
 /// once, the mapper only transfers.
 pub const ROLES: [&str; 3] = schemas::roles::ALL;
 
-/// The fluid's parameter that `coupling.fluid_steps_per_call` sets (schemas/WIRE.md).
-pub const STEPS_PER_CALL: &str = "steps_per_call";
-
 /// A case file. Sections `fluid`, `solid`, `mapper` are passed to the components as their
 /// parameters (with `grid`, `obstacles`, `sensors` added where the case has them); the
 /// components validate them.
@@ -103,15 +100,6 @@ pub struct Coupling {
     pub call_timeout_s: f64,
     /// Longest wait for a component to appear on the bus \[s\].
     pub start_timeout_s: f64,
-    /// Fluid steps per fluid `do_step`: 1 (R calls of dt_f per coupling step) or R (one
-    /// call of dt_s, the fluid stepping R times inside; schemas/WIRE.md). Left out of the
-    /// case's JSON at 1, so that checkpoints of the default read as before.
-    #[serde(skip_serializing_if = "is_one")]
-    pub fluid_steps_per_call: u32,
-}
-
-fn is_one(n: &u32) -> bool {
-    *n == 1
 }
 
 impl Default for Coupling {
@@ -122,7 +110,6 @@ impl Default for Coupling {
             step_timeout_s: 600.0,
             call_timeout_s: 60.0,
             start_timeout_s: 30.0,
-            fluid_steps_per_call: 1,
         }
     }
 }
@@ -399,16 +386,6 @@ impl Case {
                 .collect();
             table.insert("sensors".into(), toml::Value::Array(sensors));
         }
-        // One fluid call per coupling step (`coupling.fluid_steps_per_call`, schemas/WIRE.md):
-        // the fluid takes the ratio's steps inside; a parameter, so that a restore
-        // instantiates it alike.
-        let c = &self.coupling;
-        if role == FLUID && c.fluid_steps_per_call > 1 && c.ratio > 1 {
-            table.insert(
-                STEPS_PER_CALL.into(),
-                toml::Value::Integer(i64::from(c.ratio)),
-            );
-        }
         serde_json::to_value(&table).unwrap_or(serde_json::Value::Null)
     }
 
@@ -437,21 +414,6 @@ impl Case {
         }
         if c.ratio == 0 {
             return bad("coupling.ratio", "must be at least 1".into());
-        }
-        if c.fluid_steps_per_call != 1 && c.fluid_steps_per_call != c.ratio {
-            return bad(
-                "coupling.fluid_steps_per_call",
-                format!(
-                    "{} must be 1 (one fluid do_step per fluid step) or coupling.ratio = {} (one per coupling step)",
-                    c.fluid_steps_per_call, c.ratio
-                ),
-            );
-        }
-        if let Some(v) = self.fluid.as_ref().and_then(|f| f.get(STEPS_PER_CALL)) {
-            return bad(
-                &format!("fluid.{STEPS_PER_CALL}"),
-                format!("{v}: the orchestrator sets it from `coupling.fluid_steps_per_call`; remove it from [fluid]"),
-            );
         }
         for (key, v) in [
             ("coupling.step_timeout_s", c.step_timeout_s),

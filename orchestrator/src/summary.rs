@@ -32,10 +32,13 @@ pub struct CouplingSummary {
 #[derive(Debug, Clone, Serialize, Deserialize, Default, PartialEq)]
 #[serde(default)]
 pub struct RoleCallTime {
+    /// Calls of the contract, each call of a batch counted.
     pub calls: u64,
-    /// Calls whose reply came with the component's timing.
+    /// Messages sent and answered (a batch of calls is one).
+    pub round_trips: u64,
+    /// Round trips whose reply came with the component's timing.
     pub timed_calls: u64,
-    /// From sending each call to holding its reply, all calls.
+    /// From sending each message to holding its reply, all round trips.
     pub round_trip_s: f64,
     /// In the component's model (timed calls).
     pub work_s: f64,
@@ -57,6 +60,9 @@ pub struct BusSummary {
     /// Transport plus encoding and decoding on both sides, over the wall time: what the
     /// process-per-component design costs beside the models.
     pub bus_share: Option<f64>,
+    /// Round trips of all roles per coupling step, over this session's coupling steps
+    /// (None before the first).
+    pub round_trips_per_coupling_step: Option<f64>,
 }
 
 impl BusSummary {
@@ -66,6 +72,7 @@ impl BusSummary {
             .map(|(role, s)| {
                 let t = RoleCallTime {
                     calls: s.calls,
+                    round_trips: s.round_trips,
                     timed_calls: s.timed_calls,
                     round_trip_s: s.round_trip_s,
                     work_s: s.work_s,
@@ -80,6 +87,7 @@ impl BusSummary {
             roles,
             transport_share: None,
             bus_share: None,
+            round_trips_per_coupling_step: None,
         }
     }
 

@@ -5,7 +5,9 @@ use crate::auth::Access;
 use crate::component::{Component, State};
 use crate::keys;
 use crate::model::{Model, ModelError};
-use crate::wire::{self, Call, CallTiming, Reply, ReplyData, Request, PROTOCOL_VERSION};
+use crate::wire::{
+    self, BatchReply, Call, CallTiming, Reply, ReplyData, Request, PROTOCOL_VERSION,
+};
 use std::io::Read;
 use std::process::ExitCode;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -23,10 +25,12 @@ pub enum BusError {
         op: String,
         timeout: Duration,
     },
-    #[error("`{role}` answered `{op}` with an error: {error}")]
+    #[error("`{role}` answered `{op}`{place} with an error: {error}")]
     Remote {
         role: String,
         op: String,
+        /// Where the call stood: " (call K of N of a batch)", or empty for a call alone.
+        place: String,
         error: ModelError,
     },
     #[error("`{role}` sent an unreadable reply to `{op}`: {message}")]
@@ -351,7 +355,10 @@ pub fn now_ns() -> u64 {
 /// own time and the bus's where the component sends its [`CallTiming`] with the reply.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct CallStats {
+    /// The calls of the contract, each call of a batch counted.
     pub calls: u64,
+    /// Messages sent and answered: a batch is one, whatever it holds.
+    pub round_trips: u64,
     /// Calls whose reply came with a timing.
     pub timed_calls: u64,
     /// From handing each call to zenoh to holding its reply's bytes \[s\].
@@ -372,6 +379,14 @@ impl CallStats {
     pub fn transport_s(&self) -> f64 {
         (self.timed_round_trip_s - self.work_s - self.component_codec_s).max(0.0)
     }
+}
+
+/// What a batch returned: the replies of the calls that succeeded, in order, and the error
+/// that stopped it, if any.
+#[derive(Debug)]
+pub struct BatchOutcome {
+    pub replies: Vec<ReplyData>,
+    pub error: Option<BusError>,
 }
 
 /// A proxy for a component on the bus.
@@ -510,8 +525,217 @@ impl RemoteComponent {
         reply.into_result().map_err(|error| BusError::Remote {
             role: self.role.clone(),
             op: op.into(),
+            place: String::new(),
             error,
         })
+    }
+
+    /// Send `calls` in one `batch` message and wait for its reply (schemas/WIRE.md "Batches").
+    /// Each call takes its own sequence number, and `record` sees each call and its reply as
+    /// if they had been sent alone (call, reply, call, reply, ...), with the sim time given
+    /// beside each call: the log of a batched run reads as that of single calls. Returns the
+    /// replies in order; on an error, those before it with the error (of the call that
+    /// failed, named by its op and position, or of the whole message).
+    pub fn call_batch(
+        &mut self,
+        calls: Vec<(Call, f64)>,
+        record: &mut dyn FnMut(Traffic<'_>),
+    ) -> BatchOutcome {
+        match self.try_batch(calls, record) {
+            Ok(replies) => BatchOutcome {
+                replies,
+                error: None,
+            },
+            Err((replies, e)) => BatchOutcome {
+                replies,
+                error: Some(e),
+            },
+        }
+    }
+
+    #[allow(clippy::result_large_err)]
+    fn try_batch(
+        &mut self,
+        calls: Vec<(Call, f64)>,
+        record: &mut dyn FnMut(Traffic<'_>),
+    ) -> Result<Vec<ReplyData>, (Vec<ReplyData>, BusError)> {
+        let n = calls.len();
+        if n == 0 {
+            return Ok(Vec::new());
+        }
+        let first = self.seq + 1;
+        self.seq += n as u64;
+        let batch_sim_time = calls.last().map_or(0.0, |c| c.1);
+        let encoding = Instant::now();
+        let bad = |role: &str, op: &str, message: String| BusError::BadReply {
+            role: role.into(),
+            op: op.into(),
+            message,
+        };
+        // The calls as the log keeps them: each in its own envelope.
+        let mut logged: Vec<(&'static str, f64, Vec<u8>)> = Vec::with_capacity(n);
+        let mut inner = Vec::with_capacity(n);
+        for (k, (call, sim_time)) in calls.into_iter().enumerate() {
+            let op = call.op();
+            let request = Request {
+                v: PROTOCOL_VERSION,
+                seq: first + k as u64,
+                sim_time,
+                call,
+            };
+            let bytes = wire::encode(&request)
+                .map_err(|e| (Vec::new(), bad(&self.role, op, e.to_string())))?;
+            logged.push((op, sim_time, bytes));
+            inner.push(request.call);
+        }
+        let ops: Vec<&'static str> = logged.iter().map(|l| l.0).collect();
+        let request = Request {
+            v: PROTOCOL_VERSION,
+            seq: first,
+            sim_time: batch_sim_time,
+            call: Call::Batch { calls: inner },
+        };
+        let bytes = wire::encode(&request)
+            .map_err(|e| (Vec::new(), bad(&self.role, "batch", e.to_string())))?;
+        let mut codec = encoding.elapsed();
+        let timeout = if ops.contains(&"do_step") {
+            self.step_timeout
+        } else {
+            self.timeout
+        };
+        let sent_ns = now_ns();
+        let sent = self.send("batch", bytes, timeout).map_err(|e| {
+            // Sent, not answered: the log shows the calls without replies.
+            for (op, sim_time, bytes) in &logged {
+                record(Traffic {
+                    role: &self.role,
+                    direction: "call",
+                    op,
+                    send_time_ns: sent_ns,
+                    sim_time: *sim_time,
+                    bytes,
+                });
+            }
+            (Vec::new(), e)
+        })?;
+        self.stats.calls += n as u64 - 1;
+        let received_ns = now_ns();
+        let decoding = Instant::now();
+        let reply: Result<Reply, _> = wire::decode(&sent);
+        codec += decoding.elapsed();
+        let reply = reply.map_err(|e| (Vec::new(), bad(&self.role, "batch", e.to_string())));
+        let reply = match reply {
+            Ok(r) => r,
+            Err(e) => {
+                self.stats.master_codec_s += codec.as_secs_f64();
+                return Err(e);
+            }
+        };
+        let unreadable_call = reply.seq == 0 && reply.error.is_some();
+        if reply.seq != first && !unreadable_call {
+            self.stats.master_codec_s += codec.as_secs_f64();
+            return Err((
+                Vec::new(),
+                bad(
+                    &self.role,
+                    "batch",
+                    format!(
+                        "the reply carries sequence number {} but the batch was number {first}",
+                        reply.seq
+                    ),
+                ),
+            ));
+        }
+        let items = match reply.into_result() {
+            Ok(ReplyData::Batch { replies }) => replies,
+            Ok(other) => {
+                self.stats.master_codec_s += codec.as_secs_f64();
+                return Err((
+                    Vec::new(),
+                    bad(
+                        &self.role,
+                        "batch",
+                        format!("a batch answered with {other:?}"),
+                    ),
+                ));
+            }
+            Err(error) => {
+                self.stats.master_codec_s += codec.as_secs_f64();
+                return Err((
+                    Vec::new(),
+                    BusError::Remote {
+                        role: self.role.clone(),
+                        op: "batch".into(),
+                        place: String::new(),
+                        error,
+                    },
+                ));
+            }
+        };
+        let complete = items.len() == n && items.iter().all(|i| i.error.is_none());
+        let stopped = items.len() <= n
+            && items.last().is_some_and(|i| i.error.is_some())
+            && items[..items.len() - 1].iter().all(|i| i.error.is_none());
+        if !(complete || stopped) {
+            self.stats.master_codec_s += codec.as_secs_f64();
+            return Err((
+                Vec::new(),
+                bad(
+                    &self.role,
+                    "batch",
+                    format!(
+                        "{} replies to a batch of {n} calls (all of them, or up to the first error)",
+                        items.len()
+                    ),
+                ),
+            ));
+        }
+        let mut out = Vec::with_capacity(items.len());
+        let mut failure = None;
+        for (k, (item, (op, sim_time, call_bytes))) in items.into_iter().zip(&logged).enumerate() {
+            let BatchReply { ok, error } = item;
+            let single = Reply {
+                v: PROTOCOL_VERSION,
+                seq: first + k as u64,
+                ok,
+                error,
+            };
+            let encoding = Instant::now();
+            let reply_bytes = wire::encode(&single).unwrap_or_default();
+            codec += encoding.elapsed();
+            record(Traffic {
+                role: &self.role,
+                direction: "call",
+                op,
+                send_time_ns: sent_ns,
+                sim_time: *sim_time,
+                bytes: call_bytes,
+            });
+            record(Traffic {
+                role: &self.role,
+                direction: "reply",
+                op,
+                send_time_ns: received_ns,
+                sim_time: *sim_time,
+                bytes: &reply_bytes,
+            });
+            match single.into_result() {
+                Ok(data) => out.push(data),
+                Err(error) => {
+                    failure = Some(BusError::Remote {
+                        role: self.role.clone(),
+                        op: op.to_string(),
+                        place: format!(" (call {} of {n} of a batch)", k + 1),
+                        error,
+                    })
+                }
+            }
+        }
+        self.stats.master_codec_s += codec.as_secs_f64();
+        match failure {
+            None => Ok(out),
+            Some(e) => Err((out, e)),
+        }
     }
 
     /// Send encoded request bytes; return the reply bytes (used by replay, which resends
@@ -536,6 +760,20 @@ impl RemoteComponent {
             sim_time,
             bytes: &bytes,
         });
+        let out = self.send(op, bytes, timeout)?;
+        record(Traffic {
+            role: &self.role,
+            direction: "reply",
+            op,
+            send_time_ns: now_ns(),
+            sim_time,
+            bytes: &out,
+        });
+        Ok(out)
+    }
+
+    /// One message out, its reply's bytes back, counted and timed as one round trip.
+    fn send(&mut self, op: &str, bytes: Vec<u8>, timeout: Duration) -> Result<Vec<u8>, BusError> {
         let sent = Instant::now();
         let replies = self
             .session
@@ -623,6 +861,7 @@ impl RemoteComponent {
         };
         let round_trip = sent.elapsed().as_secs_f64();
         self.stats.calls += 1;
+        self.stats.round_trips += 1;
         self.stats.round_trip_s += round_trip;
         if let Some(t) = timing {
             self.stats.timed_calls += 1;
@@ -630,14 +869,6 @@ impl RemoteComponent {
             self.stats.work_s += t.work_s;
             self.stats.component_codec_s += t.codec_s;
         }
-        record(Traffic {
-            role: &self.role,
-            direction: "reply",
-            op,
-            send_time_ns: now_ns(),
-            sim_time,
-            bytes: &out,
-        });
         Ok(out)
     }
 }

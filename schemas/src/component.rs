@@ -2,7 +2,7 @@
 
 use crate::model::{Model, ModelError, StepOutcome};
 use crate::value::{Causality, ComponentInfo, Location, Value, ValueKind};
-use crate::wire::{self, Call, CallTiming, Reply, ReplyData, Request};
+use crate::wire::{self, BatchReply, Call, CallTiming, Reply, ReplyData, Request};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
@@ -33,7 +33,9 @@ pub struct Component<M: Model> {
 
 impl<M: Model> Component<M> {
     pub fn new(model: M) -> Self {
-        let info = model.describe();
+        let mut info = model.describe();
+        // The batch call is answered here, for every model.
+        info.batch = true;
         Component {
             model,
             info,
@@ -71,8 +73,45 @@ impl<M: Model> Component<M> {
 
     /// Answer one decoded call.
     pub fn call(&mut self, call: Call) -> Result<ReplyData, ModelError> {
+        match call {
+            Call::Batch { calls } => Ok(self.batch(calls)),
+            call => self.single(call),
+        }
+    }
+
+    /// The calls of a batch in order, each as if it came alone, up to the first error.
+    fn batch(&mut self, calls: Vec<Call>) -> ReplyData {
+        let mut replies = Vec::with_capacity(calls.len());
+        for call in calls {
+            let result = match call {
+                Call::Batch { .. } => {
+                    Err(ModelError::Protocol("a batch may not hold a batch".into()))
+                }
+                call => self.single(call),
+            };
+            let failed = result.is_err();
+            replies.push(match result {
+                Ok(data) => BatchReply {
+                    ok: Some(data),
+                    error: None,
+                },
+                Err(e) => BatchReply {
+                    ok: None,
+                    error: Some(e),
+                },
+            });
+            if failed {
+                break;
+            }
+        }
+        ReplyData::Batch { replies }
+    }
+
+    /// Answer one call that is not a batch.
+    fn single(&mut self, call: Call) -> Result<ReplyData, ModelError> {
         use State::*;
         match call {
+            Call::Batch { .. } => Err(ModelError::Protocol("a batch may not hold a batch".into())),
             Call::Describe => Ok(ReplyData::Info(self.info.clone())),
             Call::Instantiate { params } => {
                 self.require("instantiate", &[Created])?;
@@ -351,6 +390,7 @@ mod tests {
                 ],
                 can_get_and_set_state: true,
                 needs_fixed_step: false,
+                batch: false,
             }
         }
         fn instantiate(&mut self, params: &crate::Params) -> Result<(), ModelError> {
@@ -623,5 +663,107 @@ mod tests {
             codec_s: f64::NAN,
         };
         assert_eq!(CallTiming::decode(&nan.encode()), None);
+    }
+
+    #[test]
+    fn a_batch_answers_as_its_calls_alone_and_stops_at_the_first_error() {
+        let calls = || {
+            vec![
+                set_rate(vec![1.0, 2.0]),
+                Call::DoStep { t: 0.0, dt: 0.25 },
+                Call::DoStep { t: 0.25, dt: 0.25 },
+                Call::Get {
+                    names: vec!["level".into()],
+                },
+            ]
+        };
+        let (mut alone, mut batched) = (ready(2), ready(2));
+        let want: Vec<ReplyData> = calls()
+            .into_iter()
+            .map(|c| alone.call(c).unwrap())
+            .collect();
+        let got = match batched.call(Call::Batch { calls: calls() }).unwrap() {
+            ReplyData::Batch { replies } => replies,
+            other => panic!("{other:?}"),
+        };
+        let got: Vec<ReplyData> = got.into_iter().map(|r| r.into_result().unwrap()).collect();
+        assert_eq!(got, want);
+        assert_eq!(level(&mut batched), vec![0.5, 1.0]);
+        assert!(batched.info().batch, "the wrapper says it takes batches");
+
+        // The second step starts at the wrong time: its error is the last reply, and the
+        // call after it is not made (the rate stays 1, 2).
+        let bad = vec![
+            Call::DoStep { t: 0.5, dt: 0.5 },
+            Call::DoStep { t: 0.5, dt: 0.5 },
+            set_rate(vec![10.0, 10.0]),
+        ];
+        let replies = match batched.call(Call::Batch { calls: bad }).unwrap() {
+            ReplyData::Batch { replies } => replies,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(replies.len(), 2, "{replies:?}");
+        assert!(replies[0].error.is_none());
+        assert!(
+            matches!(replies[1].error, Some(ModelError::OutOfOrder(ref m)) if m.contains("t = 1")),
+            "{:?}",
+            replies[1]
+        );
+        batched.call(Call::DoStep { t: 1.0, dt: 1.0 }).unwrap();
+        assert_eq!(level(&mut batched), vec![2.0, 4.0]);
+
+        // A batch in a batch is refused, as the batch's only reply.
+        let nested = Call::Batch {
+            calls: vec![Call::Batch { calls: vec![] }, Call::Describe],
+        };
+        match batched.call(nested).unwrap() {
+            ReplyData::Batch { replies } => {
+                assert_eq!(replies.len(), 1);
+                assert!(matches!(replies[0].error, Some(ModelError::Protocol(_))));
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_batch_round_trips_through_the_wire_bytes() {
+        let mut c = ready(3);
+        let req = Request {
+            v: PROTOCOL_VERSION,
+            seq: 5,
+            sim_time: 0.0,
+            call: Call::Batch {
+                calls: vec![
+                    set_rate(vec![1.0, 2.0, 3.0]),
+                    Call::DoStep { t: 0.0, dt: 1.0 },
+                    Call::Get {
+                        names: vec!["level".into()],
+                    },
+                ],
+            },
+        };
+        let bytes = encode(&req).unwrap();
+        assert_eq!(decode::<Request>(&bytes).unwrap(), req);
+        assert_eq!(wire::decode_with_ciborium::<Request>(&bytes).unwrap(), req);
+        let reply_bytes = c.handle_bytes(&bytes);
+        let reply: Reply = decode(&reply_bytes).unwrap();
+        assert_eq!(
+            wire::decode_with_ciborium::<Reply>(&reply_bytes).unwrap(),
+            reply
+        );
+        assert_eq!(reply.seq, 5);
+        match reply.ok {
+            Some(ReplyData::Batch { replies }) => {
+                assert_eq!(replies.len(), 3);
+                match replies[2].clone().into_result().unwrap() {
+                    ReplyData::Values { values } => assert_eq!(
+                        values["level"].as_field().unwrap().data,
+                        vec![1.0, 2.0, 3.0]
+                    ),
+                    other => panic!("{other:?}"),
+                }
+            }
+            other => panic!("{other:?}"),
+        }
     }
 }

@@ -276,6 +276,10 @@ pub struct ComponentInfo {
     pub can_get_and_set_state: bool,
     /// True when the component cannot take a step other than the one it was configured with.
     pub needs_fixed_step: bool,
+    /// True when the component takes the `batch` call (schemas/WIRE.md); absent: false.
+    /// [`crate::Component`] answers it for every model and says so.
+    #[serde(default)]
+    pub batch: bool,
 }
 
 impl ComponentInfo {

@@ -40,6 +40,11 @@ pub enum Call {
         state: Vec<u8>,
     },
     Terminate,
+    /// Several calls in one message, executed in order; answered by one
+    /// [`ReplyData::Batch`] that stops at the first error. A batch may not hold a batch.
+    Batch {
+        calls: Vec<Call>,
+    },
 }
 
 impl Call {
@@ -56,6 +61,7 @@ impl Call {
             Call::GetState => "get_state",
             Call::SetState { .. } => "set_state",
             Call::Terminate => "terminate",
+            Call::Batch { .. } => "batch",
         }
     }
 }
@@ -75,6 +81,33 @@ pub enum ReplyData {
         #[serde(with = "serde_bytes")]
         state: Vec<u8>,
     },
+    /// The replies to a batch's calls, in order: all of them, or up to and including the
+    /// first that is an error (its position names the call; the later calls were not made).
+    Batch {
+        replies: Vec<BatchReply>,
+    },
+}
+
+/// One reply in a batch: exactly one of `ok` and `error`, as in [`Reply`] without its
+/// version and sequence number.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BatchReply {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ok: Option<ReplyData>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<ModelError>,
+}
+
+impl BatchReply {
+    pub fn into_result(self) -> Result<ReplyData, ModelError> {
+        match (self.ok, self.error) {
+            (_, Some(e)) => Err(e),
+            (Some(d), None) => Ok(d),
+            (None, None) => Err(ModelError::Protocol(
+                "a reply in the batch has neither ok nor error".into(),
+            )),
+        }
+    }
 }
 
 /// The envelope of a call.

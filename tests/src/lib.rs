@@ -102,6 +102,7 @@ impl Model for OdeModel {
             ],
             can_get_and_set_state: true,
             needs_fixed_step: false,
+            batch: false,
         }
     }
 

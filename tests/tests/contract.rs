@@ -174,3 +174,118 @@ fn bad_calls_get_clear_errors_and_the_component_stays_usable() {
     }
     c.call(Call::Terminate, 0.5, &mut rec).unwrap();
 }
+
+/// A role's session and one ode component process serving it.
+fn ode_on_bus(run: &str) -> (zenoh::Session, Killed) {
+    let endpoint = bus::free_loopback_endpoint().unwrap();
+    let access = orchestrator::access::RunAccess::new(run, &["solid"], &[]).unwrap();
+    let session = bus::open(
+        &Endpoints {
+            listen: vec![endpoint.clone()],
+            connect: vec![],
+        },
+        &access.session_access(),
+    )
+    .unwrap();
+    let child = Command::new(ode_bin())
+        .args(["--run", run, "--role", "solid", "--connect", &endpoint])
+        .env(
+            schemas::auth::PASSWORD_ENV,
+            access.password("solid").unwrap(),
+        )
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    (session, Killed(child))
+}
+
+#[test]
+fn a_batch_is_logged_as_its_calls_alone_and_stops_at_the_first_error() {
+    let calls = || {
+        vec![
+            Call::Instantiate {
+                params: serde_json::json!({"n": 3, "a": 1.0, "c": 2.0, "x0": 0.0}),
+            },
+            Call::EnterInitialization {
+                start_time: 0.0,
+                stop_time: 1.0,
+            },
+            Call::ExitInitialization,
+            set_u(vec![1.0, 2.0, 3.0]),
+            Call::DoStep { t: 0.0, dt: 0.25 },
+            Call::DoStep { t: 0.25, dt: 0.25 },
+            Call::Get {
+                names: vec!["x".into(), "steps".into()],
+            },
+        ]
+    };
+    // What the recorder sees: (direction, op, sim time, bytes).
+    type Log = Vec<(&'static str, &'static str, f64, Vec<u8>)>;
+    let mut logs: Vec<Log> = Vec::new();
+    let mut answers = Vec::new();
+    let mut procs = Vec::new();
+    for batched in [false, true] {
+        let run = bus::new_run_id();
+        let (session, guard) = ode_on_bus(&run);
+        let mut c = RemoteComponent::new(&session, &run, "solid");
+        let info = c.wait_ready(Duration::from_secs(20)).unwrap();
+        assert!(info.batch, "a Rust component takes batches");
+        let mut log: Log = Vec::new();
+        let mut rec = |t: bus::Traffic<'_>| {
+            log.push((t.direction, t.op, t.sim_time, t.bytes.to_vec()));
+        };
+        let timed: Vec<(Call, f64)> = calls()
+            .into_iter()
+            .enumerate()
+            .map(|(k, c)| (c, 0.1 * k as f64))
+            .collect();
+        let replies = if batched {
+            let before = c.stats();
+            let out = c.call_batch(timed, &mut rec);
+            assert!(out.error.is_none(), "{:?}", out.error);
+            let after = c.stats();
+            assert_eq!(after.round_trips - before.round_trips, 1);
+            assert_eq!(after.calls - before.calls, 7);
+            out.replies
+        } else {
+            timed
+                .into_iter()
+                .map(|(call, t)| c.call(call, t, &mut rec).unwrap())
+                .collect()
+        };
+        answers.push(replies);
+        logs.push(log);
+        procs.push((session, guard, c));
+    }
+    assert_eq!(answers[0], answers[1]);
+    // The describe of wait_ready is in neither log; the 7 calls and replies are, in the
+    // same order and byte for byte: a batched run's log reads as one of single calls.
+    assert_eq!(logs[0].len(), 14);
+    assert_eq!(logs[0], logs[1]);
+
+    // A step from the wrong time stops the batch: the calls before it are answered, the
+    // error names the call and its place, and the call after it is not made.
+    let (_, _, c) = &mut procs[1];
+    let mut rec = |_: bus::Traffic<'_>| {};
+    let seq_before = c.last_seq();
+    let out = c.call_batch(
+        vec![
+            (Call::DoStep { t: 0.5, dt: 0.5 }, 0.5),
+            (Call::DoStep { t: 0.5, dt: 0.5 }, 1.0),
+            (set_u(vec![10.0; 3]), 1.0),
+        ],
+        &mut rec,
+    );
+    assert_eq!(out.replies.len(), 1);
+    let e = out.error.expect("an error");
+    let text = e.to_string();
+    assert!(
+        text.contains("`do_step` (call 2 of 3 of a batch)") && text.contains("out of order"),
+        "{text}"
+    );
+    // The component goes on from where the first step left it, with u unchanged.
+    c.call(Call::DoStep { t: 1.0, dt: 0.5 }, 1.0, &mut rec)
+        .unwrap();
+    // Each call of a batch takes its own number.
+    assert_eq!(c.last_seq(), seq_before + 4);
+}

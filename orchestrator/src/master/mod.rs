@@ -5,7 +5,7 @@ mod checkpoints;
 mod frames;
 mod probe;
 
-use crate::case::{Case, Connection, Phase, STEPS_PER_CALL};
+use crate::case::{Case, Connection, Phase};
 use crate::foxglove;
 use crate::recorder::Recorder;
 use crate::report::{EndFields, Report, Row};
@@ -88,11 +88,33 @@ pub struct Master<'c> {
     /// Roles that let a call time out: not called again (a stopped process would make
     /// each further call wait the whole timeout), and killed at the shutdown.
     unresponsive: std::collections::BTreeSet<String>,
+    /// The sets and steps of a role that takes batches (schemas/WIRE.md "Batches"), held
+    /// until the role's next call whose answer the loop needs, and sent with it in one
+    /// message: one round trip per role and phase. Empty at the end of each coupling step.
+    queued: BTreeMap<String, Vec<Queued>>,
+    /// Coupling steps taken in this session, and the round trips at the loop's start.
+    loop_steps: u64,
+    round_trips_before_loop: u64,
 }
 
-/// The fluid's output that counts the steps of its last `do_step` (schemas/WIRE.md "Several
-/// fluid steps per call"; the parameter that sets them is `case::STEPS_PER_CALL`).
-const LAST_CALL_STEPS: &str = "last_call_steps";
+/// A call held for a batch, with the master's time when it was written and what its reply
+/// must be.
+struct Queued {
+    call: Call,
+    sim_time: f64,
+    then: Then,
+}
+
+/// What the loop does with the reply of a held call.
+#[derive(Clone, Copy)]
+enum Then {
+    /// A set: acknowledged.
+    Done,
+    /// A fluid step of the coupling step: counted; an early return breaks the ratio.
+    FluidStep,
+    /// The solid's step from `t0`: counted; a failure writes the probe.
+    SolidStep { t0: f64 },
+}
 
 /// Whether `role.var` is one of the variables a Foxglove frame is built from.
 fn frame_variable(role: &str, var: &str) -> bool {
@@ -196,6 +218,9 @@ impl<'c> Master<'c> {
                 )
             }),
             unresponsive: Default::default(),
+            queued: BTreeMap::new(),
+            loop_steps: 0,
+            round_trips_before_loop: 0,
         })
     }
 
@@ -217,6 +242,26 @@ impl<'c> Master<'c> {
             .collect()
     }
 
+    /// Round trips so far, all roles.
+    fn round_trips(&self) -> u64 {
+        self.peers
+            .values()
+            .map(|p| p.proxy.stats().round_trips)
+            .sum()
+    }
+
+    /// Round trips per coupling step of the loop so far (None before the first step).
+    pub fn round_trips_per_coupling_step(&self) -> Option<f64> {
+        (self.loop_steps > 0).then(|| {
+            (self.round_trips() - self.round_trips_before_loop) as f64 / self.loop_steps as f64
+        })
+    }
+
+    /// Drop the calls held for a batch: after a failure, nothing more is stepped.
+    pub fn drop_held(&mut self) {
+        self.queued.clear();
+    }
+
     /// What each role's calls have cost so far.
     pub fn call_stats(&self) -> BTreeMap<String, schemas::bus::CallStats> {
         self.peers
@@ -225,7 +270,32 @@ impl<'c> Master<'c> {
             .collect()
     }
 
+    /// Send `call` to `role` and wait for its reply, with the role's held calls before it
+    /// in one batch. A set to a role that takes batches is held instead (answered `done`;
+    /// its own answer is checked when it is sent).
     fn call(&mut self, role: &str, call: Call) -> Result<ReplyData, RunError> {
+        if matches!(call, Call::Set { .. }) && self.batches(role) {
+            self.hold(role, call, Then::Done);
+            return Ok(ReplyData::Done);
+        }
+        self.before_call(role, &call);
+        let sim_time = self.sim_time;
+        if self.queued.get(role).is_some_and(|q| !q.is_empty()) {
+            let mut replies = self.send_held(role, Some((call, sim_time)))?;
+            return replies.pop().ok_or_else(|| {
+                RunError::Contract(format!("`{role}` answered a batch without its last reply"))
+            });
+        }
+        self.call_alone(role, call)
+    }
+
+    /// Whether `role`'s component takes batches.
+    fn batches(&self, role: &str) -> bool {
+        self.peers.get(role).is_some_and(|p| p.info.batch)
+    }
+
+    /// What a call changes in what the master holds of the role.
+    fn before_call(&mut self, role: &str, call: &Call) {
         if !matches!(call, Call::Get { .. }) {
             // A set or a step may change what the role would answer.
             self.prefetched.remove(role);
@@ -236,6 +306,140 @@ impl<'c> Master<'c> {
             self.frame_cache
                 .retain(|k, (_, output)| !(*output && k.starts_with(&prefix)));
         }
+    }
+
+    /// Hold a set or a step of `role` for its next batch.
+    fn hold(&mut self, role: &str, call: Call, then: Then) {
+        self.before_call(role, &call);
+        let sim_time = self.sim_time;
+        self.queued
+            .entry(role.to_string())
+            .or_default()
+            .push(Queued {
+                call,
+                sim_time,
+                then,
+            });
+    }
+
+    /// A step of `role`: held for a batch, or sent at once to a role that takes none.
+    fn step(&mut self, role: &str, t: f64, dt: f64, then: Then) -> Result<(), RunError> {
+        let call = Call::DoStep { t, dt };
+        if self.batches(role) {
+            self.hold(role, call, then);
+            return Ok(());
+        }
+        self.before_call(role, &call);
+        let reply = self.call_alone(role, call);
+        self.after(role, then, reply)
+    }
+
+    /// Send every role's held calls (the end of a coupling step).
+    fn send_all_held(&mut self) -> Result<(), RunError> {
+        let roles: Vec<String> = self
+            .queued
+            .iter()
+            .filter(|(_, q)| !q.is_empty())
+            .map(|(r, _)| r.clone())
+            .collect();
+        for role in roles {
+            self.send_held(&role, None)?;
+        }
+        Ok(())
+    }
+
+    /// Send `role`'s held calls, and `last` after them, in one batch; check the held calls'
+    /// replies as the loop would have checked them one by one. Returns `last`'s reply.
+    fn send_held(
+        &mut self,
+        role: &str,
+        last: Option<(Call, f64)>,
+    ) -> Result<Vec<ReplyData>, RunError> {
+        let held = self.queued.remove(role).unwrap_or_default();
+        let thens: Vec<Then> = held.iter().map(|q| q.then).collect();
+        let mut calls: Vec<(Call, f64)> = held.into_iter().map(|q| (q.call, q.sim_time)).collect();
+        let has_last = last.is_some();
+        calls.extend(last);
+        if self.unresponsive.contains(role) {
+            return Err(RunError::Setup(format!(
+                "`{role}` did not answer its last call: not called again"
+            )));
+        }
+        let peer = self
+            .peers
+            .get_mut(role)
+            .ok_or_else(|| RunError::Setup(format!("no component for role `{role}`")))?;
+        let recorder = &mut self.recorder;
+        let outcome = peer
+            .proxy
+            .call_batch(calls, &mut |t: Traffic<'_>| recorder.record(&t));
+        let (replies, error) = (outcome.replies, outcome.error.map(RunError::Bus));
+        if let Some(e) = &error {
+            self.note_failure(e);
+        }
+        let mut replies = replies.into_iter();
+        for then in thens {
+            match replies.next() {
+                Some(reply) => self.after(role, then, Ok(reply))?,
+                // The held call that failed, or none reached for another failure.
+                None => {
+                    let e = error.unwrap_or_else(|| {
+                        RunError::Contract(format!("`{role}` answered a batch in part"))
+                    });
+                    return self.after(role, then, Err(e)).map(|_| Vec::new());
+                }
+            }
+        }
+        if let Some(e) = error {
+            return Err(e);
+        }
+        Ok(if has_last {
+            replies.collect()
+        } else {
+            Vec::new()
+        })
+    }
+
+    /// Check a held call's reply (or error) as the loop does.
+    fn after(
+        &mut self,
+        role: &str,
+        then: Then,
+        reply: Result<ReplyData, RunError>,
+    ) -> Result<(), RunError> {
+        let ratio = self.case.coupling.ratio;
+        match (then, reply) {
+            (Then::SolidStep { t0 }, Err(e)) => Err(self.with_step_probe(role, t0, e)),
+            (_, Err(e)) => Err(e),
+            (Then::Done, Ok(ReplyData::Done)) => Ok(()),
+            (Then::Done, Ok(other)) => Err(RunError::Contract(format!(
+                "`{role}` answered set with {other:?}"
+            ))),
+            (Then::FluidStep, Ok(ReplyData::Step(s))) if !s.early_return => {
+                self.report.fluid_steps += 1;
+                self.report.fluid_substeps += s.substeps as u64;
+                Ok(())
+            }
+            (Then::FluidStep, Ok(ReplyData::Step(s))) => Err(RunError::Contract(format!(
+                "the fluid returned early at t = {} s ({}); the ratio of {ratio} fluid steps per solid step cannot be kept",
+                s.time_reached, s.note
+            ))),
+            (Then::SolidStep { .. }, Ok(ReplyData::Step(s))) if !s.early_return => {
+                self.report.solid_steps += 1;
+                if s.substeps > 1 {
+                    self.report.solid_halved_steps += 1;
+                    self.report.solid_substeps += u64::from(s.substeps);
+                }
+                Ok(())
+            }
+            (_, Ok(other)) => Err(RunError::Contract(format!(
+                "{role} answered do_step with {other:?}"
+            ))),
+        }
+    }
+
+    /// One call in its own message.
+    fn call_alone(&mut self, role: &str, call: Call) -> Result<ReplyData, RunError> {
         let sim_time = self.sim_time;
         if self.unresponsive.contains(role) {
             return Err(RunError::Setup(format!(
@@ -391,7 +595,6 @@ impl<'c> Master<'c> {
         let roles: Vec<&'static str> = self.peers.keys().copied().collect();
         let opts = self.opts;
         let resume = opts.resume.as_deref();
-        let batched = self.check_fluid_steps_per_call()?;
         for role in roles.iter().filter(|_| resume.is_none()) {
             let params = case.params(role);
             self.call(role, Call::Instantiate { params })?;
@@ -422,25 +625,6 @@ impl<'c> Master<'c> {
         // reads of a role with the row's `get` of it.
         let row_ahead: BTreeMap<&str, Vec<&str>> =
             BTreeMap::from([(FLUID, self.row_variables(FLUID))]);
-        // With one fluid call per coupling step, the `get` of its step count fetches what
-        // the solid's phase and the row read of the fluid, as that phase's first fluid
-        // `get` would have: the count costs no round trip.
-        let mut count_ahead: Vec<&str> = Vec::new();
-        for c in &before_solid {
-            if let Ok(((FLUID, var), _)) = c.endpoints() {
-                if !count_ahead.contains(&var) {
-                    count_ahead.push(var);
-                }
-            }
-        }
-        if !has_solid {
-            count_ahead.clear();
-        }
-        for var in self.row_variables(FLUID) {
-            if !count_ahead.contains(&var) {
-                count_ahead.push(var);
-            }
-        }
         let mut next_ahead: BTreeMap<&str, Vec<&str>> = BTreeMap::new();
         for c in &before_fluid {
             if let Ok(((role, var), _)) = c.endpoints() {
@@ -475,12 +659,14 @@ impl<'c> Master<'c> {
                 }
                 self.frame_due = true;
                 self.record_row(start, &next_ahead)?;
+                self.send_all_held()?;
                 self.next_frame_time = start + frame_every;
                 self.recorder.flush()?;
                 0
             }
         };
 
+        self.round_trips_before_loop = self.round_trips();
         for k in first_step..n_steps {
             if self.opts.interrupted.load(Ordering::SeqCst) {
                 return Err(RunError::Interrupted(self.sim_time));
@@ -493,26 +679,11 @@ impl<'c> Master<'c> {
             }
             // R fluid steps, counted: the solid may step only after exactly R.
             let mut fluid_steps_since_solid = 0u32;
-            if batched {
-                fluid_steps_since_solid = self.fluid_coupling_step(t0, dt_s, &count_ahead)?;
-            }
-            for j in (0..ratio).filter(|_| !batched) {
+            for j in 0..ratio {
                 let t = t0 + j as f64 * dt_f;
                 self.sim_time = t;
-                match self.call(FLUID, Call::DoStep { t, dt: dt_f })? {
-                    ReplyData::Step(s) if !s.early_return => {
-                        fluid_steps_since_solid += 1;
-                        self.report.fluid_steps += 1;
-                        self.report.fluid_substeps += s.substeps as u64;
-                    }
-                    ReplyData::Step(s) => {
-                        return Err(RunError::Contract(format!(
-                            "the fluid returned early at t = {} s ({}); the ratio of {ratio} fluid steps per solid step cannot be kept",
-                            s.time_reached, s.note
-                        )))
-                    }
-                    other => return Err(RunError::Contract(format!("fluid answered do_step with {other:?}"))),
-                }
+                self.step(FLUID, t, dt_f, Then::FluidStep)?;
+                fluid_steps_since_solid += 1;
             }
             self.sim_time = t1;
             if has_solid {
@@ -523,28 +694,13 @@ impl<'c> Master<'c> {
                 }
                 self.transfer(&before_solid, &row_ahead)?;
                 self.sim_time = t0;
-                let step = self.call(SOLID, Call::DoStep { t: t0, dt: dt_s });
-                let step = match step {
-                    Ok(reply) => reply,
-                    Err(e) => return Err(self.with_step_probe(SOLID, t0, e)),
-                };
-                match step {
-                    ReplyData::Step(s) if !s.early_return => {
-                        self.report.solid_steps += 1;
-                        if s.substeps > 1 {
-                            self.report.solid_halved_steps += 1;
-                            self.report.solid_substeps += u64::from(s.substeps);
-                        }
-                    }
-                    other => {
-                        return Err(RunError::Contract(format!(
-                            "solid answered do_step with {other:?}"
-                        )))
-                    }
-                }
+                self.step(SOLID, t0, dt_s, Then::SolidStep { t0 })?;
                 self.sim_time = t1;
             }
             self.record_row(t1, &next_ahead)?;
+            // Whatever a row did not ask for is sent now: no call outlives its step.
+            self.send_all_held()?;
+            self.loop_steps += 1;
             if self.frame_due && frame_every > 0.0 {
                 while self.next_frame_time <= t1 + frame_slack {
                     self.next_frame_time += frame_every;
@@ -562,59 +718,6 @@ impl<'c> Master<'c> {
         }
         progress.finish(self.sim_time);
         Ok(())
-    }
-
-    /// Whether the fluid takes the R steps of a coupling step in one call
-    /// (`coupling.fluid_steps_per_call = R > 1`), refused where that cannot be kept: a
-    /// fluid that does not report its steps (`Case::params` gives the fluid its
-    /// `steps_per_call`; a case that sets it itself is refused by the case's validation).
-    fn check_fluid_steps_per_call(&self) -> Result<bool, RunError> {
-        let c = &self.case.coupling;
-        if c.fluid_steps_per_call == 1 || c.ratio == 1 {
-            return Ok(false);
-        }
-        let reports = self.has(FLUID, LAST_CALL_STEPS);
-        if !reports {
-            let name = self.peers.get(FLUID).map_or("?", |p| p.info.name.as_str());
-            return Err(RunError::Contract(format!(
-                "`coupling.fluid_steps_per_call` = {} needs a fluid that reports the output `{LAST_CALL_STEPS}` (schemas/WIRE.md); the fluid component `{name}` does not: set it to 1",
-                c.fluid_steps_per_call
-            )));
-        }
-        Ok(true)
-    }
-
-    /// The fluid's R steps of coupling step `t0` in one `do_step(t0, dt_s)`, counted by the
-    /// fluid's `last_call_steps` (fetched with `ahead`); returns the count.
-    fn fluid_coupling_step(&mut self, t0: f64, dt_s: f64, ahead: &[&str]) -> Result<u32, RunError> {
-        let ratio = self.case.coupling.ratio;
-        self.sim_time = t0;
-        let substeps = match self.call(FLUID, Call::DoStep { t: t0, dt: dt_s })? {
-            ReplyData::Step(s) if !s.early_return => s.substeps,
-            ReplyData::Step(s) => {
-                return Err(RunError::Contract(format!(
-                    "the fluid returned early at t = {} s ({}); the ratio of {ratio} fluid steps per solid step cannot be kept",
-                    s.time_reached, s.note
-                )))
-            }
-            other => {
-                return Err(RunError::Contract(format!(
-                    "fluid answered do_step with {other:?}"
-                )))
-            }
-        };
-        self.sim_time = t0 + dt_s;
-        let v = self.get_ahead(FLUID, &[LAST_CALL_STEPS], ahead)?;
-        let count = v.get(LAST_CALL_STEPS).and_then(Value::as_f64);
-        if count != Some(f64::from(ratio)) {
-            return Err(RunError::Contract(format!(
-                "the fluid's do_step at t = {t0} s of {dt_s} s took {} fluid steps (`{LAST_CALL_STEPS}`) instead of coupling.ratio = {ratio} (coupling.fluid_steps_per_call = {ratio}: the fluid must honour its parameter `{STEPS_PER_CALL}`)",
-                count.map_or("an unknown number of".to_string(), |n| n.to_string())
-            )));
-        }
-        self.report.fluid_steps += u64::from(ratio);
-        self.report.fluid_substeps += substeps as u64;
-        Ok(ratio)
     }
 
     /// The quantities of `role` that a row of the time series reads (those it has).
@@ -790,6 +893,7 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Summary {
     let wall = Instant::now();
     let report = Report::new(case);
     let mut summary = Summary::new(case);
+    let mut round_trips_per_step = None;
     // The error carries the report gathered so far: a failed run still writes it.
     #[allow(clippy::result_large_err)]
     let result = (|| -> Result<Report, (RunError, Option<Report>)> {
@@ -803,7 +907,9 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Summary {
         let outcome = master.run();
         if let Err(e) = &outcome {
             master.note_failure(e);
+            master.drop_held();
         }
+        round_trips_per_step = master.round_trips_per_coupling_step();
         let mesh = if case.dimension() == 3 {
             solid::TETRAHEDRA
         } else {
@@ -863,5 +969,6 @@ pub fn run_case(case: &Case, opts: &RunOptions) -> Summary {
         wall.elapsed().as_secs_f64() + opts.resume.as_ref().map_or(0.0, |c| c.wall_time_s);
     // The calls are this session's: their share is of this session's wall time.
     summary.bus.set_shares(wall.elapsed().as_secs_f64());
+    summary.bus.round_trips_per_coupling_step = round_trips_per_step;
     summary
 }

@@ -18,6 +18,7 @@ impl Master<'_> {
         let RunError::Bus(BusError::Remote {
             role: at_fault,
             op,
+            place,
             error: ModelError::StepFailed(message),
         }) = error
         else {
@@ -33,6 +34,7 @@ impl Master<'_> {
         RunError::Bus(BusError::Remote {
             role: at_fault,
             op,
+            place,
             error: ModelError::StepFailed(format!("{message}{note}")),
         })
     }

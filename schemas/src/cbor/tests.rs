@@ -143,6 +143,7 @@ fn replies() -> Vec<Reply> {
         ],
         can_get_and_set_state: true,
         needs_fixed_step: false,
+        batch: false,
     };
     let errors = [
         ModelError::OutOfOrder("a".into()),

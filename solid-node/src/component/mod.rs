@@ -302,6 +302,7 @@ impl Model for SolidModel {
             ],
             can_get_and_set_state: true,
             needs_fixed_step: false,
+            batch: false,
         }
     }
 
