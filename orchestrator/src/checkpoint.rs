@@ -145,6 +145,10 @@ pub struct MasterState {
     /// Values fetched ahead for the next calls, by role and variable.
     pub prefetched: BTreeMap<String, BTreeMap<String, Value>>,
     pub next_checkpoint_time: f64,
+    /// The meshes (index fields) last set on each role, by `role.variable`: not set again
+    /// while unchanged (absent from a checkpoint of an earlier build: none).
+    #[serde(default)]
+    pub meshes_sent: BTreeMap<String, Value>,
 }
 
 /// FNV-1a 64 of a byte stream: a stable fingerprint (not a defence against forgery).
@@ -511,6 +515,7 @@ mod tests {
                 last_row_was_frame: true,
                 frame_cache: BTreeMap::new(),
                 prefetched: BTreeMap::new(),
+                meshes_sent: BTreeMap::new(),
                 next_checkpoint_time: 10.0,
             },
         };
@@ -574,6 +579,7 @@ mod tests {
                 last_row_was_frame: true,
                 frame_cache: BTreeMap::new(),
                 prefetched: BTreeMap::new(),
+                meshes_sent: BTreeMap::new(),
                 next_checkpoint_time: 10.0,
             },
         };

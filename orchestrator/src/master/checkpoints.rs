@@ -78,6 +78,7 @@ impl Master<'_> {
                 last_row_was_frame: self.last_row_was_frame,
                 frame_cache: self.frame_cache.clone(),
                 prefetched: self.prefetched.clone(),
+                meshes_sent: self.meshes_sent.clone(),
                 next_checkpoint_time: self.next_checkpoint_time,
             },
         };
@@ -129,6 +130,7 @@ impl Master<'_> {
         self.report.solid_answers = m.solid_answers.clone();
         self.frame_cache = m.frame_cache.clone();
         self.prefetched = m.prefetched.clone();
+        self.meshes_sent = m.meshes_sent.clone();
         self.next_frame_time = m.next_frame_time;
         self.last_row_was_frame = m.last_row_was_frame;
         self.next_checkpoint_time = m.next_checkpoint_time;

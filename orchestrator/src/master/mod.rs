@@ -92,6 +92,10 @@ pub struct Master<'c> {
     /// until the role's next call whose answer the loop needs, and sent with it in one
     /// message: one round trip per role and phase. Empty at the end of each coupling step.
     queued: BTreeMap<String, Vec<Queued>>,
+    /// The index fields (the solid's triangles or tetrahedra) last set on each role, by
+    /// `role.variable`: one equal to it (same mesh version, same indices) is not set again,
+    /// the receiver keeping the last (schemas/WIRE.md "Values").
+    meshes_sent: BTreeMap<String, Value>,
     /// Coupling steps taken in this session, and the round trips at the loop's start.
     loop_steps: u64,
     round_trips_before_loop: u64,
@@ -219,6 +223,7 @@ impl<'c> Master<'c> {
             }),
             unresponsive: Default::default(),
             queued: BTreeMap::new(),
+            meshes_sent: BTreeMap::new(),
             loop_steps: 0,
             round_trips_before_loop: 0,
         })
@@ -578,8 +583,22 @@ impl<'c> Master<'c> {
                 }
                 by_target.entry(tr).or_default().insert(tv, v);
             }
-            for (target, vals) in by_target {
-                self.call(&target, Call::Set { values: vals })?;
+            for (target, mut vals) in by_target {
+                // A mesh the target has already: not sent again.
+                vals.retain(|var, v| {
+                    if !matches!(v, Value::Indices(_)) {
+                        return true;
+                    }
+                    let key = format!("{target}.{var}");
+                    if self.meshes_sent.get(&key) == Some(v) {
+                        return false;
+                    }
+                    self.meshes_sent.insert(key, v.clone());
+                    true
+                });
+                if !vals.is_empty() {
+                    self.call(&target, Call::Set { values: vals })?;
+                }
             }
         }
         Ok(())
