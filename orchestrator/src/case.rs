@@ -72,6 +72,47 @@ pub struct Case {
     /// The data moved between components. Default: the loop of docs/MODEL.md section 3.
     #[serde(default)]
     pub connections: Option<Vec<Connection>>,
+    /// Where the orchestrator's bus listens, and its TLS certificates (README "Across hosts").
+    #[serde(default, skip_serializing_if = "Bus::is_default")]
+    pub bus: Bus,
+}
+
+/// `[bus]`: the orchestrator's endpoints, and the certificates of its TLS ones.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Bus {
+    /// Endpoints the orchestrator listens on. `tcp/127.0.0.1:0` is the free loopback port
+    /// its own components connect to (always open); any endpoint off loopback must be
+    /// `tls/HOST:PORT`.
+    pub listen: Vec<String>,
+    /// PEM files (relative to the case file): the run's CA, and the orchestrator's
+    /// certificate and private key (`orchestrator certs DIR` makes them).
+    pub ca: Option<std::path::PathBuf>,
+    pub certificate: Option<std::path::PathBuf>,
+    pub key: Option<std::path::PathBuf>,
+    /// A component connecting over TLS must show a certificate signed by `ca`.
+    pub mutual_tls: bool,
+}
+
+/// The loopback endpoint of the components the orchestrator starts.
+pub const OWN_ENDPOINT: &str = "tcp/127.0.0.1:0";
+
+impl Default for Bus {
+    fn default() -> Self {
+        Bus {
+            listen: vec![OWN_ENDPOINT.into()],
+            ca: None,
+            certificate: None,
+            key: None,
+            mutual_tls: true,
+        }
+    }
+}
+
+impl Bus {
+    fn is_default(&self) -> bool {
+        *self == Bus::default()
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]

@@ -4,6 +4,7 @@
 pub mod access;
 pub mod bounded;
 pub mod case;
+pub mod certs;
 pub mod checkpoint;
 pub mod csv_text;
 pub mod export;

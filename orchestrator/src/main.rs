@@ -137,6 +137,14 @@ enum Command {
         #[arg(long, value_name = "S", default_value_t = 0.5)]
         every: f64,
     },
+    /// Make the TLS certificates of a run across hosts in DIR: a CA and one certificate
+    /// and key per side (ca.pem, orchestrator.pem/.key, component.pem/.key).
+    Certs {
+        dir: PathBuf,
+        /// A name or address a side is reached at (repeatable; localhost is always in).
+        #[arg(long = "host", value_name = "HOST")]
+        hosts: Vec<String>,
+    },
     /// Serve one of the built-in components (what the orchestrator starts when the sibling
     /// binary is missing): `orchestrator component fluid --run RUN --connect EP`.
     #[command(hide = true)]
@@ -333,6 +341,12 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             }
         }
         Some(Command::Component { role, args }) => Ok(serve_builtin(&role, args)),
+        Some(Command::Certs { dir, hosts }) => {
+            for f in orchestrator::certs::make(&dir, &hosts)? {
+                println!("{}", f.display());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 

@@ -207,7 +207,7 @@ pub fn replay(
     let run_id = bus::new_run_id();
     let access = crate::access::RunAccess::new(&run_id, &[role], &[])?;
     let (session, _token, own) =
-        crate::session::open_run_session(&run_id, &[], vec![], &access.session_access())
+        crate::session::open_run_session(&run_id, &[], vec![], None, &access.session_access())
             .map_err(|e| e.to_string())?;
     let connect = vec![own];
     std::fs::create_dir_all(log_dir).map_err(|e| e.to_string())?;

@@ -37,6 +37,17 @@ pub fn start_components(
     log_dir: &Path,
 ) -> Result<Started, RunError> {
     let run_id = bus::new_run_id();
+    // The case's endpoints beside the flag's; the loopback one is always open.
+    let mut listen: Vec<String> = listen.to_vec();
+    listen.extend(
+        case.bus
+            .listen
+            .iter()
+            .filter(|e| e.as_str() != crate::case::OWN_ENDPOINT)
+            .cloned(),
+    );
+    check_endpoint_list("bus.listen", &listen).map_err(RunError::Setup)?;
+    let tls = tls_files(&case.bus, case_dir);
     let attach_connect: Vec<String> = case
         .components
         .values()
@@ -49,8 +60,19 @@ pub fn start_components(
         .partition(|r| !case.components.get(*r).is_some_and(|l| l.attach));
     let access =
         crate::access::RunAccess::new(&run_id, &started, &attached).map_err(RunError::Setup)?;
-    let (session, token, own) =
-        open_run_session(&run_id, listen, attach_connect, &access.session_access())?;
+    bus::check_endpoints(&Endpoints {
+        listen: listen.clone(),
+        connect: attach_connect.clone(),
+        tls: tls.clone(),
+    })
+    .map_err(|e| RunError::Setup(format!("the case's [bus] or --listen: {e}")))?;
+    let (session, token, own) = open_run_session(
+        &run_id,
+        &listen,
+        attach_connect,
+        tls,
+        &access.session_access(),
+    )?;
     let connect = vec![own];
     std::fs::create_dir_all(log_dir)
         .map_err(|e| RunError::Setup(format!("{}: {e}", log_dir.display())))?;
@@ -124,6 +146,7 @@ pub fn open_run_session(
     run_id: &str,
     listen: &[String],
     connect: Vec<String>,
+    tls: Option<bus::Tls>,
     access: &schemas::auth::Access,
 ) -> Result<(zenoh::Session, zenoh::liveliness::LivelinessToken, String), RunError> {
     let own = bus::free_loopback_endpoint()?;
@@ -133,13 +156,14 @@ pub fn open_run_session(
         &Endpoints {
             listen: all_listen,
             connect,
+            tls,
         },
         access,
     )
     .map_err(|e| match e {
         // zenoh's error, a JSON5 or bind error with its source paths: the first line.
         BusError::Zenoh(m) if !listen.is_empty() => RunError::Setup(format!(
-            "cannot open the bus listening on {} (--listen) and on {own}: {}",
+            "cannot open the bus listening on {} (--listen or [bus] listen) and on {own}: {}",
             listen.join(", "),
             m.lines().next().unwrap_or("")
         )),
@@ -174,19 +198,36 @@ pub fn case_dir(path: &Path) -> PathBuf {
 /// The transports an endpoint may name (zenoh's `PROTOCOL/ADDRESS`).
 const PROTOCOLS: [&str; 6] = ["tcp", "udp", "tls", "quic", "ws", "unixsock-stream"];
 
+/// The TLS certificates of `[bus]`, relative paths against the case's folder; None
+/// without a CA.
+pub fn tls_files(b: &crate::case::Bus, case_dir: &Path) -> Option<bus::Tls> {
+    let at = |p: &PathBuf| case_dir.join(p);
+    b.ca.as_ref().map(|ca| bus::Tls {
+        ca: at(ca),
+        certificate: b.certificate.as_ref().map(at),
+        key: b.key.as_ref().map(at),
+        mutual: b.mutual_tls,
+    })
+}
+
 /// Check `--listen` endpoints before anything starts, in the option's words (zenoh's own
 /// error is a JSON5 parse error naming its sources).
 pub fn check_listen(listen: &[String]) -> Result<(), String> {
+    check_endpoint_list("--listen", listen)
+}
+
+/// [`check_listen`] for the endpoints of `what` (an option or a case key).
+pub fn check_endpoint_list(what: &str, listen: &[String]) -> Result<(), String> {
     for ep in listen {
-        let example = "e.g. tcp/0.0.0.0:7447";
+        let example = "e.g. tls/0.0.0.0:7447";
         let Some((protocol, address)) = ep.split_once('/') else {
             return Err(format!(
-                "--listen `{ep}`: not an endpoint PROTOCOL/ADDRESS ({example})"
+                "{what} `{ep}`: not an endpoint PROTOCOL/ADDRESS ({example})"
             ));
         };
         if !PROTOCOLS.contains(&protocol) {
             return Err(format!(
-                "--listen `{ep}`: unknown protocol `{protocol}` (one of {}; {example})",
+                "{what} `{ep}`: unknown protocol `{protocol}` (one of {}; {example})",
                 PROTOCOLS.join(", ")
             ));
         }
@@ -199,13 +240,13 @@ pub fn check_listen(listen: &[String]) -> Result<(), String> {
                 .map(|(_, port)| port.parse::<u16>());
             if !matches!(port, Some(Ok(_))) {
                 return Err(format!(
-                    "--listen `{ep}`: the address `{address}` must be HOST:PORT with a port from 0 to 65535 ({example})"
+                    "{what} `{ep}`: the address `{address}` must be HOST:PORT with a port from 0 to 65535 ({example})"
                 ));
             }
         }
         if ep.parse::<zenoh::config::EndPoint>().is_err() {
             return Err(format!(
-                "--listen `{ep}`: not an endpoint zenoh accepts ({example})"
+                "{what} `{ep}`: not an endpoint zenoh accepts ({example})"
             ));
         }
     }

@@ -49,6 +49,10 @@ pub enum BusError {
     },
     #[error("invalid {what} `{value}`: only letters, digits, '-' and '_'")]
     BadName { what: &'static str, value: String },
+    #[error("the endpoint `{endpoint}` is not on loopback: the run's traffic would cross the network in plaintext; use a TLS endpoint (`tls/{address}`) with certificates (schemas/WIRE.md, \"Across hosts\")")]
+    Plaintext { endpoint: String, address: String },
+    #[error("the TLS endpoint `{endpoint}` needs certificates: {missing}")]
+    NoCertificates { endpoint: String, missing: String },
 }
 
 fn z<E: std::fmt::Display>(e: E) -> BusError {
@@ -62,6 +66,125 @@ pub struct Endpoints {
     pub listen: Vec<String>,
     /// e.g. `tcp/127.0.0.1:7447`.
     pub connect: Vec<String>,
+    /// The certificates of the session's TLS endpoints (`tls/...`), which any endpoint off
+    /// loopback must be.
+    pub tls: Option<Tls>,
+}
+
+/// The certificates of a session's TLS links (PEM files).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Tls {
+    /// The certificate authority the other side's certificate must be signed by (the run's
+    /// CA of `orchestrator certs`).
+    pub ca: std::path::PathBuf,
+    /// This side's certificate and its private key: presented when it listens, and when
+    /// it connects to a listener that asks (mutual TLS).
+    pub certificate: Option<std::path::PathBuf>,
+    pub key: Option<std::path::PathBuf>,
+    /// A listener that refuses a connection without a certificate signed by `ca`.
+    pub mutual: bool,
+}
+
+/// The host of an endpoint `PROTOCOL/HOST:PORT[#...]`, without brackets; None for one
+/// without a host (a Unix socket).
+fn endpoint_host(endpoint: &str) -> Option<(&str, &str, &str)> {
+    let (protocol, rest) = endpoint.split_once('/')?;
+    let address = rest.split(['#', '?']).next().unwrap_or(rest);
+    let (host, _) = address.rsplit_once(':')?;
+    Some((
+        protocol,
+        address,
+        host.trim_start_matches('[').trim_end_matches(']'),
+    ))
+}
+
+/// Whether an endpoint stays on this machine: a loopback address, `localhost`, or a Unix
+/// socket.
+pub fn is_loopback(endpoint: &str) -> bool {
+    if endpoint.starts_with("unixsock-stream/") {
+        return true;
+    }
+    match endpoint_host(endpoint) {
+        Some((_, _, host)) => {
+            host == "localhost"
+                || host
+                    .parse::<std::net::IpAddr>()
+                    .is_ok_and(|ip| ip.is_loopback())
+        }
+        None => false,
+    }
+}
+
+/// Refuse a session whose traffic could leave the machine in plaintext: every endpoint
+/// off loopback must be `tls/`, and TLS endpoints need the certificates.
+pub fn check_endpoints(endpoints: &Endpoints) -> Result<(), BusError> {
+    let all = endpoints.listen.iter().map(|e| (e, true));
+    for (ep, listening) in all.chain(endpoints.connect.iter().map(|e| (e, false))) {
+        let tls = ep.starts_with("tls/");
+        if !tls && !is_loopback(ep) {
+            let address = endpoint_host(ep).map_or(ep.as_str(), |h| h.1).to_string();
+            return Err(BusError::Plaintext {
+                endpoint: ep.clone(),
+                address,
+            });
+        }
+        if tls {
+            let missing = match &endpoints.tls {
+                None => Some("no certificate authority (ca)".to_string()),
+                Some(t) if listening && (t.certificate.is_none() || t.key.is_none()) => {
+                    Some("a listener needs its certificate and key".to_string())
+                }
+                Some(t) if t.certificate.is_some() != t.key.is_some() => {
+                    Some("a certificate goes with its key".to_string())
+                }
+                Some(_) => None,
+            };
+            if let Some(missing) = missing {
+                return Err(BusError::NoCertificates {
+                    endpoint: ep.clone(),
+                    missing,
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Put the TLS certificates into a zenoh configuration.
+fn apply_tls(c: &mut zenoh::Config, tls: &Tls) -> Result<(), BusError> {
+    let path = |p: &std::path::Path| -> Result<String, BusError> {
+        // zenoh reads the files when a link opens: say which one is missing now.
+        std::fs::metadata(p).map_err(|e| BusError::NoCertificates {
+            endpoint: "tls".into(),
+            missing: format!("{}: {e}", p.display()),
+        })?;
+        serde_json::to_string(&p.display().to_string()).map_err(z)
+    };
+    c.insert_json5("transport/link/tls/root_ca_certificate", &path(&tls.ca)?)
+        .map_err(z)?;
+    if let (Some(cert), Some(key)) = (&tls.certificate, &tls.key) {
+        for side in ["listen", "connect"] {
+            c.insert_json5(
+                &format!("transport/link/tls/{side}_certificate"),
+                &path(cert)?,
+            )
+            .map_err(z)?;
+            c.insert_json5(
+                &format!("transport/link/tls/{side}_private_key"),
+                &path(key)?,
+            )
+            .map_err(z)?;
+        }
+    }
+    c.insert_json5(
+        "transport/link/tls/enable_mtls",
+        if tls.mutual { "true" } else { "false" },
+    )
+    .map_err(z)?;
+    // zenoh checks that the listener's certificate names the host it was reached at
+    // (`orchestrator certs --host`), against the CA given (and the public roots: the name
+    // check is what keeps a certificate of another's host out).
+    Ok(())
 }
 
 /// A zenoh configuration, with the password dictionary it names (a private temporary
@@ -75,6 +198,7 @@ pub struct BusConfig {
 /// multicast scouting, no gossip, so nothing is announced or heard beyond them; and the
 /// session authenticated as `access` says (crate::auth).
 pub fn config(endpoints: &Endpoints, access: &Access) -> Result<BusConfig, BusError> {
+    check_endpoints(endpoints)?;
     let mut c = zenoh::Config::default();
     c.insert_json5("mode", r#""peer""#).map_err(z)?;
     c.insert_json5("scouting/multicast/enabled", "false")
@@ -92,6 +216,9 @@ pub fn config(endpoints: &Endpoints, access: &Access) -> Result<BusConfig, BusEr
         c.insert_json5("connect/exit_on_failure", "true")
             .map_err(z)?;
         c.insert_json5("connect/timeout_ms", "10000").map_err(z)?;
+    }
+    if let Some(tls) = &endpoints.tls {
+        apply_tls(&mut c, tls)?;
     }
     // Large fields go through shared memory between processes on this machine.
     c.insert_json5("transport/shared_memory/enabled", "true")
@@ -282,6 +409,8 @@ const COMPONENT_USAGE: &str = "usage: DAM_BUS_PASSWORD=... COMPONENT --run RUN [
   --role ROLE        role on the bus (default: the component's own)\n\
   --connect EP       zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447\n\
   --listen EP        zenoh endpoint to listen on (default tcp/127.0.0.1:7447 when nothing is given)\n\
+  --tls-ca FILE      the run's CA (PEM): needed for tls/ endpoints, which any endpoint off loopback must be\n\
+  --tls-certificate FILE, --tls-key FILE   this component's certificate and key (mutual TLS)\n\
   --describe         print the component's description as JSON and exit";
 
 fn parse_component_args(
@@ -292,6 +421,7 @@ fn parse_component_args(
     let mut role = default_role.to_string();
     let mut endpoints = Endpoints::default();
     let mut describe = false;
+    let mut tls = Tls::default();
     let mut it = args.iter();
     while let Some(a) = it.next() {
         let mut value = |name: &str| {
@@ -304,6 +434,9 @@ fn parse_component_args(
             "--role" => role = value("--role")?,
             "--connect" => endpoints.connect.push(value("--connect")?),
             "--listen" => endpoints.listen.push(value("--listen")?),
+            "--tls-ca" => tls.ca = value("--tls-ca")?.into(),
+            "--tls-certificate" => tls.certificate = Some(value("--tls-certificate")?.into()),
+            "--tls-key" => tls.key = Some(value("--tls-key")?.into()),
             "--describe" => describe = true,
             "-h" | "--help" => {
                 println!("{COMPONENT_USAGE}");
@@ -323,6 +456,17 @@ fn parse_component_args(
     let run = run.ok_or_else(|| format!("--run is required\n{COMPONENT_USAGE}"))?;
     if endpoints.connect.is_empty() && endpoints.listen.is_empty() {
         endpoints.listen.push("tcp/127.0.0.1:7447".into());
+    }
+    if tls != Tls::default() {
+        if tls.ca.as_os_str().is_empty() {
+            return Err(format!(
+                "--tls-certificate and --tls-key need --tls-ca\n{COMPONENT_USAGE}"
+            ));
+        }
+        // Mutual TLS where the component has a certificate: it shows it when it connects,
+        // and asks for the orchestrator's when it listens.
+        tls.mutual = tls.certificate.is_some();
+        endpoints.tls = Some(tls);
     }
     Ok(Some(ComponentArgs {
         run,
@@ -870,5 +1014,55 @@ impl RemoteComponent {
             self.stats.component_codec_s += t.codec_s;
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_endpoint_off_loopback_must_be_tls_with_certificates() {
+        let only = |listen: &[&str], connect: &[&str], tls: Option<Tls>| {
+            check_endpoints(&Endpoints {
+                listen: listen.iter().map(|s| s.to_string()).collect(),
+                connect: connect.iter().map(|s| s.to_string()).collect(),
+                tls,
+            })
+        };
+        for ep in [
+            "tcp/127.0.0.1:0",
+            "tcp/127.3.4.5:7447",
+            "tcp/[::1]:7447",
+            "tcp/localhost:7447",
+            "unixsock-stream//tmp/dam.sock",
+        ] {
+            only(&[ep], &[ep], None).unwrap_or_else(|e| panic!("{ep}: {e}"));
+        }
+        for ep in [
+            "tcp/0.0.0.0:7447",
+            "tcp/10.0.0.1:7447",
+            "udp/192.168.1.2:7447",
+        ] {
+            let e = only(&[], &[ep], None).unwrap_err().to_string();
+            assert!(
+                e.contains("not on loopback") && e.contains("tls/"),
+                "{ep}: {e}"
+            );
+        }
+        let e = only(&["tls/10.0.0.1:7447"], &[], None)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("certificate authority"), "{e}");
+        let ca_only = Tls {
+            ca: "ca.pem".into(),
+            ..Default::default()
+        };
+        let e = only(&["tls/10.0.0.1:7447"], &[], Some(ca_only.clone()))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("listener needs its certificate and key"), "{e}");
+        // Connecting with the CA alone is fine (no mutual TLS then).
+        only(&[], &["tls/10.0.0.1:7447"], Some(ca_only)).unwrap();
     }
 }

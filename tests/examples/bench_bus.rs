@@ -259,6 +259,7 @@ fn bench_zenoh(field: &[f64]) -> Result<(Vec<Row>, Stats), BoxError> {
     let endpoints = Endpoints {
         listen: vec![endpoint.clone()],
         connect: vec![],
+        tls: None,
     };
     let run = bus::new_run_id();
     // BENCH_AUTH=off: neither side authenticates (what zenoh's authentication and access

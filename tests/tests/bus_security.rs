@@ -116,6 +116,7 @@ fn intrude(orchestrator_pid: u32, stop: Arc<AtomicBool>) -> Intrusion {
             &Endpoints {
                 listen: vec![],
                 connect: vec![endpoint.clone()],
+                tls: None,
             },
             access,
         ) else {
@@ -292,6 +293,7 @@ fn two_roles(reserve_keys: bool) -> TwoRoles {
         &Endpoints {
             listen: vec![endpoint.clone()],
             connect: vec![],
+            tls: None,
         },
         &session_access,
     )
@@ -330,6 +332,7 @@ fn impostor(
         &Endpoints {
             listen: vec![],
             connect: vec![t.endpoint.clone()],
+            tls: None,
         },
         &Access::component(Credentials {
             user: user.into(),

@@ -42,6 +42,7 @@ fn bad_calls_get_clear_errors_and_the_component_stays_usable() {
         &Endpoints {
             listen: vec![endpoint.clone()],
             connect: vec![],
+            tls: None,
         },
         &access.session_access(),
     )
@@ -183,6 +184,7 @@ fn ode_on_bus(run: &str) -> (zenoh::Session, Killed) {
         &Endpoints {
             listen: vec![endpoint.clone()],
             connect: vec![],
+            tls: None,
         },
         &access.session_access(),
     )
