@@ -350,7 +350,16 @@ pub fn component_main_with_args<M: Model + 'static>(
     let session = match open(&parsed.endpoints, &access) {
         Ok(s) => s,
         Err(e) => {
-            eprintln!("{}: cannot open the zenoh session: {e}", parsed.role);
+            let why = if parsed.endpoints.connect.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    "; no session at {} accepted this component: nobody listens there yet, or it was refused (a certificate not signed by the run's CA, or not the run's password in {})",
+                    parsed.endpoints.connect.join(", "),
+                    crate::auth::PASSWORD_ENV
+                )
+            };
+            eprintln!("{}: cannot open the zenoh session: {e}{why}", parsed.role);
             return ExitCode::from(3);
         }
     };

@@ -75,10 +75,14 @@ impl OtherHost {
         Ok(h)
     }
 
-    /// A command run in the other namespace.
+    /// A command run in the other namespace, with a /dev/shm of its own: another host
+    /// shares no memory, so zenoh cannot move the fields through shared memory and they
+    /// cross the veth.
     fn command(&self, program: &Path) -> Command {
         let mut c = Command::new("ip");
-        c.args(["netns", "exec", &self.ns]).arg(program);
+        c.args(["netns", "exec", &self.ns, "unshare", "-m", "sh", "-c"])
+            .arg("mount -t tmpfs tmpfs /dev/shm && exec \"$0\" \"$@\"")
+            .arg(program);
         c
     }
 }
@@ -276,8 +280,15 @@ fn a_solid_on_another_host_joins_over_tls_and_nothing_else_does() {
     std::thread::sleep(Duration::from_millis(300));
     drop(_capture);
     let raw = std::fs::read(&pcap).unwrap_or_default();
-    // The solid's traffic crossed the veth: 100 coupling steps of fields, megabytes.
-    assert!(raw.len() > 1_000_000, "{} bytes captured", raw.len());
+    // The solid's traffic crossed the veth (100 coupling steps of the solid's node fields
+    // and row values, over 5 kB each), in TLS records (application data, TLS 1.3 framing
+    // 0x17 0x03 0x03).
+    assert!(raw.len() > 500_000, "{} bytes captured", raw.len());
+    let records = raw.windows(3).filter(|w| *w == [0x17, 0x03, 0x03]).count();
+    assert!(
+        records > 100,
+        "{records} TLS application-data records captured"
+    );
     for clear in [
         &b"do_step"[..],
         b"node_pressure",
@@ -291,7 +302,7 @@ fn a_solid_on_another_host_joins_over_tls_and_nothing_else_does() {
         );
     }
     println!(
-        "across hosts over TLS: {} bytes on the veth, no plaintext; timeseries.csv identical",
+        "across hosts over TLS: {} bytes on the veth in {records} TLS records, no plaintext; timeseries.csv identical",
         raw.len()
     );
 }

@@ -317,10 +317,13 @@ fn python_component_takes_the_place_of_a_rust_one() {
     assert!(py_bus["calls"].as_u64().unwrap() > 0, "{py_bus}");
     assert_eq!(py_bus["timed_calls"], 0, "{py_bus}");
     assert_eq!(py_bus["transport_s"], 0.0, "{py_bus}");
+    // Every round trip of the Rust fluid is timed; the Python solid, which does not take
+    // batches, gets one call per round trip.
     assert_eq!(
         s["bus"]["roles"]["fluid"]["timed_calls"],
-        s["bus"]["roles"]["fluid"]["calls"]
+        s["bus"]["roles"]["fluid"]["round_trips"]
     );
+    assert_eq!(py_bus["round_trips"], py_bus["calls"], "{py_bus}");
     let (solid_sent, fluid_sent) = reference(n, steps, ratio, dt);
     let got = recorded_gets(&out.join("run.mcap"), "solid", "x");
     assert_eq!(got.len(), solid_sent.len());
