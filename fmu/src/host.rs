@@ -305,6 +305,7 @@ impl FmuModel {
                 variables: vec![],
                 can_get_and_set_state: false,
                 needs_fixed_step: false,
+                batch: false,
             },
             md,
             role: role.to_string(),
@@ -410,6 +411,8 @@ impl FmuModel {
                 && self.api.get_state.is_some()
                 && self.api.deserialize.is_some(),
             needs_fixed_step: !self.md.variable_step,
+            // The contract's wrapper answers batches for any model it serves.
+            batch: false,
         }
     }
 

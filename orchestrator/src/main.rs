@@ -173,6 +173,14 @@ enum Command {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// Make the TLS certificates of a run across hosts in DIR: a CA and one certificate
+    /// and key per side (ca.pem, orchestrator.pem/.key, component.pem/.key).
+    Certs {
+        dir: PathBuf,
+        /// A name or address a side is reached at (repeatable; localhost is always in).
+        #[arg(long = "host", value_name = "HOST")]
+        hosts: Vec<String>,
+    },
     /// Serve one of the built-in components (what the orchestrator starts when the sibling
     /// binary is missing): `orchestrator component fluid --run RUN --connect EP`.
     #[command(hide = true)]
@@ -381,6 +389,12 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             out,
         }) => export_fmu(&role, &case, &set, &out),
         Some(Command::FmuHost { fmu, map, args }) => Ok(serve_fmu(&fmu, &map, args)),
+        Some(Command::Certs { dir, hosts }) => {
+            for f in orchestrator::certs::make(&dir, &hosts)? {
+                println!("{}", f.display());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 
