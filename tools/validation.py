@@ -219,13 +219,23 @@ def run_done(folder):
         return False
 
 
+# What a summary's error says when the run was stopped from outside (Ctrl-C, a kill, the end
+# of a session), not by its own failure.
+STOPPED_FROM_OUTSIDE = ("SIGTERM", "SIGINT", "SIGKILL", "interrupted")
+
+
 def run_ended(folder):
-    """A run has ended when it wrote a summary, completed or failed (a failed run is a result
-    to report, not to run again unless asked: `run --retry-failed`)."""
+    """A run has ended when it wrote a summary, completed or failed by itself (a failed run is
+    a result to report, not to run again unless asked: `run --retry-failed`); a run stopped
+    from outside has not ended: it goes on from its checkpoint."""
     try:
-        return json.loads((Path(folder) / "summary.json").read_text()).get("status") is not None
+        s = json.loads((Path(folder) / "summary.json").read_text())
     except (OSError, json.JSONDecodeError):
         return False
+    if s.get("status") is None:
+        return False
+    return s.get("status") == "completed" or not any(
+        w in (s.get("error") or "") for w in STOPPED_FROM_OUTSIDE)
 
 
 def done(folder):
