@@ -35,7 +35,6 @@ pub fn host_command(launch: &Launch, fmu: &Path, case_dir: &Path) -> Vec<String>
 /// library stays a master for any component (docs/ARCHITECTURE.md).
 #[cfg(feature = "builtin")]
 mod with_models {
-    use super::HOST_SUBCOMMAND as _;
     use crate::case;
     use anyhow::{bail, Context, Result};
     use schemas::roles::{FLUID, MAPPER, SOLID};
