@@ -2,8 +2,8 @@
 //! [`crate::overlap3`]) inside every grid cell, by exact clipping. They give the porosity
 //! (solid to fluid) and the conservative nodal forces (fluid to solid); both depend only on
 //! the mesh, so they are built once per mesh. The cut of one element into its pieces is one
-//! source for both dimensions ([`clip_element`]); what differs is the shape ([`Simplex`]:
-//! [`Polygon`] or [`crate::clip3::Polyhedron`]) and the mesh ([`SimplexMesh`]).
+//! source for both dimensions (`clip_element`); what differs is the shape (`Simplex`:
+//! [`Polygon`] or [`crate::clip3::Polyhedron`]) and the mesh (`SimplexMesh`).
 
 // Loops over the axes index several arrays with one index; iterators would hide that.
 #![allow(clippy::needless_range_loop)]
