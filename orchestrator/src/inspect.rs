@@ -111,6 +111,10 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
     let (mut s0, mut s1): (Option<f64>, Option<f64>) = (None, None);
     let mut pending: BTreeMap<String, (String, u64)> = BTreeMap::new();
     let mut call_time: BTreeMap<(String, String), (u64, u64)> = BTreeMap::new();
+    // Per role, when its last reply was logged: the calls of a batch are logged as if sent
+    // alone but all at the batch's send time, so a call's time starts at the later of its
+    // send and the reply before it (the batch's time counted once, not once per call).
+    let mut last_reply: BTreeMap<String, u64> = BTreeMap::new();
     let mut step_ns: BTreeMap<String, Vec<u64>> = BTreeMap::new();
     // Per call or reply channel: (messages, messages that decode).
     let mut decoded: BTreeMap<String, (u64, u64)> = BTreeMap::new();
@@ -130,7 +134,9 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
             d.0 += 1;
             d.1 += u64::from(ok);
             if let Some((op, sent)) = pending.remove(parts[0]).filter(|_| ok) {
-                let took = m.log_time.saturating_sub(sent);
+                let from = last_reply.get(parts[0]).map_or(sent, |&r| r.max(sent));
+                let took = m.log_time.saturating_sub(from);
+                last_reply.insert(parts[0].to_string(), m.log_time);
                 if op == "do_step" {
                     step_ns.entry(parts[0].to_string()).or_default().push(took);
                 }

@@ -78,7 +78,11 @@ fn staggered_loop_moves_million_entry_fields_in_the_right_order() {
     assert_eq!(steps("fluid"), Some(30));
     assert_eq!(steps("solid"), Some(3));
     let in_calls: f64 = calls.iter().map(|c| c["seconds"].as_f64().unwrap()).sum();
-    assert!(in_calls > 0.0 && in_calls <= i["time_span_s"].as_f64().unwrap());
+    let span = i["time_span_s"].as_f64().unwrap();
+    assert!(
+        in_calls > 0.0 && in_calls <= span,
+        "{in_calls} s in calls, {span} s of log: {calls:?}"
+    );
     let comps: Vec<&str> = i["components"]
         .as_array()
         .unwrap()
@@ -102,7 +106,10 @@ fn staggered_loop_moves_million_entry_fields_in_the_right_order() {
         // At least the loop's steps (30 fluid, 3 solid), each with a set or a get beside it.
         let steps = if role == "fluid" { 30.0 } else { 3.0 };
         assert!(f("calls") > steps + 3.0, "{role}: {r}");
-        assert_eq!(r["timed_calls"], r["calls"], "{role}: {r}");
+        // Every round trip (a batch counts once) came back with its timing; a batch carries
+        // several calls, so there are fewer round trips than calls.
+        assert_eq!(r["timed_calls"], r["round_trips"], "{role}: {r}");
+        assert!(f("round_trips") < f("calls"), "{role}: batched: {r}");
         // 8 MB fields are encoded and decoded on both sides.
         assert!(
             f("component_codec_s") > 0.0 && f("master_codec_s") > 0.0,
