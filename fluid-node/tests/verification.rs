@@ -1,5 +1,5 @@
 //! Verification of the fluid solver against exact solutions, conservation and experiment.
-//! Grids are coarse so `cargo test` stays short; finer versions are `#[ignore]`d.
+//! Grids are coarse so `cargo test` stays short; finer versions are ignored tests (each with its reason).
 
 use fluid_node::grid::GridParams;
 use fluid_node::resistance::{Hydrograph, ResistanceLaw};

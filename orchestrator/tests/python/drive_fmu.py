@@ -22,10 +22,9 @@ import sys
 
 import cbor2
 import numpy as np
-from mcap.stream_reader import StreamReader
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from read_log import COMPACT, Decoder  # noqa: E402
+from read_log import calls_and_replies as logged_messages  # noqa: E402
 
 from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi3 import FMU3Slave  # noqa: E402
@@ -34,22 +33,9 @@ from fmpy.validation import validate_fmu  # noqa: E402
 
 def messages(log):
     """(role, "call" | "reply", decoded CBOR) of the log's calls and replies, in file order."""
-    decoder = Decoder()
-    with open(log, "rb") as f:
-        channels = {}
-        for record in StreamReader(f, skip_magic=False).records:
-            kind = type(record).__name__
-            if kind == "Channel":
-                channels[record.id] = record
-            elif kind == "Message":
-                channel = channels[record.channel_id]
-                parts = channel.topic.strip("/").split("/")
-                if parts[-1] not in ("call", "reply"):
-                    continue
-                data = record.data
-                if channel.message_encoding == COMPACT:
-                    data = decoder.decode(channel.topic, data)
-                yield parts[0], parts[-1], cbor2.loads(data)
+    for topic, data in logged_messages(log):
+        parts = topic.strip("/").split("/")
+        yield parts[0], parts[-1], cbor2.loads(data)
 
 
 def f64(value):

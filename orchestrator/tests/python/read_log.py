@@ -144,9 +144,11 @@ class Decoder:
         return bytes(out)
 
 
-def main(log, out_path):
+def calls_and_replies(log):
+    """(topic, CBOR bytes) of the log's calls and replies in file order, compact records
+    expanded to the wire's CBOR."""
     decoder = Decoder()
-    with open(log, "rb") as f, open(out_path, "wb") as out:
+    with open(log, "rb") as f:
         channels = {}
         for record in StreamReader(f, skip_magic=False).records:
             kind = type(record).__name__
@@ -154,15 +156,20 @@ def main(log, out_path):
                 channels[record.id] = record
             elif kind == "Message":
                 channel = channels[record.channel_id]
-                parts = channel.topic.strip("/").split("/")
-                if parts[-1] not in ("call", "reply"):
+                if channel.topic.strip("/").split("/")[-1] not in ("call", "reply"):
                     continue
                 data = record.data
                 if channel.message_encoding == COMPACT:
                     data = decoder.decode(channel.topic, data)
-                topic = channel.topic.encode()
-                out.write(struct.pack("<I", len(topic)) + topic)
-                out.write(struct.pack("<I", len(data)) + data)
+                yield channel.topic, data
+
+
+def main(log, out_path):
+    with open(out_path, "wb") as out:
+        for topic, data in calls_and_replies(log):
+            topic = topic.encode()
+            out.write(struct.pack("<I", len(topic)) + topic)
+            out.write(struct.pack("<I", len(data)) + data)
 
 
 if __name__ == "__main__":
