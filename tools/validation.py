@@ -17,6 +17,13 @@ hours runs one program while the tree is rebuilt. `write` makes the document fro
 under ROOT; a section whose runs are not there keeps what the previous document said, marked
 as made by an earlier version, or says it is not run yet; it is never filled in.
 
+ROOT holds the runs' logs and fields (gigabytes, not committed). The small outputs of each
+ended run (summary.json, timeseries.csv gzipped, the last failure map, the tables) are
+copied into docs/validation-runs/ as it ends: committed, they survive a fresh checkout, and
+`run` and `write` restore them into ROOT first, so an ended run is never run again for want
+of its folder. Runs whose results the previous document already holds (a carried row) run
+after those that have none.
+
 Groups:
   defaults     every case file with its defaults (`orchestrator table`)
   pfem         the uncoupled cases (A1, B1a-c) with the PFEM rockfill
@@ -49,6 +56,13 @@ ORCH_COMMIT = "unknown"
 # The orchestrator the runs use (`--orchestrator`): by default the release build; a copy of
 # it keeps a long validation on one program while the tree is rebuilt.
 ORCH = REPO / "target" / "release" / "orchestrator"
+# The committed record of the ended runs: their small outputs, in ROOT's layout.
+RECORD = REPO / "docs" / "validation-runs"
+# The document `write` makes (`--output`); `run` reads the rows it carries.
+OUTPUT = REPO / "docs" / "VALIDATION.md"
+# What of a run the record keeps (each file under 1 MB; the timeseries gzipped).
+RECORD_FILES = ["summary.json", "validation-run.json", "table.md", "table.csv", "study.md",
+                "study.csv"]
 
 # The solid mesh of each case file and the study values around it (half, default, twice).
 MESH = {"a2_1": 3400, "b2a_1": 8000, "a1": 3400}
@@ -452,19 +466,111 @@ def hours(s):
     return f"{s / 3600:.1f} h" if s >= 5400 else f"{s / 60:.0f} min"
 
 
+def record_run(root, folder):
+    """Copy the small outputs of an ended run (and any table beside it) into RECORD."""
+    import gzip
+    dst = RECORD / folder.relative_to(root)
+    dst.mkdir(parents=True, exist_ok=True)
+    for name in RECORD_FILES:
+        if (folder / name).is_file():
+            shutil.copyfile(folder / name, dst / name)
+    ts = folder / "timeseries.csv"
+    if ts.is_file():
+        # mtime 0: the same series gives the same bytes, so a re-record changes nothing.
+        with open(dst / "timeseries.csv.gz", "wb") as raw:
+            with gzip.GzipFile(fileobj=raw, mode="wb", compresslevel=9, mtime=0) as gz:
+                gz.write(ts.read_bytes())
+    pngs = sorted((folder / "plots").glob("failure_*.png"),
+                  key=lambda p: float(p.stem.split("_")[1].rstrip("s")))
+    if pngs:
+        (dst / "plots").mkdir(exist_ok=True)
+        for old in (dst / "plots").glob("failure_*.png"):
+            old.unlink()
+        deflated_png(pngs[-1], dst / "plots" / pngs[-1].name)
+
+
+def record_tables(root, sub):
+    """Copy a job's tables (table.md/csv, study.md/csv anywhere under ROOT/sub) into RECORD."""
+    for t in (root / sub).rglob("*"):
+        if t.is_file() and t.name in RECORD_FILES[2:]:
+            dst = RECORD / t.relative_to(root)
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(t, dst)
+
+
+def restore_record(root):
+    """Put the recorded runs into ROOT where ROOT lacks them (a fresh checkout): a recorded
+    run has ended, whatever its folder holds."""
+    import gzip
+    if not RECORD.is_dir():
+        return 0
+    restored = 0
+    for summary in sorted(RECORD.rglob("summary.json")):
+        src = summary.parent
+        dst = root / src.relative_to(RECORD)
+        if run_ended(dst):
+            continue
+        dst.mkdir(parents=True, exist_ok=True)
+        for f in src.rglob("*"):
+            if not f.is_file():
+                continue
+            target = dst / f.relative_to(src)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            if f.name == "timeseries.csv.gz":
+                target.with_suffix("").write_bytes(gzip.decompress(f.read_bytes()))
+            else:
+                shutil.copyfile(f, target)
+        restored += 1
+    for t in RECORD.rglob("*"):
+        if t.is_file() and t.name in RECORD_FILES[2:] and not (root / t.relative_to(RECORD)).exists():
+            (root / t.relative_to(RECORD)).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(t, root / t.relative_to(RECORD))
+    return restored
+
+
+EARLIER = "an earlier version's ("
+
+
+def carried_rows_of(body):
+    """{run name: its row} of the failure table in a section's lines (rows marked *earlier*
+    keep their run's name)."""
+    rows = [l for l in body if l.startswith("| ") and not l.startswith("| run |")
+            and not l.startswith("|---")]
+    return {l.split("|")[1].strip().split(" ")[0]: l.replace(" *earlier*", "", 1)
+            for l in rows}
+
+
+def carried_rows(path):
+    """{section: {run name: its row}} of the failure tables of an existing VALIDATION.md:
+    what an earlier version's runs gave, kept until the run is repeated."""
+    return {what: carried_rows_of(body) for what, body in old_sections(path).items()}
+
+
 def run(root, only, dry_run, n_jobs, retry_failed):
     """Every unit not ended yet, up to n_jobs side by side; each job's table once all its
     units have ended. A unit equal to a defaults run is a copy of it."""
     if not ORCH.is_file():
         sys.exit(f"{ORCH} is missing: cargo build --release --workspace --bins")
+    n = restore_record(root)
+    if n:
+        print(f"validation: {n} ended runs restored from {RECORD.relative_to(REPO)}",
+              file=sys.stderr)
     selected = [j for j in jobs() if not only or j[0] in only]
-    pending = []
+    carried = carried_rows(OUTPUT)
+    pending, later = [], []
     for group, name, sub, final, what, units in selected:
         for uname, usub, uargs, case, same in units:
             folder = root / usub
             if run_done(folder) or (run_ended(folder) and not retry_failed):
                 continue
-            pending.append((group, name, uname, folder, uargs, case, same, root / sub))
+            u = (group, name, uname, folder, uargs, case, same, root / sub)
+            # A run whose result the document already holds from an earlier version (and a
+            # copy of such a run) waits until the runs with no result at all have run.
+            has_row = uname in carried.get(what, {}) or (
+                same is not None and Path(same).name in carried.get(
+                    "every case file with its defaults", {}))
+            (later if has_row else pending).append(u)
+    pending += later
     print(f"validation: {len(pending)} runs to go", file=sys.stderr)
     running = []  # (Popen, unit, start time, start load)
 
@@ -480,6 +586,8 @@ def run(root, only, dry_run, n_jobs, retry_failed):
         (folder / "validation-run.json").write_text(json.dumps({
             "commit": ORCH_COMMIT, "exit_code": p.returncode, "wall_s": time.time() - t0,
             "load_at_start": load0, "load_at_end": loadavg()}) + "\n")
+        if run_ended(folder):
+            record_run(root, folder)
         print(f"validation: {group} {name} {uname}: ended (exit {p.returncode}) after "
               f"{hours(time.time() - t0)}; about {hours(eta())} left", file=sys.stderr)
 
@@ -494,6 +602,7 @@ def run(root, only, dry_run, n_jobs, retry_failed):
                     if folder.exists():
                         shutil.rmtree(folder)
                     shutil.copytree(root / same, folder, ignore=shutil.ignore_patterns("run.lock"))
+                    record_run(root, folder)
                 continue
             print(f"validation: {group} {name} {uname}: {command_line(uargs, out_root)} "
                   f"(about {hours(eta())} left)", file=sys.stderr)
@@ -524,6 +633,7 @@ def run(root, only, dry_run, n_jobs, retry_failed):
             continue
         subprocess.run(argv_of(final, root / sub), cwd=REPO,
                        stdout=subprocess.DEVNULL)
+        record_tables(root, sub)
 
 
 def machine():
@@ -573,18 +683,7 @@ def unit_facts(folders):
 
 def failure_lines(summary_by_run):
     """The failure's measurements of each run that reports them."""
-    keys = [
-        ("advance_of_failure_m", "B [m]"),
-        ("failure_onset_s", "onset [s]"),
-        ("failure_stopped_s", "stopped [s]"),
-        ("failure_depth_m", "depth [m]"),
-        ("failed_area_m2", "failed area [m2/m]"),
-        ("toe_advance_m", "toe advance [m]"),
-        ("coupling.solid_fallbacks", "lagged answers"),
-        ("coupling.solid_halved_steps", "halved solid steps"),
-        ("coupling.solid_substeps", "solid sub-steps"),
-        ("wall_time_s", "wall [s]"),
-    ]
+    keys = FAILURE_KEYS
     rows = []
     for run_name, s in sorted(summary_by_run.items()):
         if s.get("advance_of_failure_m") is None:
@@ -598,8 +697,27 @@ def failure_lines(summary_by_run):
         rows.append(f"| {run_name} | " + " | ".join(cells) + " |")
     if not rows:
         return []
+    return failure_header() + rows
+
+
+FAILURE_KEYS = [
+    ("advance_of_failure_m", "B [m]"),
+    ("failure_onset_s", "onset [s]"),
+    ("failure_stopped_s", "stopped [s]"),
+    ("failure_depth_m", "depth [m]"),
+    ("failed_area_m2", "failed area [m2/m]"),
+    ("toe_advance_m", "toe advance [m]"),
+    ("coupling.solid_fallbacks", "lagged answers"),
+    ("coupling.solid_halved_steps", "halved solid steps"),
+    ("coupling.solid_substeps", "solid sub-steps"),
+    ("wall_time_s", "wall [s]"),
+]
+
+
+def failure_header():
+    keys = FAILURE_KEYS
     head = "| run | " + " | ".join(h for _, h in keys) + " |"
-    return [head, "|---" * (len(keys) + 1) + "|"] + rows
+    return [head, "|---" * (len(keys) + 1) + "|"]
 
 
 # The cross-section area of each case's dam [m2/m] (docs/CASES.md): with the triangles, the
@@ -782,9 +900,21 @@ def write(root, output):
                 lines += [f"Not run yet: `python3 tools/validation.py run --only {group}`.", ""]
             continue
         facts = unit_facts(root / u[1] for u in ended)
+        # Rows of runs an earlier version made and this one has not repeated yet.
+        ended_names = {str((root / u[1]).relative_to(folder)) for u in ended}
+        old_rows = {k: v for k, v in carried_rows_of(old.get(what, [])).items()
+                    if k not in ended_names and k in {str((root / u[1]).relative_to(folder))
+                                                      for u in units}}
+        old_facts = next((l.split(EARLIER, 1)[1].split(")", 1)[0] if EARLIER in l else
+                          l.split("(", 1)[1].split(";", 1)[0].rstrip(")")
+                          for l in old.get(what, []) if "commit " in l and "(" in l), None)
         if len(ended) < len(units):
-            lines += [f"Partly run: {len(ended)} of {len(units)} runs ended ({facts}); the "
-                      f"others run with `python3 tools/validation.py run --only {group}`.", ""]
+            carried_note = (f"; the rows of {len(old_rows)} more are {EARLIER}"
+                            f"{old_facts or 'its commit unknown'}), marked *earlier*"
+                            if old_rows else "")
+            lines += [f"Partly run: {len(ended)} of {len(units)} runs ended ({facts})"
+                      f"{carried_note}; the others run with "
+                      f"`python3 tools/validation.py run --only {group}`.", ""]
         elif facts:
             lines += [f"Runs: {facts}.", ""]
         if len(ended) == len(units):
@@ -799,6 +929,10 @@ def write(root, output):
         by_run = {str((root / u[1]).relative_to(folder)): json.loads(
             (root / u[1] / "summary.json").read_text()) for u in ended}
         fl = failure_lines(by_run)
+        if old_rows:
+            marked = [r.replace(f"| {k} |", f"| {k} *earlier* |", 1)
+                      for k, r in sorted(old_rows.items())]
+            fl = (fl or failure_header()) + marked
         if fl:
             lines += ["The failure of each run:", ""] + fl + [""]
         if group == "convergence" and len(ended) == len(units):
@@ -897,6 +1031,7 @@ def main():
                     help="the orchestrator binary the runs use (default: the release build)")
     a = ap.parse_args()
     globals()["ORCH"] = a.orchestrator.resolve()
+    globals()["OUTPUT"] = Path(a.output)
     # The commit the binary was built from: COMMIT beside a frozen copy, else the tree's.
     marker = ORCH.parent / "COMMIT"
     globals()["ORCH_COMMIT"] = (marker.read_text().strip() if marker.is_file() else commit())
@@ -904,6 +1039,7 @@ def main():
     if a.action == "run":
         run(root, a.only, a.dry_run, a.jobs, a.retry_failed)
     else:
+        restore_record(root)
         write(root, a.output)
 
 
