@@ -701,6 +701,12 @@ impl Model for FluidModel {
                     "m/s",
                     "largest |u|/n over the faces",
                 ),
+                VariableInfo::scalar(
+                    "inflow_discharge",
+                    Input,
+                    "m3/s",
+                    "discharge of the whole flume at the inlet, in place of the hydrograph once set; held until set again, and not part of the saved state (set it at every step, as the orchestrator does)",
+                ),
             ],
             can_get_and_set_state: true,
             needs_fixed_step: false,
@@ -782,6 +788,14 @@ impl Model for FluidModel {
                     .ok_or_else(|| ModelError::BadValue("porosity must be a field".into()))?;
                 let solver = self.solver_mut()?;
                 each_solver!(solver, s => s.set_porosity(&f.data))
+                    .map_err(|e| ModelError::BadValue(e.to_string()))
+            }
+            "inflow_discharge" => {
+                let q = value.as_f64().ok_or_else(|| {
+                    ModelError::BadValue("inflow_discharge must be a number [m3/s]".into())
+                })?;
+                let solver = self.solver_mut()?;
+                each_solver!(solver, s => s.set_discharge(q))
                     .map_err(|e| ModelError::BadValue(e.to_string()))
             }
             other => Err(ModelError::UnknownVariable(format!(

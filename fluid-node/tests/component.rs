@@ -213,3 +213,41 @@ fn results_do_not_depend_on_the_thread_count() {
     };
     assert_eq!(run(1), run(2));
 }
+
+/// `inflow_discharge` replaces the hydrograph from the step it is set on: the water let in
+/// over a step of dt is Q dt / W (2D, per metre of the default 2.46 m width; the hydrograph
+/// of `params` would give none at t = 0), held until set again; a negative or non-finite
+/// discharge is refused. Tolerance 1e-12 relative: a sum of sub-step fluxes.
+#[test]
+fn a_discharge_set_from_outside_replaces_the_hydrograph() {
+    let mut c = ready();
+    let inflow = |c: &mut Component<fluid_node::FluidModel>| {
+        get(c, &["inflow_volume"])["inflow_volume"]
+            .as_f64()
+            .unwrap()
+    };
+    let set = |c: &mut Component<fluid_node::FluidModel>, q: f64| {
+        c.call(Call::Set {
+            values: BTreeMap::from([("inflow_discharge".to_string(), Value::f64(q))]),
+        })
+    };
+    set(&mut c, 0.05).expect("Q = 0.05 m3/s");
+    let before = inflow(&mut c);
+    for k in 0..3 {
+        c.call(Call::DoStep {
+            t: 0.01 * k as f64,
+            dt: 0.01,
+        })
+        .expect("step");
+    }
+    let let_in = inflow(&mut c) - before;
+    let expected = 0.05 * 0.03 / 2.46;
+    assert!(
+        (let_in - expected).abs() <= 1e-12 * expected,
+        "{let_in} against {expected}"
+    );
+    for bad in [-1e-3, f64::NAN, f64::INFINITY] {
+        let e = set(&mut c, bad).expect_err("a bad discharge");
+        assert!(e.to_string().contains("inflow_discharge"), "{e}");
+    }
+}

@@ -13,7 +13,9 @@
 //!   `<location>_mesh_version` input where it has one;
 //! - the role's variable names map to the FMU's through `variables` of the case;
 //! - the role's parameters go to a String parameter `parameters` (JSON) when the FMU has one,
-//!   otherwise key by key to the FMU's parameters of the same (mapped) names.
+//!   otherwise key by key to the FMU's parameters of the same (mapped) names, and to the
+//!   start values an importer may choose (`initial` exact or approx, such as an ODE's
+//!   initial state).
 
 use crate::ffi::{self, FmuState, Instance, InstanceEnvironment, Status, ValueReference};
 use crate::layout::{location_of_structural, mesh_version_name, FmiType, PARAMETERS};
@@ -39,9 +41,24 @@ struct FmuVar {
     vr: ValueReference,
     ty: FmiType,
     causality: String,
+    /// `initial` ("exact", "approx", "calculated" or "" when absent).
+    initial: String,
+    variability: String,
     dims: Vec<DimRef>,
     unit: String,
     description: String,
+}
+
+impl FmuVar {
+    /// Whether an importer may set it in the Instantiated mode, where the role's parameters
+    /// are set (FMI 3.0, 2.3.2): a parameter, or a variable whose start value is the
+    /// importer's to choose (`initial` exact or approx: the initial state of an ODE FMU).
+    fn settable_before_initialization(&self) -> bool {
+        matches!(self.causality.as_str(), "parameter" | "structuralParameter")
+            || (matches!(self.initial.as_str(), "exact" | "approx")
+                && self.variability != "constant"
+                && self.causality != "independent")
+    }
 }
 
 /// What the host reads of modelDescription.xml.
@@ -103,6 +120,8 @@ fn parse_description(text: &str) -> Result<Description, FmuError> {
                 vr,
                 ty,
                 causality: v.attribute("causality").unwrap_or("local").to_string(),
+                initial: v.attribute("initial").unwrap_or("").to_string(),
+                variability: v.attribute("variability").unwrap_or("").to_string(),
                 dims,
                 unit: v.attribute("unit").unwrap_or("").to_string(),
                 description: v.attribute("description").unwrap_or("").to_string(),
@@ -518,9 +537,7 @@ impl FmuModel {
                 ignored.push(key.as_str());
                 continue;
             };
-            if !matches!(v.causality.as_str(), "parameter" | "structuralParameter")
-                || !v.dims.is_empty()
-            {
+            if !v.settable_before_initialization() || !v.dims.is_empty() {
                 ignored.push(key.as_str());
                 continue;
             }

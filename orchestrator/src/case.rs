@@ -1,6 +1,6 @@
 //! Case files: parsing, `--set` overrides, validation with errors that name the key.
 
-use schemas::roles::{FLUID, MAPPER, SOLID};
+use schemas::roles::{FLUID, INFLOW, MAPPER, SOLID};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -38,8 +38,9 @@ pub const MAX_FLUID_STEPS: f64 = 1e9;
 const WHOLE_STEPS_SLACK: f64 = 1e-6;
 
 /// The roles the staggered loop knows: the fluid steps R times per coupling step, the solid
-/// once, the mapper only transfers.
-pub const ROLES: [&str; 3] = schemas::roles::ALL;
+/// once, the mapper only transfers, the optional inflow once (its discharge feeds the
+/// fluid's next coupling step).
+pub const ROLES: [&str; 4] = schemas::roles::ALL_WITH_OPTIONAL;
 
 /// A case file. Sections `fluid`, `solid`, `mapper` are passed to the components as their
 /// parameters (with `grid`, `obstacles`, `sensors` added where the case has them); the
@@ -66,6 +67,9 @@ pub struct Case {
     pub solid: Option<toml::Table>,
     #[serde(default)]
     pub mapper: Option<toml::Table>,
+    /// The inflow component's parameters (with `[components.inflow]`).
+    #[serde(default)]
+    pub inflow: Option<toml::Table>,
     /// How each role's component is started (default: the sibling binary).
     #[serde(default)]
     pub components: BTreeMap<String, Launch>,
@@ -304,6 +308,17 @@ fn split_endpoint<'a>(s: &'a str, key: &str) -> Result<RoleVar<'a>, CaseError> {
     })
 }
 
+/// The inflow's discharge to the fluid, before its steps: the value at the coupling step's
+/// start, held over the step.
+pub fn inflow_connection() -> Connection {
+    use schemas::vars::{fluid, inflow};
+    Connection {
+        phase: Phase::BeforeFluid,
+        from: format!("{INFLOW}.{}", inflow::DISCHARGE),
+        to: format!("{FLUID}.{}", fluid::INFLOW_DISCHARGE),
+    }
+}
+
 /// The loop of docs/MODEL.md section 3, for the fluid, mapper and solid of this project,
 /// in `dimension` 2 (triangles) or 3 (tetrahedra).
 pub fn default_connections(dimension: usize) -> Vec<Connection> {
@@ -396,19 +411,28 @@ impl Case {
             FLUID => self.fluid.as_ref(),
             SOLID => self.solid.as_ref(),
             MAPPER => self.mapper.as_ref(),
+            INFLOW => self.inflow.as_ref(),
             _ => None,
         }
     }
 
     pub fn connections(&self) -> Vec<Connection> {
-        self.connections
-            .clone()
-            .unwrap_or_else(|| default_connections(self.dimension()))
+        self.connections.clone().unwrap_or_else(|| {
+            let mut c = default_connections(self.dimension());
+            if self.components.contains_key(INFLOW) {
+                c.push(inflow_connection());
+            }
+            c
+        })
     }
 
     /// The parameters sent to a role's `instantiate`: its section plus the shared pieces.
     pub fn params(&self, role: &str) -> serde_json::Value {
         let mut table = self.section(role).cloned().unwrap_or_default();
+        if role == INFLOW {
+            // Not a component of this project: its section only.
+            return serde_json::to_value(&table).unwrap_or(serde_json::Value::Null);
+        }
         if let Some(g) = &self.grid {
             if role != SOLID {
                 table.insert("grid".into(), g.clone());
@@ -554,6 +578,36 @@ impl Case {
         let roles = self.roles();
         if !roles.contains(&FLUID) {
             return bad(FLUID, "a case needs a fluid component".into());
+        }
+        if self.inflow.is_some() && !self.components.contains_key(INFLOW) {
+            return bad(
+                INFLOW,
+                "this project has no inflow component: name one in [components.inflow] \
+                 (`fmu` or `command`)"
+                    .into(),
+            );
+        }
+        if let Some(l) = self.components.get(INFLOW) {
+            if l.fmu.is_none() && l.command.is_none() && !l.attach {
+                return bad(
+                    "components.inflow",
+                    "this project has no inflow component: give `fmu`, `command` or `attach`"
+                        .into(),
+                );
+            }
+        }
+        if self.components.contains_key(INFLOW)
+            && self
+                .fluid
+                .as_ref()
+                .is_some_and(|f| f.contains_key("hydrograph"))
+        {
+            return bad(
+                "fluid.hydrograph",
+                "the discharge comes from [components.inflow]: remove the hydrograph, or the \
+                 inflow component"
+                    .into(),
+            );
         }
         for (i, conn) in self.connections().iter().enumerate() {
             let ((fr, _), (tr, _)) = conn.endpoints()?;

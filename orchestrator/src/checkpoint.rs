@@ -453,22 +453,6 @@ pub fn remove(out_dir: &Path) {
     let _ = std::fs::remove_dir_all(out_dir.join(DIR_NAME));
 }
 
-/// `timeseries.csv` again from the checkpoint's rows.
-pub fn rewrite_csv(
-    path: &Path,
-    report: &crate::report::Report,
-) -> std::io::Result<std::io::BufWriter<std::fs::File>> {
-    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
-    if !report.rows.is_empty() {
-        writeln!(f, "{}", crate::timeseries::csv_header(report))?;
-        for row in &report.rows {
-            writeln!(f, "{}", crate::timeseries::csv_line(report, row))?;
-        }
-    }
-    f.flush()?;
-    Ok(f)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

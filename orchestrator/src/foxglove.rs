@@ -337,7 +337,7 @@ pub fn solid_scene(
 /// JSON Schema of `/report/timeseries` with one number property per quantity, so that
 /// Foxglove's Plot panel offers them (a head `head_x2.20_m` is the path
 /// `/report/timeseries."head_x2.20_m"`, quoted because of its dot).
-pub fn timeseries_schema(sensor_names: &[String]) -> String {
+pub fn timeseries_schema(sensor_names: &[String], has_inflow: bool) -> String {
     let mut props = serde_json::Map::new();
     let number = || json!({"type": "number"});
     props.insert("time_s".into(), number());
@@ -346,6 +346,9 @@ pub fn timeseries_schema(sensor_names: &[String]) -> String {
     }
     for k in crate::report::SERIES_QUANTITIES {
         props.insert(k.into(), number());
+    }
+    if has_inflow {
+        props.insert(crate::report::INFLOW_DISCHARGE_COLUMN.into(), number());
     }
     json!({
         "title": "dam.Timeseries",
@@ -483,7 +486,7 @@ mod tests {
         let s: serde_json::Value = serde_json::from_str(&scene_schema()).unwrap();
         assert_eq!(s["title"], "foxglove.SceneUpdate");
         let t: serde_json::Value =
-            serde_json::from_str(&timeseries_schema(&["x2.20".to_string()])).unwrap();
+            serde_json::from_str(&timeseries_schema(&["x2.20".to_string()], false)).unwrap();
         assert_eq!(t["properties"]["head_x2.20_m"]["type"], "number");
     }
 

@@ -27,6 +27,9 @@ pub struct Row {
     pub failed_area: Option<f64>,
     pub toe_advance: Option<f64>,
     pub failed_nodes: Option<f64>,
+    /// The inflow component's discharge at this time [m3/s], handed to the fluid for the
+    /// next coupling step (cases with an inflow role).
+    pub inflow_discharge: Option<f64>,
 }
 
 impl Row {
@@ -52,6 +55,7 @@ impl Row {
             ("failed_area_m2", self.failed_area),
             ("toe_advance_m", self.toe_advance),
             ("failed_nodes", self.failed_nodes),
+            (INFLOW_DISCHARGE_COLUMN, self.inflow_discharge),
         ] {
             if let Some(v) = v {
                 m.insert(key.into(), v.into());
@@ -100,6 +104,9 @@ pub struct Report {
     pub head_window_s: f64,
     /// The case's hydrograph, rows (time \[s\], Q [m3/s]) for the whole flume, piecewise linear.
     pub hydrograph: Vec<(f64, f64)>,
+    /// Whether the discharge comes from an inflow component (then the time series has its
+    /// column [`INFLOW_DISCHARGE_COLUMN`]).
+    pub has_inflow: bool,
     /// Displacement at which a solid node counts as failed \[m\] (the failure map's).
     pub failure_threshold: f64,
     /// The solid's initial downstream toe \[m\], where B is measured from.
@@ -149,6 +156,10 @@ pub const SERIES_QUANTITIES: [&str; 11] = [
     "toe_advance_m",
     "failed_nodes",
 ];
+
+/// The time series' column of the inflow component's discharge [m3/s], after
+/// [`SERIES_QUANTITIES`], in cases with an inflow role.
+pub const INFLOW_DISCHARGE_COLUMN: &str = "inflow_discharge_m3_s";
 
 /// Rows for the tests of the modules that read a report.
 #[cfg(test)]

@@ -10,6 +10,14 @@ pub const SOLID: &str = "solid";
 /// The transfer of fields between the fluid grid and the solid mesh.
 pub const MAPPER: &str = "mapper";
 
-/// Every role, in the order the orchestrator starts them (alphabetical, as its maps by role
+/// The upstream discharge Q(t), optional: a component of the user's (an FMU or a program on
+/// the bus) whose output the orchestrator hands to the fluid at each coupling step, in place
+/// of the case's hydrograph. This project has no component of its own for it.
+pub const INFLOW: &str = "inflow";
+
+/// Every role this project has a component for, in the order the orchestrator starts them (alphabetical, as its maps by role
 /// iterate).
 pub const ALL: [&str; 3] = [FLUID, MAPPER, SOLID];
+
+/// Every role a case may have: the built-in ones and [`INFLOW`] (alphabetical).
+pub const ALL_WITH_OPTIONAL: [&str; 4] = [FLUID, INFLOW, MAPPER, SOLID];

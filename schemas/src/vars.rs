@@ -27,6 +27,15 @@ pub mod fluid {
     pub const STORED_VOLUME: &str = "stored_volume";
     /// Output: relative error of the water balance \[1\].
     pub const WATER_BALANCE_ERROR: &str = "water_balance_error";
+    /// Input: the discharge of the whole flume at the inlet, in place of the hydrograph
+    /// once set [m3/s].
+    pub const INFLOW_DISCHARGE: &str = "inflow_discharge";
+}
+
+/// Variables of the role [`crate::roles::INFLOW`].
+pub mod inflow {
+    /// Output: the discharge of the whole flume at the inlet [m3/s].
+    pub const DISCHARGE: &str = "discharge";
 }
 
 /// Variables of the role [`crate::roles::MAPPER`].

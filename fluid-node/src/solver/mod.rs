@@ -182,6 +182,9 @@ pub struct FluidSolver<const D: usize = 2> {
     /// solution.
     guess: Vec<f64>,
     pressure_solver: PressureSolver<D>,
+    /// The discharge of the whole flume an importer set (the `inflow_discharge` input)
+    /// [m^3/s], in place of the hydrograph's from then on; None: the hydrograph's.
+    discharge_override: Option<f64>,
 }
 
 /// Statistics of the last `advance` call.
@@ -298,6 +301,7 @@ impl<const D: usize> FluidSolver<D> {
             rhs: Vec::new(),
             guess: Vec::new(),
             pressure_solver: PressureSolver::new(cfg.numerics.pressure_solver, g.cells),
+            discharge_override: None,
             face_strides: std::array::from_fn(|a| strides(g.face_shape(a))),
             cell_strides: strides(g.cells),
             solid,
@@ -489,8 +493,27 @@ impl<const D: usize> FluidSolver<D> {
     /// Inlet velocity of a face carrying `share` of q at time t [m/s]: q share / dz, the
     /// same in 3D at every y (the inlet spans the width, so a box of width L_y takes q L_y).
     fn inlet_velocity(&self, share: f64, t: f64) -> f64 {
-        let q = self.cfg.hydrograph.discharge(t) / self.cfg.physics.flume_width;
+        let q = self.discharge(t) / self.cfg.physics.flume_width;
         q * share / self.cfg.grid.spacing[D - 1]
+    }
+
+    /// The discharge of the whole flume entering at time t [m^3/s]: the one set from
+    /// outside (an inflow component), else the hydrograph's.
+    pub fn discharge(&self, t: f64) -> f64 {
+        self.discharge_override
+            .unwrap_or_else(|| self.cfg.hydrograph.discharge(t))
+    }
+
+    /// Take the discharge from outside from now on, held until set again (a zero-order
+    /// hold over each step, as a co-simulation input is).
+    pub fn set_discharge(&mut self, q: f64) -> Result<(), FluidError> {
+        if !q.is_finite() || q < 0.0 {
+            return Err(FluidError::Input(format!(
+                "inflow_discharge = {q} m3/s: a discharge must be finite and >= 0"
+            )));
+        }
+        self.discharge_override = Some(q);
+        Ok(())
     }
 
     /// Advance by exactly `dt` from `t`, in as many stable sub-steps as needed.

@@ -137,7 +137,7 @@ impl Master<'_> {
         self.checkpoint_number = cp.number;
         self.sim_time = cp.sim_time;
         let csv_path = self.opts.out_dir.join("timeseries.csv");
-        self.csv = crate::checkpoint::rewrite_csv(&csv_path, &self.report)
+        self.csv = crate::timeseries::SeriesFile::create(&csv_path, &self.report)
             .map_err(|e| RunError::Setup(format!("{}: {e}", csv_path.display())))?;
         Ok(cp.next_step)
     }
