@@ -182,7 +182,7 @@ pub fn open_run_session(
     Ok((session, token, own))
 }
 
-/// A timeout of the case as a `Duration` (case.rs caps them; `Duration::from_secs_f64`
+/// A timeout of the case as a `Duration` (case/validate.rs caps them; `Duration::from_secs_f64`
 /// would panic on a negative, non-finite or huge one).
 pub fn timeout(key: &str, seconds: f64) -> Result<Duration, RunError> {
     Duration::try_from_secs_f64(seconds)
