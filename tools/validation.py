@@ -694,7 +694,11 @@ def failure_lines(summary_by_run):
             for part in k.split("."):
                 v = v.get(part) if isinstance(v, dict) else None
             cells.append("-" if v is None else (f"{v:.3f}" if isinstance(v, float) else str(v)))
-        rows.append(f"| {run_name} | " + " | ".join(cells) + " |")
+        shown = run_name
+        if s.get("status") != "completed":
+            # A run that did not complete says so where its numbers are read.
+            shown += f" (**{s.get('status')}** at t = {s.get('sim_time_s', 0):.1f} s)"
+        rows.append(f"| {shown} | " + " | ".join(cells) + " |")
     if not rows:
         return []
     return failure_header() + rows
@@ -868,7 +872,8 @@ def write(root, output):
         if group != current:
             lines += [f"## {titles[group]}", ""]
             if group == "defaults":
-                lines += figures(root)
+                # Figures not drawn again (their runs are not here) keep their old links.
+                lines += figures(root) or old_figure_lines(output)
             if group == "laws":
                 lines += ["The Barton-Kjaernsli envelope and mu(I) have no defaults: their "
                           "parameters for this rockfill cannot be cited, so these rows are a "
@@ -993,6 +998,20 @@ def sensitivity_lines(root, short, units):
         out += [f"The source found D50 above 5 cm barely mattering. Here the steady heads at "
                 f"5 and 8 cm differ by at most {d:.4f} m, against {d1:.4f} m between "
                 f"{vals[0]} and {vals[1]} m.", ""]
+    return out
+
+
+def old_figure_lines(path):
+    """The lines of an existing VALIDATION.md that link the figures of the defaults runs."""
+    try:
+        text = Path(path).read_text().splitlines()
+    except OSError:
+        return []
+    out = []
+    for line in text:
+        if line.startswith("B(t) of the coupled cases") or line.startswith(
+                "Each case's failure map"):
+            out += [line, ""]
     return out
 
 
