@@ -149,6 +149,11 @@ pub struct MasterState {
     /// while unchanged (absent from a checkpoint of an earlier build: none).
     #[serde(default)]
     pub meshes_sent: BTreeMap<String, Value>,
+    /// The meshes (index fields) last received from each role, by `role.variable`: not
+    /// asked for again while the role's fields keep their mesh version (absent from a
+    /// checkpoint of an earlier build: none).
+    #[serde(default)]
+    pub meshes_received: BTreeMap<String, Value>,
 }
 
 /// FNV-1a 64 of a byte stream: a stable fingerprint (not a defence against forgery).
@@ -500,6 +505,7 @@ mod tests {
                 frame_cache: BTreeMap::new(),
                 prefetched: BTreeMap::new(),
                 meshes_sent: BTreeMap::new(),
+                meshes_received: BTreeMap::new(),
                 next_checkpoint_time: 10.0,
             },
         };
@@ -564,6 +570,7 @@ mod tests {
                 frame_cache: BTreeMap::new(),
                 prefetched: BTreeMap::new(),
                 meshes_sent: BTreeMap::new(),
+                meshes_received: BTreeMap::new(),
                 next_checkpoint_time: 10.0,
             },
         };

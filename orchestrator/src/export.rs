@@ -4,8 +4,8 @@
 //!
 //! The log holds every value the loop moved: the replies to `get` (a component's outputs)
 //! and the `set` calls (its inputs). Reading it in order, the exporter keeps each role's
-//! latest values; a role's outputs go stale at its next `do_step`, its inputs stay what was
-//! set. At the end of a coupling step (each `/report/timeseries` row) at or after the next
+//! latest values; a role's outputs go stale at its next `do_step` (but its mesh, read only
+//! when its version changes, stays until the next one), its inputs stay what was set. At the end of a coupling step (each `/report/timeseries` row) at or after the next
 //! multiple of S, it writes the fluid's current cell fields (`fluid_NNNNN.vti`) and the
 //! solid's mesh with its node and triangle fields (`solid_NNNNN.vtu`), and at the end of
 //! the log the fields read last (the run's end fields). `fluid.pvd` and `solid.pvd` list
@@ -136,7 +136,11 @@ pub fn export_vtk(log: &Path, dir: &Path, every: f64) -> Result<Exported, Export
                         values.inputs.extend(set);
                         values.fresh = true;
                     }
-                    Call::DoStep { .. } => values.outputs.clear(),
+                    // A mesh (index field) stays the role's until a new one is read: the
+                    // orchestrator asks for it again only when its version changes.
+                    Call::DoStep { .. } => {
+                        values.outputs.retain(|_, v| matches!(v, Value::Indices(_)))
+                    }
                     _ => {}
                 }
             }

@@ -260,11 +260,16 @@ impl Master<'_> {
         let mut out = BTreeMap::new();
         let mut fetch: Vec<String> = Vec::new();
         let mut held = self.prefetched.remove(role).unwrap_or_default();
+        // A mesh received before is asked for again only if the fields read with it have
+        // left its version (checked once they are here).
+        let received = |n: &str| self.meshes_received.contains_key(&format!("{role}.{n}"));
+        let mut kept: Vec<(String, bool)> = Vec::new();
         for n in names {
             match held.remove(*n) {
                 Some(v) => {
                     out.insert(n.to_string(), v);
                 }
+                None if received(n) => kept.push((n.to_string(), true)),
                 None => fetch.push(n.to_string()),
             }
         }
@@ -274,26 +279,67 @@ impl Master<'_> {
             .copied()
             .filter(|a| names.contains(a))
             .collect();
-        let ahead: Vec<String> = ahead
-            .iter()
-            .filter(|a| !names.contains(a) && !held.contains_key(**a))
-            .map(|a| a.to_string())
-            .collect();
+        let mut ahead_fetch: Vec<String> = Vec::new();
+        for a in ahead {
+            if names.contains(a) || held.contains_key(*a) {
+                continue;
+            }
+            if received(a) {
+                kept.push((a.to_string(), false));
+            } else {
+                ahead_fetch.push(a.to_string());
+            }
+        }
+        let ahead = ahead_fetch;
         if !fetch.is_empty() || !ahead.is_empty() {
             fetch.extend(ahead.iter().cloned());
-            let values = match self.call(role, Call::Get { names: fetch })? {
-                ReplyData::Values { values } => values,
-                other => {
-                    return Err(RunError::Contract(format!(
-                        "`{role}` answered get with {other:?}"
-                    )))
-                }
-            };
-            for (k, v) in values {
+            for (k, v) in self.fetch(role, fetch)? {
                 if ahead.contains(&k) {
                     held.insert(k, v);
                 } else {
                     out.insert(k, v);
+                }
+            }
+        }
+        if !kept.is_empty() {
+            let versions: std::collections::BTreeSet<u64> = out
+                .values()
+                .chain(held.values())
+                .filter_map(|v| match v {
+                    Value::Field(f) => Some(f.mesh_version),
+                    _ => None,
+                })
+                .collect();
+            let mut again_fetch: Vec<(String, bool)> = Vec::new();
+            for (n, now) in kept {
+                let same = match self.meshes_received.get(&format!("{role}.{n}")) {
+                    Some(Value::Indices(ix)) => {
+                        versions.len() == 1 && versions.contains(&ix.mesh_version)
+                    }
+                    _ => false,
+                };
+                if same {
+                    let v = self.meshes_received[&format!("{role}.{n}")].clone();
+                    if now {
+                        out.insert(n, v)
+                    } else {
+                        held.insert(n, v)
+                    };
+                } else {
+                    again_fetch.push((n, now));
+                }
+            }
+            if !again_fetch.is_empty() {
+                let names: Vec<String> = again_fetch.iter().map(|(n, _)| n.clone()).collect();
+                let mut values = self.fetch(role, names)?;
+                for (n, now) in again_fetch {
+                    if let Some(v) = values.remove(&n) {
+                        if now {
+                            out.insert(n, v)
+                        } else {
+                            held.insert(n, v)
+                        };
+                    }
                 }
             }
         }
@@ -306,6 +352,30 @@ impl Master<'_> {
             self.prefetched.insert(role.to_string(), held);
         }
         Ok(out)
+    }
+
+    /// One `get` of `names` from `role`; the index fields among the values are kept as the
+    /// role's last mesh.
+    fn fetch(
+        &mut self,
+        role: &str,
+        names: Vec<String>,
+    ) -> Result<BTreeMap<String, Value>, RunError> {
+        let values = match self.call(role, Call::Get { names })? {
+            ReplyData::Values { values } => values,
+            other => {
+                return Err(RunError::Contract(format!(
+                    "`{role}` answered get with {other:?}"
+                )))
+            }
+        };
+        for (k, v) in &values {
+            if matches!(v, Value::Indices(_)) {
+                self.meshes_received
+                    .insert(format!("{role}.{k}"), v.clone());
+            }
+        }
+        Ok(values)
     }
 
     pub(super) fn has(&self, role: &str, var: &str) -> bool {

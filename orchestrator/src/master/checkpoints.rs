@@ -79,6 +79,7 @@ impl Master<'_> {
                 frame_cache: self.frame_cache.clone(),
                 prefetched: self.prefetched.clone(),
                 meshes_sent: self.meshes_sent.clone(),
+                meshes_received: self.meshes_received.clone(),
                 next_checkpoint_time: self.next_checkpoint_time,
             },
         };
@@ -131,6 +132,7 @@ impl Master<'_> {
         self.frame_cache = m.frame_cache.clone();
         self.prefetched = m.prefetched.clone();
         self.meshes_sent = m.meshes_sent.clone();
+        self.meshes_received = m.meshes_received.clone();
         self.next_frame_time = m.next_frame_time;
         self.last_row_was_frame = m.last_row_was_frame;
         self.next_checkpoint_time = m.next_checkpoint_time;

@@ -97,6 +97,10 @@ pub struct Master<'c> {
     /// `role.variable`: one equal to it (same mesh version, same indices) is not set again,
     /// the receiver keeping the last (schemas/WIRE.md "Values").
     meshes_sent: BTreeMap<String, Value>,
+    /// The index fields last received from each role, by `role.variable`: while the role's
+    /// fields read with it keep that mesh version, the index field is not asked for again
+    /// (the mesh travels only when its version changes, schemas/WIRE.md "Values").
+    meshes_received: BTreeMap<String, Value>,
     /// Coupling steps taken in this session, and the round trips at the loop's start.
     loop_steps: u64,
     round_trips_before_loop: u64,
@@ -200,6 +204,7 @@ impl<'c> Master<'c> {
             unresponsive: Default::default(),
             queued: BTreeMap::new(),
             meshes_sent: BTreeMap::new(),
+            meshes_received: BTreeMap::new(),
             loop_steps: 0,
             round_trips_before_loop: 0,
         })
