@@ -591,6 +591,20 @@ def run(root, only, dry_run, n_jobs, retry_failed):
         print(f"validation: {group} {name} {uname}: ended (exit {p.returncode}) after "
               f"{hours(time.time() - t0)}; about {hours(eta())} left", file=sys.stderr)
 
+    tabled = set()
+
+    def tables_now():
+        """Each job's table as soon as every unit of it has ended (failed units give failed
+        rows): a unit's own `table` run leaves only its row in the job's folder."""
+        for group, name, sub, final, what, units in selected:
+            if dry_run or sub in tabled or sub.startswith("three_d/"):
+                continue
+            if not all(run_ended(root / u[1]) for u in units):
+                continue
+            subprocess.run(argv_of(final, root / sub), cwd=REPO, stdout=subprocess.DEVNULL)
+            record_tables(root, sub)
+            tabled.add(sub)
+
     while pending or running:
         while pending and len(running) < n_jobs:
             u = pending.pop(0)
@@ -625,15 +639,8 @@ def run(root, only, dry_run, n_jobs, retry_failed):
             if r[0].poll() is not None:
                 running.remove(r)
                 finish(*r)
-    # Each job's table once every unit of it has ended (failed units give failed rows).
-    for group, name, sub, final, what, units in selected:
-        if dry_run or not all(run_ended(root / u[1]) for u in units):
-            continue
-        if sub.startswith("three_d/"):
-            continue
-        subprocess.run(argv_of(final, root / sub), cwd=REPO,
-                       stdout=subprocess.DEVNULL)
-        record_tables(root, sub)
+                tables_now()
+    tables_now()
 
 
 def machine():
