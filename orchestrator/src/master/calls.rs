@@ -134,16 +134,7 @@ impl Master<'_> {
         let mut calls: Vec<(Call, f64)> = held.into_iter().map(|q| (q.call, q.sim_time)).collect();
         let has_last = last.is_some();
         calls.extend(last);
-        if self.unresponsive.contains(role) {
-            return Err(RunError::Setup(format!(
-                "`{role}` did not answer its last call: not called again"
-            )));
-        }
-        let peer = self
-            .peers
-            .get_mut(role)
-            .ok_or_else(|| RunError::Setup(format!("no component for role `{role}`")))?;
-        let recorder = &mut self.recorder;
+        let (peer, recorder) = self.callable(role)?;
         let outcome = peer
             .proxy
             .call_batch(calls, &mut |t: Traffic<'_>| recorder.record(&t));
@@ -218,9 +209,12 @@ impl Master<'_> {
         }
     }
 
-    /// One call in its own message.
-    pub(super) fn call_alone(&mut self, role: &str, call: Call) -> Result<ReplyData, RunError> {
-        let sim_time = self.sim_time;
+    /// The role's component and the recorder, for a call: refused for a role that let a
+    /// call time out, or that the run has no component for.
+    fn callable(
+        &mut self,
+        role: &str,
+    ) -> Result<(&mut crate::session::Peer, &mut crate::recorder::Recorder), RunError> {
         if self.unresponsive.contains(role) {
             return Err(RunError::Setup(format!(
                 "`{role}` did not answer its last call: not called again"
@@ -230,7 +224,13 @@ impl Master<'_> {
             .peers
             .get_mut(role)
             .ok_or_else(|| RunError::Setup(format!("no component for role `{role}`")))?;
-        let recorder = &mut self.recorder;
+        Ok((peer, &mut self.recorder))
+    }
+
+    /// One call in its own message.
+    pub(super) fn call_alone(&mut self, role: &str, call: Call) -> Result<ReplyData, RunError> {
+        let sim_time = self.sim_time;
+        let (peer, recorder) = self.callable(role)?;
         let reply = peer
             .proxy
             .call(call, sim_time, &mut |t: Traffic<'_>| recorder.record(&t))
@@ -312,21 +312,18 @@ impl Master<'_> {
                 .collect();
             let mut again_fetch: Vec<(String, bool)> = Vec::new();
             for (n, now) in kept {
-                let same = match self.meshes_received.get(&format!("{role}.{n}")) {
-                    Some(Value::Indices(ix)) => {
-                        versions.len() == 1 && versions.contains(&ix.mesh_version)
+                match self.meshes_received.get(&format!("{role}.{n}")) {
+                    Some(v @ Value::Indices(ix))
+                        if versions.len() == 1 && versions.contains(&ix.mesh_version) =>
+                    {
+                        let v = v.clone();
+                        if now {
+                            out.insert(n, v);
+                        } else {
+                            held.insert(n, v);
+                        }
                     }
-                    _ => false,
-                };
-                if same {
-                    let v = self.meshes_received[&format!("{role}.{n}")].clone();
-                    if now {
-                        out.insert(n, v)
-                    } else {
-                        held.insert(n, v)
-                    };
-                } else {
-                    again_fetch.push((n, now));
+                    _ => again_fetch.push((n, now)),
                 }
             }
             if !again_fetch.is_empty() {
