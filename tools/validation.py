@@ -628,6 +628,12 @@ def run(root, only, dry_run, n_jobs, retry_failed):
                 # An interrupted run goes on from its last checkpoint (same case, same
                 # binary: the orchestrator refuses any other).
                 argv = [str(ORCH), "run", "--resume", str(folder), "--quiet"]
+                if uargs[0] == "study":
+                    # A study's own value: an orchestrator before the checkpoint kept it
+                    # among the overrides left it out (given again, it changes nothing).
+                    key = uargs[uargs.index("--param") + 1]
+                    value = uargs[uargs.index("--values") + 1]
+                    argv += ["--set", f"{key}={value}"]
                 print(f"validation: {group} {name} {uname}: resumed from its checkpoint",
                       file=sys.stderr)
             p = subprocess.Popen(argv, cwd=REPO)

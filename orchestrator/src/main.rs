@@ -500,7 +500,11 @@ fn study_command(
         let row = if keep {
             table::row_from_summary_file(&facts, &run.out_dir.join("summary.json"))
         } else {
-            match runner::run_loaded_case(run.case, path, run.out_dir.clone(), settings) {
+            // The run's checkpoint names the study's own --sets too, so that `run --resume`
+            // of its folder loads the same case.
+            let mut run_settings = settings.clone();
+            run_settings.overrides.extend(run.sets.iter().cloned());
+            match runner::run_loaded_case(run.case, path, run.out_dir.clone(), &run_settings) {
                 Ok(done) => {
                     table::row_from_summary_file(&facts, &done.out_dir.join("summary.json"))
                 }

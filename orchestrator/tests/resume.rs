@@ -311,3 +311,64 @@ fn check_export(log: &Path, dir: &Path) {
         }
     }
 }
+
+/// A run of a study, killed after its first checkpoint, resumes from its folder alone: the
+/// checkpoint names the study's own `--set` beside the user's, so the case loaded again is
+/// the one the study ran (without it the resume is refused as another case).
+#[test]
+fn a_study_run_killed_resumes_with_the_study_value() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = orchestrator()
+        .args(["study", &case_file().display().to_string()])
+        .args(["--param", "solid.failure_threshold", "--values", "0.02"])
+        .arg("--out")
+        .arg(dir.path())
+        .arg("--quiet")
+        .args(SETS.iter().flat_map(|s| ["--set", s]))
+        .stderr(Stdio::null())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let run = dir
+        .path()
+        .join("study_a2_1_solid.failure_threshold")
+        .join("solid.failure_threshold=0.02");
+    let started = Instant::now();
+    loop {
+        assert!(
+            started.elapsed() < Duration::from_secs(300),
+            "no checkpoint in time"
+        );
+        if run.join("checkpoint").join("checkpoint.cbor").exists()
+            && orchestrator::checkpoint::Checkpoint::load(&run).is_ok()
+        {
+            break;
+        }
+        if let Ok(Some(_)) = child.try_wait() {
+            panic!("the study ended before it could be killed");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let cp = orchestrator::checkpoint::Checkpoint::load(&run).unwrap();
+    assert_eq!(
+        cp.overrides.last().map(String::as_str),
+        Some("solid.failure_threshold=0.02"),
+        "{:?}",
+        cp.overrides
+    );
+    let resumed = orchestrator()
+        .args(["run", "--quiet", "--resume"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "completed");
+}
