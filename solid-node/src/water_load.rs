@@ -23,7 +23,7 @@ pub fn total_water_force(body: &Body) -> [f64; 2] {
         let Some(el) = fem::element(&body.nodes, *t) else {
             continue;
         };
-        let area = el.area;
+        let area = el.measure;
         let mut load = element[e];
         for &k in t {
             load[0] += nodal[k][0] / 3.0;

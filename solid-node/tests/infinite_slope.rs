@@ -266,11 +266,11 @@ fn middle_stress(m: &mut SolidModel, k: f64) -> MiddleStress {
         let pe = (p[t[0]] + p[t[1]] + p[t[2]]) / 3.0;
         let (sxx, szz, sxz) = (2.0 * mu[e] * exx, 2.0 * mu[e] * ezz, 2.0 * mu[e] * exz);
         let tau_eq = (0.25 * (sxx - szz).powi(2) + sxz * sxz).sqrt();
-        a_sum += el.area;
-        tau += el.area * sxz;
-        sn += el.area * (pe - szz);
-        diff += el.area * (sxx - szz);
-        fs += el.area * k * pe / tau_eq;
+        a_sum += el.measure;
+        tau += el.measure * sxz;
+        sn += el.measure * (pe - szz);
+        diff += el.measure * (sxx - szz);
+        fs += el.measure * k * pe / tau_eq;
     }
     MiddleStress {
         tau: tau / a_sum,

@@ -4,7 +4,9 @@
 //! do not depend on the thread count), the diagonal scaling, and the scaled residual norm
 //! that the line searches measure.
 
-use super::element::{element_residual, element_system, element_viscosities, Element};
+use super::element::{element_system, element_viscosities, Element};
+use super::simplex::element_residual;
+use nalgebra::{SMatrix, SVector};
 use super::tangent::viscous_tangent;
 use super::{FemError, LinearSolver, Numerics, Previous, Problem};
 use faer::sparse::linalg::cholesky::{
@@ -272,7 +274,7 @@ pub(super) fn assemble(
     let (viscosity, _) = element_viscosities(problem, elements, velocity, lin.yield_pressure);
     // Element matrices (9x9, rows/cols ordered node-major: ux, uz, p) and right-hand sides,
     // computed in parallel and collected in element order.
-    let blocks: Vec<([[f64; 9]; 9], [f64; 9])> = elements
+    let blocks: Vec<(SMatrix<f64, 9, 9>, SVector<f64, 9>)> = elements
         .par_iter()
         .zip(problem.triangles.par_iter())
         .zip(viscosity.par_iter())
@@ -291,7 +293,7 @@ pub(super) fn assemble(
                     lin.dual.map(|d| d[e]),
                 );
                 if !lin.pspg_tangent {
-                    t.dmu = [0.0; 9];
+                    t.dmu = SVector::zeros();
                 }
                 t
             });
@@ -321,8 +323,8 @@ pub(super) fn assemble(
     let mut node_area = vec![0.0; n_nodes];
     for ((mat, _), (tri, el)) in blocks.iter().zip(problem.triangles.iter().zip(elements)) {
         for (li, &i) in tri.iter().enumerate() {
-            diag_u[i] += 0.5 * (mat[3 * li][3 * li] + mat[3 * li + 1][3 * li + 1]);
-            node_area[i] += el.area / 3.0;
+            diag_u[i] += 0.5 * (mat[(3 * li, 3 * li)] + mat[(3 * li + 1, 3 * li + 1)]);
+            node_area[i] += el.measure / 3.0;
         }
     }
     let scale: Vec<f64> = (0..3 * n_nodes)
@@ -356,7 +358,7 @@ pub(super) fn assemble(
                         let v = if geo.is_fixed(row) || geo.is_fixed(col) {
                             0.0
                         } else {
-                            mat[r][3 * lj + cj] * scale[row] * scale[col]
+                            mat[(r, 3 * lj + cj)] * scale[row] * scale[col]
                         };
                         values[pat.slots[entry]] += v;
                         entry += 1;
@@ -464,7 +466,7 @@ fn residual_and_diagonal(
         prev.pressure
     };
     let (viscosity, _) = element_viscosities(problem, elements, velocity, yield_pressure);
-    let element_residuals: Vec<([f64; 9], [f64; 3])> = elements
+    let element_residuals: Vec<(SVector<f64, 9>, [f64; 3])> = elements
         .par_iter()
         .zip(problem.triangles.par_iter())
         .zip(viscosity.par_iter())
@@ -484,14 +486,14 @@ fn residual_and_diagonal(
                 false,
                 None,
             );
-            let mut x = [0.0; 9];
+            let mut x = SVector::<f64, 9>::zeros();
             for (li, &i) in tri.iter().enumerate() {
                 x[3 * li] = velocity[i][0];
                 x[3 * li + 1] = velocity[i][1];
                 x[3 * li + 2] = pressure[i];
             }
-            let diag = [0, 1, 2].map(|li| 0.5 * (k[3 * li][3 * li] + k[3 * li + 1][3 * li + 1]));
-            (element_residual(&k, &f, x), diag)
+            let diag = [0, 1, 2].map(|li| 0.5 * (k[(3 * li, 3 * li)] + k[(3 * li + 1, 3 * li + 1)]));
+            (element_residual(&k, &f, &x), diag)
         })
         .collect();
     let n_nodes = problem.nodes.len();
@@ -508,7 +510,7 @@ fn residual_and_diagonal(
                 residual[dof(i, c)] += r[3 * li + c];
             }
             diag_u[i] += diag[li];
-            node_area[i] += el.area / 3.0;
+            node_area[i] += el.measure / 3.0;
         }
     }
     if let Some(shift) = &geo.shift {

@@ -4,7 +4,9 @@
 //! quasi-definite form) or sparse LU.
 //!
 //! - `numerics`: the settings ([`Numerics`], [`LinearSolver`]);
-//! - `element`: one element's geometry, strain rate and 9x9 system;
+//! - `simplex`: the P1 simplex in D dimensions (triangle, tetrahedron): its geometry and
+//!   element system, one source for both;
+//! - `element`: the 2D body's triangles: geometry, strain rate and 9x9 system;
 //! - `tangent`: Newton's tangent of the viscous term;
 //! - `stress`: the normalised yield stress of the stress-velocity Newton;
 //! - `assembly`: the sparsity pattern, the parallel assembly, the scaling, the residual norm;
@@ -27,6 +29,7 @@ mod linear;
 mod nonlinear;
 mod numerics;
 mod rest;
+mod simplex;
 mod stress;
 mod tangent;
 #[cfg(test)]
@@ -44,6 +47,10 @@ pub use numerics::{
     MIN_STEP_LENGTH, REFINEMENT_ITERATIONS,
 };
 pub use rest::rest_pressure;
+pub use simplex::{
+    element_residual, simplex_system, Simplex, SimplexLoads, StepConstants, Tangent, Tetrahedron,
+    Triangle,
+};
 
 use crate::rheology::Rheology;
 

@@ -38,12 +38,12 @@ pub fn rest_pressure(
             if fixed(tri[i], &has_element) {
                 continue;
             }
-            rhs[tri[i]] += el.area * (el.grad[i][0] * f[0] + el.grad[i][1] * f[1]);
+            rhs[tri[i]] += el.measure * (el.grad[i][0] * f[0] + el.grad[i][1] * f[1]);
             for j in 0..3 {
                 if fixed(tri[j], &has_element) {
                     continue;
                 }
-                let v = el.area * (el.grad[i][0] * el.grad[j][0] + el.grad[i][1] * el.grad[j][1]);
+                let v = el.measure * (el.grad[i][0] * el.grad[j][0] + el.grad[i][1] * el.grad[j][1]);
                 triplets.push(faer::sparse::Triplet::new(tri[i], tri[j], v));
             }
         }

@@ -2,21 +2,11 @@
 //! rate and (through the yield stress) to p'_s, and what the PSPG time scale's derivative needs.
 
 use super::element::{strain_rate, Element};
+pub(super) use super::simplex::Tangent;
+use nalgebra::SVector;
 use super::stress::Dual;
 use super::Problem;
 use crate::rheology::shear_rate;
-
-/// Newton's correction of an element: the extra matrix `e` of the viscous term and `ex` = E
-/// x_k (what it adds to the right-hand side, so that the solve gives x_{k+1} directly), the
-/// derivative `dmu` of the element's apparent viscosity with respect to its nine unknowns
-/// (velocity part times the Newton weight; the pressure part only when the yield stress is
-/// coupled), and `xk` the unknowns at the iterate.
-pub(super) struct Tangent {
-    pub e: [[f64; 9]; 9],
-    pub ex: [f64; 9],
-    pub dmu: [f64; 9],
-    pub xk: [f64; 9],
-}
 
 /// Newton's correction of the viscous term: with tau = 2 mu(gamma_dot) eps, the tangent is
 /// 2 mu I + 4 (mu'(gamma_dot) / gamma_dot) eps (x) eps. `yield_pressure` gives the yield
@@ -36,19 +26,14 @@ pub(super) fn viscous_tangent(
     pressure_coupled: bool,
     newton_weight: f64,
     dual: Option<Dual>,
-) -> Tangent {
-    let mut xk = [0.0; 9];
+) -> Tangent<9> {
+    let mut xk = SVector::<f64, 9>::zeros();
     for i in 0..3 {
         xk[3 * i] = velocity[tri[i]][0];
         xk[3 * i + 1] = velocity[tri[i]][1];
         xk[3 * i + 2] = pressure[tri[i]];
     }
-    let mut t = Tangent {
-        e: [[0.0; 9]; 9],
-        ex: [0.0; 9],
-        dmu: [0.0; 9],
-        xk,
-    };
+    let mut t = Tangent::zero(xk);
     let [exx, ezz, exz] = strain_rate(el, tri, velocity);
     let gd = shear_rate(exx, ezz, exz);
     if !(gd > 1e-14) {
@@ -56,7 +41,7 @@ pub(super) fn viscous_tangent(
     }
     let p_mean = (yield_pressure[tri[0]] + yield_pressure[tri[1]] + yield_pressure[tri[2]]) / 3.0;
     let dmu = problem.rheology.viscosity_rate_slope(p_mean, gd);
-    let coef = newton_weight * 4.0 * dmu / gd * el.area;
+    let coef = newton_weight * 4.0 * dmu / gd * el.measure;
     let eps = [[exx, exz], [exz, ezz]];
     // w_(i,a) = eps(N_i e_a) : eps = sum_d b_i[d] eps[a][d].
     let mut w = [0.0; 9];
@@ -79,8 +64,8 @@ pub(super) fn viscous_tangent(
                     continue;
                 }
                 for c in 0..9 {
-                    t.e[r][c] = if c % 3 == 2 {
-                        2.0 * el.area * w[r] * dmu_dp
+                    t.e[(r, c)] = if c % 3 == 2 {
+                        2.0 * el.measure * w[r] * dmu_dp
                     } else {
                         coef * w[r] * w[c]
                     };
@@ -113,11 +98,11 @@ pub(super) fn viscous_tangent(
                     continue;
                 }
                 for c in 0..9 {
-                    t.e[r][c] = if c % 3 == 2 {
-                        el.area * (dtau0_dp * sigma[r] + 2.0 * w[r] * dflow_dp)
+                    t.e[(r, c)] = if c % 3 == 2 {
+                        el.measure * (dtau0_dp * sigma[r] + 2.0 * w[r] * dflow_dp)
                     } else {
                         newton_weight
-                            * el.area
+                            * el.measure
                             * (tau0
                                 * (4.0 * psi_slope * w[r] * w[c]
                                     - (sigma[r] * w[c] + w[r] * sigma[c]))
@@ -129,7 +114,7 @@ pub(super) fn viscous_tangent(
         }
     }
     for r in 0..9 {
-        t.ex[r] = (0..9).map(|c| t.e[r][c] * t.xk[c]).sum();
+        t.ex[r] = (0..9).map(|c| t.e[(r, c)] * t.xk[c]).sum();
     }
     // d gamma_dot / d u_(i,a) = 2 w_(i,a) / gamma_dot.
     for c in 0..9 {
@@ -145,7 +130,8 @@ pub(super) fn viscous_tangent(
 #[cfg(test)]
 mod tests {
     use super::viscous_tangent;
-    use crate::fem::element::{element, element_residual, element_system, strain_rate};
+    use crate::fem::element::{element, element_system, strain_rate};
+    use crate::fem::simplex::element_residual;
     use crate::fem::{Previous, Problem};
     use crate::rheology::{shear_rate, AngleToSlope, BartonKjaernsli, Laws, MuI, Rheology};
 
@@ -211,7 +197,7 @@ mod tests {
                 false,
                 None,
             );
-            element_residual(&k, &f, *x)
+            element_residual(&k, &f, &nalgebra::SVector::from(*x))
         };
         let (u0, p0) = split(&x0);
         let (mu0, gd0) = mu_at(&u0, &p0);
@@ -223,7 +209,7 @@ mod tests {
             };
             let mut t = viscous_tangent(&tangent_problem, &el, tri, &u0, &p0, &p0, true, 1.0, None);
             if !with_pspg {
-                t.dmu = [0.0; 9];
+                t.dmu = nalgebra::SVector::zeros();
             }
             element_system(
                 &problem,
@@ -265,14 +251,14 @@ mod tests {
             }
             top
         };
-        let worst = |j: &[[f64; 9]; 9]| {
+        let worst = |j: &nalgebra::SMatrix<f64, 9, 9>| {
             let mut worst: f64 = 0.0;
             for rows in [0, 2] {
                 for cols in [0, 2] {
                     let top = block_max(&fd, rows, cols);
                     for r in (0..9).filter(|r| (r % 3 == 2) == (rows == 2)) {
                         for c in (0..9).filter(|c| (c % 3 == 2) == (cols == 2)) {
-                            worst = worst.max((j[r][c] - fd[r][c]).abs() / top);
+                            worst = worst.max((j[(r, c)] - fd[r][c]).abs() / top);
                         }
                     }
                 }
@@ -438,17 +424,16 @@ mod tests {
                 let top = primal
                     .e
                     .iter()
-                    .flatten()
                     .fold(0.0f64, |a, v| a.max(v.abs()));
-                let miss = |t: &super::Tangent| {
+                let miss = |t: &super::Tangent<9>| {
                     (0..81).fold(0.0f64, |a, k| {
-                        a.max((t.e[k / 9][k % 9] - primal.e[k / 9][k % 9]).abs())
+                        a.max((t.e[(k / 9, k % 9)] - primal.e[(k / 9, k % 9)]).abs())
                     }) / top
                 };
                 let asym = (0..81)
                     .filter(|k| k / 9 % 3 != 2 && k % 9 % 3 != 2)
                     .fold(0.0f64, |a, k| {
-                        a.max((lagging.e[k / 9][k % 9] - lagging.e[k % 9][k / 9]).abs())
+                        a.max((lagging.e[(k / 9, k % 9)] - lagging.e[(k % 9, k / 9)]).abs())
                     })
                     / top;
                 eprintln!(
