@@ -9,6 +9,14 @@
 //! neighbouring prisms share their diagonals and the mesh is conforming.
 //!
 //! On the contract through the solid's `extrusion` parameter (`component::Rigid3d`, rigid only).
+//!
+//! The PFEM body in 3D is meshed apart from the extrusion, in two files beside this one:
+//! - [`delaunay`]: the Delaunay tetrahedralisation of a node cloud (Bowyer-Watson on exact
+//!   predicates, docs/decisions/0022), with face neighbours and circumradii;
+//! - [`alpha_shape`]: the 3D alpha shape of the cloud and its outward boundary faces.
+
+pub mod alpha_shape;
+pub mod delaunay;
 
 use crate::mesh::{mesh_polygon, Mesh, MeshError};
 use std::collections::BTreeMap;
