@@ -129,18 +129,7 @@ impl Delaunay3d {
     /// coordinate, two nodes at the same point, all nodes on one plane.
     pub fn new(nodes: &[[f64; 3]]) -> Result<Delaunay3d, DelaunayError> {
         check_nodes(nodes)?;
-        let mut order = insertion_order(nodes);
-        let pts = initial_first(nodes, &mut order)?;
-        let mut builder = Builder::new(&pts);
-        for k in 4..pts.len() {
-            builder
-                .insert(k as u32)
-                .map_err(|reason| DelaunayError::Topology {
-                    node: order[k] as usize,
-                    reason,
-                })?;
-        }
-        Ok(builder.finish(nodes, &order))
+        build(nodes, insertion_order(nodes))
     }
 
     /// The tetrahedra as a [`super::TetMesh`] of `nodes`.
@@ -150,6 +139,22 @@ impl Delaunay3d {
             tets: self.tets.clone(),
         }
     }
+}
+
+/// Insert checked nodes in `order` (a permutation of the node indices), after four of them
+/// not on one plane.
+fn build(nodes: &[[f64; 3]], mut order: Vec<u32>) -> Result<Delaunay3d, DelaunayError> {
+    let pts = initial_first(nodes, &mut order)?;
+    let mut builder = Builder::new(&pts);
+    for k in 4..pts.len() {
+        builder
+            .insert(k as u32)
+            .map_err(|reason| DelaunayError::Topology {
+                node: order[k] as usize,
+                reason,
+            })?;
+    }
+    Ok(builder.finish(nodes, &order))
 }
 
 /// Refuse what the exact predicates cannot take and duplicate nodes (the smallest index that
@@ -567,52 +572,5 @@ fn edge_key(v: [u32; 4], i: usize, j: usize) -> u64 {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The face table matches `faces_outward` (same faces, same orientation up to rotation).
-    #[test]
-    fn face_table_is_the_outward_faces() {
-        let t = [10, 11, 12, 13];
-        let outward = super::super::faces_outward(t);
-        for i in 0..4 {
-            let f = FACE_OPPOSITE[i].map(|k| t[k]);
-            let rotations = [f, [f[1], f[2], f[0]], [f[2], f[0], f[1]]];
-            assert!(outward.iter().any(|g| rotations.contains(g)), "face {i}");
-            assert!(!f.contains(&t[i]));
-        }
-    }
-
-    /// The unit tetrahedron: orientation +, circumradius sqrt(3)/2, the sphere's centre
-    /// inside, a far point outside, a fifth cospherical corner of the cube exactly on it.
-    #[test]
-    fn predicates_follow_the_mesh_convention() {
-        let (a, b, c, d) = ([0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]);
-        assert!(orientation(a, b, c, d) > 0.0);
-        assert!(orientation(b, a, c, d) < 0.0);
-        assert!(in_sphere(a, b, c, d, [0.5; 3]) > 0.0);
-        assert!(in_sphere(a, b, c, d, [2.0; 3]) < 0.0);
-        assert_eq!(in_sphere(a, b, c, d, [1.0; 3]), 0.0);
-        let r = circumradius(a, b, c, d);
-        assert!((r - 0.75f64.sqrt()).abs() < 1e-15, "{r}");
-    }
-
-    #[test]
-    fn hilbert_order_visits_neighbouring_cells() {
-        // On the 4^3 grid consecutive indices are face neighbours.
-        let mut cells: Vec<(u64, [u32; 3])> = Vec::new();
-        for x in 0..4 {
-            for y in 0..4 {
-                for z in 0..4 {
-                    cells.push((hilbert_index([x, y, z], 2), [x, y, z]));
-                }
-            }
-        }
-        cells.sort_unstable();
-        for (k, w) in cells.windows(2).enumerate() {
-            assert_eq!(w[1].0, w[0].0 + 1);
-            let dist: u32 = (0..3).map(|d| w[0].1[d].abs_diff(w[1].1[d])).sum();
-            assert_eq!(dist, 1, "step {k}: {:?} -> {:?}", w[0].1, w[1].1);
-        }
-    }
-}
+#[path = "delaunay_tests.rs"]
+mod tests;

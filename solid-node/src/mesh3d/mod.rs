@@ -12,7 +12,8 @@
 //!
 //! The PFEM body in 3D is meshed apart from the extrusion, in two files beside this one:
 //! - [`delaunay`]: the Delaunay tetrahedralisation of a node cloud (Bowyer-Watson on exact
-//!   predicates, docs/decisions/0022), with face neighbours and circumradii;
+//!   predicates, docs/decisions/0022), with face neighbours and circumradii (its unit tests,
+//!   degenerate clouds in chosen insertion orders, in delaunay_tests.rs);
 //! - [`alpha_shape`]: the 3D alpha shape of the cloud and its outward boundary faces.
 
 pub mod alpha_shape;
