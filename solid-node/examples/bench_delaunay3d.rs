@@ -2,10 +2,12 @@
 //! extruded over the 2.46 m flume; h = 0.036 m gives 108,399 nodes), each result checked
 //! apart from the mesher (tests/cloud3d).
 //!
-//!     nice -n 15 cargo run --release -j 1 -p solid-node --example bench_delaunay3d [h] [runs]
+//!     nice -n 15 cargo run --release -j 1 -p solid-node --example bench_delaunay3d [h] [runs] [--no-check]
 //!
 //! Prints, per cloud: nodes, tetrahedra, the median CPU time of `Delaunay3d::new` over the
-//! runs (the process's CPU clock, so a shared machine's load does not count), the wall time.
+//! runs (the thread's CPU clock, so a shared machine's load does not count), the wall time.
+//! `--no-check` leaves the check out, so that the peak memory (`/usr/bin/time -v`) is the
+//! mesher's.
 
 #[path = "../tests/cloud3d/mod.rs"]
 mod cloud3d;
@@ -31,6 +33,7 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let h: f64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(0.036);
     let runs: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(3);
+    let checked = !args.iter().any(|a| a == "--no-check");
     let origin = Instant::now();
     for kind in [
         Kind::TrapJitter,
@@ -54,6 +57,16 @@ fn main() {
             Kind::BoxLattice => Some(cloud3d::bounding_box_volume(&pts)),
             Kind::TrapJitterAll => None,
         };
+        if !checked {
+            println!(
+                "{kind:?}: {} nodes, {} tetrahedra, CPU {:.3} s (median of {runs}), wall {:.3} s, unchecked",
+                pts.len(),
+                dt.tets.len(),
+                median(cpu),
+                median(wall)
+            );
+            continue;
+        }
         let r = check(&pts, &dt, hull);
         println!(
             "{kind:?}: {} nodes, {} tetrahedra, CPU {:.3} s (median of {runs}), wall {:.3} s, \

@@ -27,6 +27,10 @@ pub const FACE_OPPOSITE: [[usize; 3]; 4] = [[1, 2, 3], [0, 3, 2], [0, 1, 3], [0,
 /// Coordinates beyond this size [m] would overflow the exact predicates (degree 5 in them).
 const COORDINATE_LIMIT: f64 = 1e50;
 
+/// Nodes and tetrahedra the mesher numbers: a neighbour is stored as slot * 4 + face in a u32.
+const MAX_NODES: usize = 1 << 28;
+const MAX_SLOTS: usize = 1 << 30;
+
 /// Why a node cloud could not be tetrahedralised.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DelaunayError {
@@ -43,7 +47,7 @@ pub enum DelaunayError {
         "the {count} node(s) lie on one plane: a tetrahedralisation needs 4 nodes not on one plane"
     )]
     Flat { count: usize },
-    #[error("the cloud has {0} nodes, more than the 2^30 the mesher numbers")]
+    #[error("the cloud has {0} nodes, more than the 2^28 the mesher numbers")]
     TooManyNodes(usize),
     #[error("inserting node {node}: {reason} (a bug of the mesher)")]
     Topology { node: usize, reason: String },
@@ -160,7 +164,7 @@ fn build(nodes: &[[f64; 3]], mut order: Vec<u32>) -> Result<Delaunay3d, Delaunay
 /// Refuse what the exact predicates cannot take and duplicate nodes (the smallest index that
 /// repeats an earlier node is named, with that earlier node).
 fn check_nodes(nodes: &[[f64; 3]]) -> Result<(), DelaunayError> {
-    if nodes.len() >= 1 << 30 {
+    if nodes.len() >= MAX_NODES {
         return Err(DelaunayError::TooManyNodes(nodes.len()));
     }
     for (node, p) in nodes.iter().enumerate() {
@@ -495,6 +499,9 @@ impl<'a> Builder<'a> {
                 }
                 self.boundary.push((t, i, a));
             }
+        }
+        if self.verts.len() + self.boundary.len() >= MAX_SLOTS {
+            return Err("more than 2^30 tetrahedra".into());
         }
         // New tetrahedra: each cavity face with xi in place of the node across it, which keeps
         // the orientation; the cavity's own slots are reused only after this.
