@@ -237,7 +237,8 @@ fn alpha_shape_removes_a_notch_that_a_large_alpha_fills() {
 
 /// The boundary of a box cloud's alpha shape is closed and oriented (each edge in exactly two
 /// boundary faces, once each way) and encloses the box: (1/3) sum x . n dA = the volume and
-/// sum n dA = 0, 1e-12 relative (the divergence theorem with outward normals).
+/// sum n dA = 0, 1e-12 relative (the divergence theorem with outward normals); its nodes are
+/// those on the box's faces.
 #[test]
 fn alpha_shape_boundary_of_a_box_is_closed_and_outward() {
     let mut rng = Rng(11);
@@ -246,11 +247,15 @@ fn alpha_shape_boundary_of_a_box_is_closed_and_outward() {
     // A lattice on the faces, jittered inside: the PFEM body's kind of cloud.
     let m: [usize; 3] = std::array::from_fn(|d| (size[d] / h).round() as usize);
     let mut pts = Vec::new();
+    let mut on_faces = Vec::new();
     for i in 0..=m[0] {
         for j in 0..=m[1] {
             for k in 0..=m[2] {
                 let idx = [i, j, k];
                 let on_face = (0..3).any(|d| idx[d] == 0 || idx[d] == m[d]);
+                if on_face {
+                    on_faces.push(pts.len());
+                }
                 pts.push(std::array::from_fn(|d| {
                     let x = size[d] * idx[d] as f64 / m[d] as f64;
                     if on_face {
@@ -302,6 +307,11 @@ fn alpha_shape_boundary_of_a_box_is_closed_and_outward() {
         shape.tets.len(),
         dt.tets.len(),
         "alpha 2 keeps the whole box"
+    );
+    assert_eq!(
+        shape.boundary_nodes(),
+        on_faces,
+        "the surface's nodes are the box faces'"
     );
     println!(
         "{} boundary faces, area {area:.6} m2",

@@ -58,6 +58,14 @@ pub fn alpha_shape_of(
 }
 
 impl AlphaShape3d {
+    /// The nodes on the boundary faces (the body's surface, free or on a wall), sorted.
+    pub fn boundary_nodes(&self) -> Vec<usize> {
+        let mut nodes: Vec<usize> = self.boundary_faces.iter().flatten().copied().collect();
+        nodes.sort_unstable();
+        nodes.dedup();
+        nodes
+    }
+
     /// The kept tetrahedra as a [`TetMesh`] of `nodes`.
     pub fn to_mesh(&self, nodes: &[[f64; 3]]) -> TetMesh {
         TetMesh {
