@@ -103,23 +103,37 @@ pub fn toe_region(
     failed: &[bool],
     zone: ToeZone,
 ) -> Vec<bool> {
-    let n = initial.len();
+    let near_toe = |p: [f64; 2]| (p[0] - zone.toe[0]).hypot(p[1] - zone.toe[1]) <= zone.radius;
+    connected_to_seeds(initial.len(), triangles, failed, |i| near_toe(initial[i]))
+}
+
+/// The failed nodes connected, through element edges between failed nodes, to a failed
+/// node of an element for which `seed` holds: the region search of B on triangles (K = 3)
+/// and tetrahedra (K = 4), every pair of an element's nodes being one of its edges.
+/// Every index in `elements` must be below `n`.
+pub(crate) fn connected_to_seeds<const K: usize>(
+    n: usize,
+    elements: &[[usize; K]],
+    failed: &[bool],
+    seed: impl Fn(usize) -> bool,
+) -> Vec<bool> {
     let mut neighbours: Vec<Vec<usize>> = vec![Vec::new(); n];
     let mut in_mesh = vec![false; n];
-    for t in triangles {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            in_mesh[a] = true;
-            if failed[a] && failed[b] {
-                neighbours[a].push(b);
-                neighbours[b].push(a);
+    for e in elements {
+        for k in 0..K {
+            in_mesh[e[k]] = true;
+            for l in k + 1..K {
+                let (a, b) = (e[k], e[l]);
+                if failed[a] && failed[b] {
+                    neighbours[a].push(b);
+                    neighbours[b].push(a);
+                }
             }
         }
     }
-    let near_toe = |p: [f64; 2]| (p[0] - zone.toe[0]).hypot(p[1] - zone.toe[1]) <= zone.radius;
     let mut region = vec![false; n];
     let mut stack: Vec<usize> = (0..n)
-        .filter(|&i| failed[i] && in_mesh[i] && near_toe(initial[i]))
+        .filter(|&i| failed[i] && in_mesh[i] && seed(i))
         .collect();
     for &i in &stack {
         region[i] = true;

@@ -7,6 +7,7 @@
 //! - [`fem`]: the monolithic implicit P1-P1 step (Bossak, PSPG, Newton/Picard, sparse LDLT/LU);
 //! - [`body`]: nodes and their state, boundary conditions, the PFEM step, B;
 //! - [`failure_extent`]: the failure's depth, area and runout beside B;
+//! - [`failure_extent3d`]: the same on tetrahedra, with B slice by slice across the flume;
 //! - [`component`]: the `solid` component on the contract ([`SolidModel`]);
 //! - [`state`]: byte-exact checkpoints;
 //! - [`vtk`]: `.vtu` output for ParaView;
@@ -19,6 +20,7 @@
 pub mod body;
 pub mod component;
 pub mod failure_extent;
+pub mod failure_extent3d;
 pub mod fem;
 pub mod material_laws;
 pub mod mesh;
