@@ -6,7 +6,6 @@
 
 use super::element::{element_system, element_viscosities, Element};
 use super::simplex::element_residual;
-use nalgebra::{SMatrix, SVector};
 use super::tangent::viscous_tangent;
 use super::{FemError, LinearSolver, Numerics, Previous, Problem};
 use faer::sparse::linalg::cholesky::{
@@ -15,6 +14,7 @@ use faer::sparse::linalg::cholesky::{
 use faer::sparse::linalg::solvers::SymbolicLu;
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{Pair, SparseColMat, SymbolicSparseColMat};
+use nalgebra::{SMatrix, SVector};
 use rayon::prelude::*;
 use std::sync::Arc;
 
@@ -492,7 +492,8 @@ fn residual_and_diagonal(
                 x[3 * li + 1] = velocity[i][1];
                 x[3 * li + 2] = pressure[i];
             }
-            let diag = [0, 1, 2].map(|li| 0.5 * (k[(3 * li, 3 * li)] + k[(3 * li + 1, 3 * li + 1)]));
+            let diag =
+                [0, 1, 2].map(|li| 0.5 * (k[(3 * li, 3 * li)] + k[(3 * li + 1, 3 * li + 1)]));
             (element_residual(&k, &f, &x), diag)
         })
         .collect();

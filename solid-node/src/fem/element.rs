@@ -4,8 +4,8 @@
 
 use super::simplex::{simplex_system, SimplexLoads, StepConstants, Tangent, Triangle};
 use super::{Previous, Problem};
-use nalgebra::{SMatrix, SVector};
 use crate::rheology::shear_rate;
+use nalgebra::{SMatrix, SVector};
 use rayon::prelude::*;
 
 /// The triangle of the 2D body (see [`super::simplex`]).

@@ -43,7 +43,8 @@ pub fn rest_pressure(
                 if fixed(tri[j], &has_element) {
                     continue;
                 }
-                let v = el.measure * (el.grad[i][0] * el.grad[j][0] + el.grad[i][1] * el.grad[j][1]);
+                let v =
+                    el.measure * (el.grad[i][0] * el.grad[j][0] + el.grad[i][1] * el.grad[j][1]);
                 triplets.push(faer::sparse::Triplet::new(tri[i], tri[j], v));
             }
         }

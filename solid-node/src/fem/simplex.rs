@@ -315,7 +315,16 @@ mod tests {
             }
         }
         assert!(Tetrahedron::new([a, c, b, d]).is_none(), "inverted");
-        let flat = [a, b, c, [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])]];
+        let flat = [
+            a,
+            b,
+            c,
+            [
+                0.5 * (a[0] + b[0]),
+                0.5 * (a[1] + b[1]),
+                0.5 * (a[2] + b[2]),
+            ],
+        ];
         assert!(Tetrahedron::new(flat).is_none(), "flat");
     }
 
@@ -353,7 +362,11 @@ mod tests {
         let reg = Tetrahedron::new([[0.0, 0.0, 0.0], [s, s, 0.0], [s, 0.0, s], [0.0, s, s]])
             .or_else(|| Tetrahedron::new([[0.0, 0.0, 0.0], [s, 0.0, s], [s, s, 0.0], [0.0, s, s]]))
             .unwrap();
-        assert!((reg.size_squared() - l * l).abs() < 1e-12 * l * l, "{}", reg.size_squared());
+        assert!(
+            (reg.size_squared() - l * l).abs() < 1e-12 * l * l,
+            "{}",
+            reg.size_squared()
+        );
     }
 
     const RHO: f64 = 1490.0;
@@ -379,7 +392,13 @@ mod tests {
 
     /// The unknowns of nodal velocities u and pressures p, node-major.
     fn unknowns(u: &[[f64; 3]; 4], p: [f64; 4]) -> SVector<f64, 16> {
-        SVector::from_fn(|r, _| if r % 4 == 3 { p[r / 4] } else { u[r / 4][r % 4] })
+        SVector::from_fn(|r, _| {
+            if r % 4 == 3 {
+                p[r / 4]
+            } else {
+                u[r / 4][r % 4]
+            }
+        })
     }
 
     /// The tetrahedron's system without inertia: a rigid motion (translation and rotation)
@@ -409,7 +428,10 @@ mod tests {
         let divergence = G[0][0] + G[1][1] + G[2][2];
         let continuity: f64 = (0..4).map(|i| kx[4 * i + 3]).sum();
         let want = -t.measure * divergence;
-        assert!((continuity - want).abs() < 1e-12 * want.abs(), "{continuity} vs {want}");
+        assert!(
+            (continuity - want).abs() < 1e-12 * want.abs(),
+            "{continuity} vs {want}"
+        );
     }
 
     /// Inertia and loads: the lumped mass of the tetrahedron adds up to rho V (a translation
@@ -419,7 +441,8 @@ mod tests {
     fn the_tetrahedron_system_has_the_mass_and_the_load_of_its_volume() {
         let t = tet();
         let c_mass = 150.0;
-        let (k, _) = simplex_system::<3, 4, 16>(&t, &at_rest(), &step(c_mass), 0.0, None, false, None);
+        let (k, _) =
+            simplex_system::<3, 4, 16>(&t, &at_rest(), &step(c_mass), 0.0, None, false, None);
         let u_rigid = [0.3, -0.2, 0.1];
         let x = unknowns(&[u_rigid; 4], [0.0; 4]);
         let kx = k * x;
@@ -437,7 +460,10 @@ mod tests {
         let want = [2.0e3, 0.0, 4.0e3 - 1.46e4].map(|v| v * t.measure);
         for c in 0..3 {
             let sum: f64 = (0..4).map(|i| f[4 * i + c]).sum();
-            assert!((sum - want[c]).abs() < 1e-12 * 1.46e4 * t.measure, "component {c}");
+            assert!(
+                (sum - want[c]).abs() < 1e-12 * 1.46e4 * t.measure,
+                "component {c}"
+            );
         }
     }
 
@@ -458,7 +484,10 @@ mod tests {
         let (kf, ff) = simplex_system::<3, 4, 16>(&t, &loads, &step(150.0), MU, None, false, None);
         let asym = (ks - ks.transpose()).norm() / ks.norm();
         assert!(asym < 1e-14, "asymmetry {asym:.3e}");
-        let (rs, rf) = (element_residual(&ks, &fs, &x), element_residual(&kf, &ff, &x));
+        let (rs, rf) = (
+            element_residual(&ks, &fs, &x),
+            element_residual(&kf, &ff, &x),
+        );
         assert!((rs - rf).norm() < 1e-10 * rf.norm(), "{rs} vs {rf}");
         // The full form is not symmetric: the test would see the coupling left in.
         assert!((kf - kf.transpose()).norm() > 1e-6 * kf.norm());

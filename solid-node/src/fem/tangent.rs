@@ -3,10 +3,10 @@
 
 use super::element::{strain_rate, Element};
 pub(super) use super::simplex::Tangent;
-use nalgebra::SVector;
 use super::stress::Dual;
 use super::Problem;
 use crate::rheology::shear_rate;
+use nalgebra::SVector;
 
 /// Newton's correction of the viscous term: with tau = 2 mu(gamma_dot) eps, the tangent is
 /// 2 mu I + 4 (mu'(gamma_dot) / gamma_dot) eps (x) eps. `yield_pressure` gives the yield
@@ -421,10 +421,7 @@ mod tests {
                     tangent(Some(s)),
                     tangent(Some(s.map(|c| 0.5 * c))),
                 );
-                let top = primal
-                    .e
-                    .iter()
-                    .fold(0.0f64, |a, v| a.max(v.abs()));
+                let top = primal.e.iter().fold(0.0f64, |a, v| a.max(v.abs()));
                 let miss = |t: &super::Tangent<9>| {
                     (0..81).fold(0.0f64, |a, k| {
                         a.max((t.e[(k / 9, k % 9)] - primal.e[(k / 9, k % 9)]).abs())
