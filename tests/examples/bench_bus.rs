@@ -21,10 +21,15 @@
 //! (`target/release/`), or taken from `$ODE_COMPONENT`. `BENCH_SHM=off` opens this side's
 //! session without shared memory, to see what zenoh's shared memory brings. `BENCH_AUTH=off`
 //! runs both sides without authentication and access control, to see what they cost.
+//! `BENCH_ONLY=calls` times the small calls alone (1), to compare two builds of the bus.
 //!
 //! The rows `no bus: ...` time the same set and get with the component in this process,
 //! piece by piece: the CPU work of both ends without any transport.
 
+#[path = "support/ode_child.rs"]
+mod ode_child;
+
+use ode_child::{ode_component_bin, ChildGuard};
 use orchestrator::recorder::Recorder;
 use schemas::bus::{self, Endpoints, RemoteComponent, Traffic};
 use schemas::{
@@ -34,8 +39,7 @@ use std::collections::BTreeMap;
 use std::error::Error;
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
-use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
@@ -201,41 +205,6 @@ fn set_call(data: &[f64]) -> Call {
     Call::Set { values }
 }
 
-/// The child process, killed when the bench ends, however it ends.
-struct ChildGuard(Arc<Mutex<Child>>);
-
-impl Drop for ChildGuard {
-    fn drop(&mut self) {
-        if let Ok(mut c) = self.0.lock() {
-            if matches!(c.try_wait(), Ok(None)) {
-                let _ = c.kill();
-            }
-            let _ = c.wait();
-        }
-    }
-}
-
-fn ode_component_bin() -> Result<PathBuf, BoxError> {
-    if let Some(p) = std::env::var_os("ODE_COMPONENT") {
-        return Ok(PathBuf::from(p));
-    }
-    let exe = std::env::current_exe()?;
-    // target/<profile>/examples/bench_bus -> target/<profile>/ode-component
-    let dir = exe
-        .parent()
-        .and_then(|p| p.parent())
-        .ok_or("cannot find the target directory of this example")?;
-    let bin = dir.join(format!("ode-component{}", std::env::consts::EXE_SUFFIX));
-    if !bin.is_file() {
-        return Err(format!(
-            "{} is missing: build it first with `cargo build --release -p tests --bin ode-component`",
-            bin.display()
-        )
-        .into());
-    }
-    Ok(bin)
-}
-
 fn expect_done(r: ReplyData, op: &str) -> Result<(), BoxError> {
     match r {
         ReplyData::Done => Ok(()),
@@ -399,6 +368,10 @@ fn bench_zenoh(field: &[f64]) -> Result<(Vec<Row>, Stats), BoxError> {
         stats: get_steps,
         bytes: None,
     });
+    if calls_only() {
+        let _ = proxy.call(Call::Terminate, 0.0, &mut nop);
+        return Ok((rows, get_steps));
+    }
 
     // 2. Fields: set u, then get x, in pairs, as one coupling transfer does.
     let bytes = (N * 8) as f64;
@@ -619,6 +592,10 @@ fn bench_mcap(
     ))
 }
 
+fn calls_only() -> bool {
+    std::env::var("BENCH_ONLY").is_ok_and(|v| v == "calls")
+}
+
 fn main() -> Result<(), BoxError> {
     let wall = Instant::now();
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
@@ -642,6 +619,10 @@ fn main() -> Result<(), BoxError> {
     println!("1 MB = 10^6 bytes; times per repetition after warm-up repetitions\n");
 
     let (mut rows, both) = bench_zenoh(&field)?;
+    if calls_only() {
+        print_table(&rows);
+        return Ok(());
+    }
     rows.extend(bench_path_cpu(&field)?);
     let tcp = bench_tcp(&field)?;
     let tcp_median = tcp.stats.median;
