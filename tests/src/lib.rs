@@ -11,6 +11,7 @@ use schemas::{
     Value, ValueKind, VariableInfo,
 };
 use serde::Deserialize;
+use std::time::Duration;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -32,6 +33,9 @@ pub struct OdeParams {
     /// Panic in the do_step after this many completed steps (a crashing component).
     #[serde(default)]
     pub crash_after_steps: Option<u64>,
+    /// Wall time each do_step takes [s] (a slow component).
+    #[serde(default)]
+    pub step_seconds: f64,
 }
 
 /// Largest n (two fields of 8 bytes per entry: 1.6 GB).
@@ -173,6 +177,9 @@ impl Model for OdeModel {
                 "deliberate crash of the test component after {} steps",
                 self.steps
             );
+        }
+        if p.step_seconds > 0.0 {
+            std::thread::sleep(Duration::from_secs_f64(p.step_seconds.min(3600.0)));
         }
         let perturb = p.perturb + self.env_perturb;
         let (a, c) = (p.a, p.c);

@@ -7,7 +7,10 @@ use schemas::bus::{self, BusError, Endpoints, RemoteComponent};
 use schemas::{Call, Field, Location, ModelError, ReplyData, Request, Value};
 use std::collections::BTreeMap;
 use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Duration;
+use zenoh::Wait;
 
 struct Killed(std::process::Child);
 impl Drop for Killed {
@@ -174,6 +177,83 @@ fn bad_calls_get_clear_errors_and_the_component_stays_usable() {
         other => panic!("{other:?}"),
     }
     c.call(Call::Terminate, 0.5, &mut rec).unwrap();
+}
+
+/// A component computes its calls on a thread of its own, not in zenoh's callback: the
+/// link's receiving task goes on reading the keep-alives through a step longer than the
+/// orchestrator's lease. (A step computed in the callback would hold that task; the link
+/// would expire, and the component take the orchestrator for gone and exit.)
+#[test]
+fn a_step_longer_than_the_lease_keeps_the_component_connected() {
+    let endpoint = bus::free_loopback_endpoint().unwrap();
+    let run = bus::new_run_id();
+    let access = orchestrator::access::RunAccess::new(&run, &["solid"], &[]).unwrap();
+    let endpoints = Endpoints {
+        listen: vec![endpoint.clone()],
+        connect: vec![],
+        tls: None,
+    };
+    let mut config = bus::config(&endpoints, &access.session_access()).unwrap();
+    // 1 s in place of zenoh's 10 s (keep-alives every 250 ms), for a step of 2.5 s.
+    config
+        .zenoh
+        .insert_json5("transport/link/tx/lease", "1000")
+        .unwrap();
+    let session = bus::open_config(config).unwrap();
+    let _token = session
+        .liveliness()
+        .declare_token(schemas::keys::alive(&run, "orchestrator"))
+        .wait()
+        .unwrap();
+    let lost = Arc::new(AtomicBool::new(false));
+    let seen = lost.clone();
+    let _watch = session
+        .liveliness()
+        .declare_subscriber(schemas::keys::alive(&run, "solid"))
+        .callback(move |s| {
+            if s.kind() == zenoh::sample::SampleKind::Delete {
+                seen.store(true, Ordering::SeqCst);
+            }
+        })
+        .wait()
+        .unwrap();
+    let child = Command::new(ode_bin())
+        .args(["--run", &run, "--role", "solid", "--connect", &endpoint])
+        .env(
+            schemas::auth::PASSWORD_ENV,
+            access.password("solid").unwrap(),
+        )
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut guard = Killed(child);
+    let mut c = RemoteComponent::new(&session, &run, "solid");
+    c.wait_ready(Duration::from_secs(20)).unwrap();
+    let mut rec = |_: bus::Traffic<'_>| {};
+    let params = serde_json::json!({"n": 1, "a": 1.0, "c": 1.0, "x0": 0.0, "step_seconds": 2.5});
+    for call in [
+        Call::Instantiate { params },
+        Call::EnterInitialization {
+            start_time: 0.0,
+            stop_time: 1.0,
+        },
+        Call::ExitInitialization,
+    ] {
+        c.call(call, 0.0, &mut rec).unwrap();
+    }
+    let step = c.call(Call::DoStep { t: 0.0, dt: 0.1 }, 0.0, &mut rec);
+    assert!(matches!(step, Ok(ReplyData::Step(_))), "{step:?}");
+    // The next call finds the same component, and its token never went away.
+    let info = c.call(Call::Describe, 0.1, &mut rec);
+    assert!(matches!(info, Ok(ReplyData::Info(_))), "{info:?}");
+    assert!(
+        !lost.load(Ordering::SeqCst),
+        "the component's token went away"
+    );
+    assert!(
+        matches!(guard.0.try_wait(), Ok(None)),
+        "the component exited"
+    );
 }
 
 /// A role's session and one ode component process serving it.
