@@ -35,10 +35,6 @@ pub fn serve<M: Model>(
         .wait()
         .map_err(z)?;
     tracing::info!(run, role, "serving");
-    // The calls are computed on this thread, not in the queryable's callback: zenoh runs a
-    // callback on the link's receiving task, and a step longer than the orchestrator's lease
-    // would hold it until the link expired (tests/tests/contract.rs). The hand-off it would
-    // save is at most a tenth of a small call's round trip (docs/BENCHMARKS.md).
     while let Ok(query) = queryable.recv() {
         let request = query.payload().map(payload_bytes).unwrap_or_default();
         let (reply, timing) = component.handle_bytes_timed(&request);
