@@ -33,7 +33,7 @@ pub struct OdeParams {
     /// Panic in the do_step after this many completed steps (a crashing component).
     #[serde(default)]
     pub crash_after_steps: Option<u64>,
-    /// Wall time each do_step takes [s] (a slow component).
+    /// Wall time each do_step takes \[s\] (a slow component).
     #[serde(default)]
     pub step_seconds: f64,
 }

@@ -1,6 +1,6 @@
 //! The triangles of the 2D body: each one's geometry, strain rate, apparent viscosity and
 //! 9x9 system (lumped Bossak inertia, viscous term, PSPG), from the dimension-generic
-//! simplex of [`super::simplex`] and the step's [`Problem`].
+//! simplex ([`crate::fem::Simplex`]) and the step's [`Problem`].
 
 use super::simplex::{simplex_system, SimplexLoads, StepConstants, Tangent, Triangle};
 use super::{Previous, Problem};
@@ -8,7 +8,7 @@ use crate::rheology::shear_rate;
 use nalgebra::{SMatrix, SVector};
 use rayon::prelude::*;
 
-/// The triangle of the 2D body (see [`super::simplex`]).
+/// The triangle of the 2D body (see [`crate::fem::Simplex`]).
 pub type Element = Triangle;
 
 /// The triangle `tri` of `nodes`; None when it is degenerate or inverted.
@@ -41,7 +41,7 @@ pub fn element_viscosities(
         .unzip()
 }
 
-/// The element system of triangle `tri` of `problem` (see [`simplex_system`]).
+/// The element system of triangle `tri` of `problem` (see [`crate::fem::simplex_system`]).
 #[allow(clippy::too_many_arguments)]
 pub(super) fn element_system(
     problem: &Problem,
