@@ -59,22 +59,10 @@ impl Body {
             .collect()
     }
 
-    /// Initial position of the highest node of the toe-connected failed region.
+    /// Initial position of the highest node of the toe-connected failed region (of two at
+    /// the same height, the one further upstream).
     fn failed_region_top(&self) -> Option<[f64; 2]> {
         let failed = self.failed_nodes();
-        let n = self.nodes.len();
-        let mut neighbours: Vec<Vec<usize>> = vec![Vec::new(); n];
-        let mut in_mesh = vec![false; n];
-        for t in &self.triangles {
-            for k in 0..3 {
-                let (a, b) = (t[k], t[(k + 1) % 3]);
-                in_mesh[a] = true;
-                if failed[a] && failed[b] {
-                    neighbours[a].push(b);
-                    neighbours[b].push(a);
-                }
-            }
-        }
         let toe = [self.config.x_toe, self.config.bottom_z];
         // The bottom nodes are held (no slip), so a slide of the face starts some way up
         // from the toe: in a dry 1.5H:1V slope that slides, the lowest failed node is 0.14 m
@@ -83,28 +71,22 @@ impl Body {
             let top = self.initial.iter().map(|p| p[1]).fold(f64::MIN, f64::max);
             (top - self.config.bottom_z) / 3.0
         });
-        let near_toe = |p: [f64; 2]| (p[0] - toe[0]).hypot(p[1] - toe[1]) <= radius;
-        let mut stack: Vec<usize> = (0..n)
-            .filter(|&i| failed[i] && in_mesh[i] && near_toe(self.initial[i]))
-            .collect();
-        let mut seen = vec![false; n];
-        for &i in &stack {
-            seen[i] = true;
-        }
-        let mut top = self.initial[*stack.first()?];
-        while let Some(i) = stack.pop() {
+        let near_toe = |i: usize| {
             let p = self.initial[i];
-            if p[1] > top[1] || (p[1] == top[1] && p[0] < top[0]) {
-                top = p;
-            }
-            for &j in &neighbours[i] {
-                if !seen[j] {
-                    seen[j] = true;
-                    stack.push(j);
-                }
-            }
-        }
-        Some(top)
+            (p[0] - toe[0]).hypot(p[1] - toe[1]) <= radius
+        };
+        let region = crate::failure_extent::connected_to_seeds(
+            self.nodes.len(),
+            &self.triangles,
+            &failed,
+            near_toe,
+        );
+        self.initial
+            .iter()
+            .zip(&region)
+            .filter(|(_, &r)| r)
+            .map(|(p, _)| *p)
+            .max_by(|a, b| a[1].total_cmp(&b[1]).then(b[0].total_cmp(&a[0])))
     }
 
     /// Yielded flag per triangle: the regularised stress has mobilised 99 % of the yield
