@@ -14,6 +14,7 @@
 //!   node index in place of a random generator; point location by a visibility walk from the
 //!   last tetrahedron made.
 
+use super::{cross, dot, sub};
 use robust::{insphere, orient2d, orient3d, Coord, Coord3D};
 
 /// The node at infinity of a ghost tetrahedron (internal numbering).
@@ -96,22 +97,6 @@ fn collinear(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> bool {
         let p = |q: [f64; 3]| Coord { x: q[i], y: q[j] };
         orient2d(p(a), p(b), p(c)) == 0.0
     })
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// Circumradius \[m\] of the tetrahedron (a, b, c, d), infinite when its volume rounds to 0.
